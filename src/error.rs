@@ -1,0 +1,61 @@
+//! Typed errors of the library. The binary adds context with `anyhow` at the edge.
+
+use thiserror::Error;
+
+/// A rig file that cannot be used.
+#[derive(Debug, Error)]
+pub enum RigError {
+    #[error("cannot read rig file {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("rig file {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("rig: {key}: {message}")]
+    Invalid { key: String, message: String },
+}
+
+/// A count log (or another input CSV) that cannot be read. Every variant names the file;
+/// those about a field name its line and column (both 1-based) and what was expected.
+#[derive(Debug, Error)]
+pub enum InputError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}: the file is empty; expected a header line with the columns {expected}")]
+    Empty { file: String, expected: String },
+    #[error("{file}:1: missing required column{}: {}", if columns.len() == 1 { "" } else { "s" }, columns.join(", "))]
+    MissingColumns { file: String, columns: Vec<String> },
+    #[error("{file}:1: column {name:?} appears twice (columns {first} and {second})")]
+    DuplicateColumn {
+        file: String,
+        name: String,
+        first: usize,
+        second: usize,
+    },
+    #[error("{file}:{line}:{column}: row has {found} fields, expected {expected} (column {column} is {name:?})")]
+    ShortRow {
+        file: String,
+        line: u64,
+        column: usize,
+        name: String,
+        found: usize,
+        expected: usize,
+    },
+    #[error("{file}:{line}:{column}: column {name:?}: expected {expected}, found {found:?}")]
+    Field {
+        file: String,
+        line: u64,
+        column: usize,
+        name: String,
+        expected: &'static str,
+        found: String,
+    },
+    #[error("{file}:{line}: {message}")]
+    Csv { file: String, line: u64, message: String },
+}

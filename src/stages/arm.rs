@@ -1,0 +1,152 @@
+//! Stage 3, the Initial Joint calculations Unit (IJU, paper §6.3.1 and §9.2): θ1–θ3 from
+//! the wrist centre Q for the four arm configurations (eqns 48–58, with the ERRATA §2
+//! corrections: k6 = C2·pz − S2·k2, labels by the signs of k2 and k2·k6).
+
+use std::f64::consts::PI;
+
+use nalgebra::Vector3;
+use thiserror::Error;
+
+use crate::kinematics::{Elbow, Shoulder};
+use crate::rig::{Robot, Thresholds};
+
+/// θ1–θ3 of one arm configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmSolution {
+    pub shoulder: Shoulder,
+    pub elbow: Elbow,
+    /// θ1, θ2, θ3, radians, each in (−π, π].
+    pub theta_rad: [f64; 3],
+}
+
+/// The IJU's output: the four arm configurations and how close Q is to the arm's
+/// singularities (ERRATA §5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmSolutions {
+    /// In the order right-above, right-below, left-above, left-below.
+    pub candidates: [ArmSolution; 4],
+    /// |k2| = √(px² + py² − d3²), metres.
+    pub k2_abs_m: f64,
+    /// |k6|, the wrist centre's distance from the upper-arm line, metres.
+    pub k6_abs_m: f64,
+    pub shoulder_singular: bool,
+    pub elbow_singular: bool,
+}
+
+/// Why a wrist centre has no arm solution.
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
+pub enum Unreachable {
+    /// px² + py² < d3²: inside the cylinder of radius |d3| about z0 (beyond the tolerance).
+    #[error("wrist centre {radial_m:.4} m from the base axis, inside the shoulder offset {offset_m:.4} m")]
+    InsideShoulderCylinder { radial_m: f64, offset_m: f64 },
+    /// Beyond the stretched arm (eqn 54's acos argument > 1 beyond the tolerance).
+    #[error("wrist centre {distance_m:.4} m from the shoulder, beyond the reach {reach_m:.4} m")]
+    BeyondReach { distance_m: f64, reach_m: f64 },
+    /// Nearer the shoulder than the folded arm allows.
+    #[error("wrist centre {distance_m:.4} m from the shoulder, inside the folded reach {reach_m:.4} m")]
+    InsideFoldedReach { distance_m: f64, reach_m: f64 },
+}
+
+/// Wraps an angle into (−π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    let w = a.rem_euclid(2.0 * PI);
+    if w > PI { w - 2.0 * PI } else { w }
+}
+
+/// The IJU: all four (θ1, θ2, θ3) for a wrist centre in the base frame.
+///
+/// Tolerances: a wrist centre inside the shoulder cylinder by at most `shoulder_m`, or
+/// beyond (or inside) the elbow's reach by at most `elbow_m`, is clamped onto the boundary
+/// and flagged singular; further out it is [`Unreachable`].
+pub fn solve_arm(robot: &Robot, thresholds: &Thresholds, q_m: &Vector3<f64>) -> Result<ArmSolutions, Unreachable> {
+    let (px, py, pz) = (q_m.x, q_m.y, q_m.z);
+    let (a2, a3, d3, d4) = (robot.a2_m, robot.a3_m, robot.d3_m, robot.d4_m);
+    // Eqn 49.
+    let k1 = px.hypot(py);
+    if d3.abs() - k1 > thresholds.shoulder_m {
+        return Err(Unreachable::InsideShoulderCylinder {
+            radial_m: k1,
+            offset_m: d3.abs(),
+        });
+    }
+    let ratio = if k1 > 0.0 {
+        (d3 / k1).clamp(-1.0, 1.0)
+    } else if d3 == 0.0 {
+        0.0
+    } else {
+        d3.signum()
+    };
+    let phi = py.atan2(px);
+    // Eqn 48 (right) and eqn 50 (left).
+    let theta1 = [phi + ratio.asin(), phi + PI - ratio.asin()];
+
+    // Reach of the elbow: |a2 − ρ| ≤ √k3 ≤ a2 + ρ, ρ = √(a3² + d4²) (eqn 54's |acos arg| ≤ 1).
+    let rho = a3.hypot(d4);
+    let k2_abs = (k1 * k1 - d3 * d3).max(0.0).sqrt();
+    let k3 = k2_abs * k2_abs + pz * pz; // eqn 53, the same for both shoulders
+    let sqrt_k3 = k3.sqrt();
+    if sqrt_k3 > a2 + rho + thresholds.elbow_m {
+        return Err(Unreachable::BeyondReach {
+            distance_m: sqrt_k3,
+            reach_m: a2 + rho,
+        });
+    }
+    if sqrt_k3 < (a2 - rho).abs() - thresholds.elbow_m {
+        return Err(Unreachable::InsideFoldedReach {
+            distance_m: sqrt_k3,
+            reach_m: (a2 - rho).abs(),
+        });
+    }
+    // Eqn 54.
+    let arg = if sqrt_k3 > 1e-12 {
+        ((a2 * a2 - d4 * d4 - a3 * a3 + k3) / (2.0 * a2 * sqrt_k3)).clamp(-1.0, 1.0)
+    } else {
+        -1.0
+    };
+    let k4 = arg.acos();
+    let beta = a3.atan2(d4);
+
+    let mut candidates = [ArmSolution {
+        shoulder: Shoulder::Right,
+        elbow: Elbow::Above,
+        theta_rad: [0.0; 3],
+    }; 4];
+    for (s, &t1) in theta1.iter().enumerate() {
+        let (s1, c1) = t1.sin_cos();
+        let k2 = c1 * px + s1 * py; // eqn 52
+        let shoulder = if s == 0 { Shoulder::Right } else { Shoulder::Left };
+        // Eqn 51 (+k4) and eqn 55 (−k4). Eqn 51 gives k6 ≤ 0: "above" for a right
+        // shoulder, "below" for a left one (ERRATA §2).
+        for (e, sign) in [1.0, -1.0].into_iter().enumerate() {
+            let t2 = pz.atan2(k2) + sign * k4;
+            let (s2, c2) = t2.sin_cos();
+            let k5 = c2 * k2 + s2 * pz - a2; // eqn 57
+            let k6 = c2 * pz - s2 * k2; // eqn 58 corrected
+            let t3 = beta - k5.atan2(k6); // eqn 56
+            let eqn51 = e == 0;
+            let elbow = match (shoulder, eqn51) {
+                (Shoulder::Right, true) | (Shoulder::Left, false) => Elbow::Above,
+                _ => Elbow::Below,
+            };
+            let slot = match (shoulder, elbow) {
+                (Shoulder::Right, Elbow::Above) => 0,
+                (Shoulder::Right, Elbow::Below) => 1,
+                (Shoulder::Left, Elbow::Above) => 2,
+                (Shoulder::Left, Elbow::Below) => 3,
+            };
+            candidates[slot] = ArmSolution {
+                shoulder,
+                elbow,
+                theta_rad: [wrap_pi(t1), wrap_pi(t2), wrap_pi(t3)],
+            };
+        }
+    }
+    let k6_abs = sqrt_k3 * k4.sin();
+    Ok(ArmSolutions {
+        candidates,
+        k2_abs_m: k2_abs,
+        k6_abs_m: k6_abs,
+        shoulder_singular: k2_abs < thresholds.shoulder_m,
+        elbow_singular: k6_abs < thresholds.elbow_m,
+    })
+}

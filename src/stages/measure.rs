@@ -1,0 +1,200 @@
+//! Stage 1, the Measurement Unit (MU, paper §9.2): one per corner of the box. From the
+//! ranges of its four receivers it trilaterates its up to three triples, for both arrays,
+//! and sends on only local sums and counts (the paper's local averaging).
+
+use nalgebra::Vector3;
+
+use crate::rig::{Geometry, RECEIVERS, Triple};
+use crate::sensor::Ranges;
+
+/// Local sums of one corner for one array: what an MU sends to the AU.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PointSums {
+    /// Σ of the triple estimates, environment frame, metres.
+    pub sum_m: Vector3<f64>,
+    /// Σ |estimate − box centre|², m² (for the spread; about the box centre, near the
+    /// data, to keep the later difference of squares well conditioned).
+    pub sum_sq_m2: f64,
+    /// Triples whose three receivers were valid and whose ranges agreed.
+    pub used: u8,
+    /// Triples whose three receivers were valid but whose ranges disagreed beyond the
+    /// tolerance (no real intersection).
+    pub rejected: u8,
+}
+
+impl PointSums {
+    /// The local average (the paper's per-corner C1…C8 of Figure 18), if any triple was used.
+    pub fn mean_m(&self) -> Option<Vector3<f64>> {
+        (self.used > 0).then(|| self.sum_m / f64::from(self.used))
+    }
+}
+
+/// What one MU produces for a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CornerMeasurement {
+    pub wrist: PointSums,
+    pub tool: PointSums,
+}
+
+/// The result of trilaterating one triple.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Trilateration {
+    /// The intersection on the inner side of the triple's plane, environment frame.
+    Point(Vector3<f64>),
+    /// The three spheres miss each other by more than the tolerance.
+    Inconsistent { miss_m: f64 },
+}
+
+/// Closed-form intersection of three spheres centred on the triple's receivers (eqns 3–5
+/// generalised to any triangle; ERRATA §2 eqn 5: z = +√(r1² − x² − y²) on the inner side).
+/// A radicand that is negative by less than `tolerance_m` of range disagreement is clamped
+/// to 0; beyond it the triple is inconsistent.
+pub fn trilaterate(t: &Triple, r: [f64; 3], tolerance_m: f64) -> Trilateration {
+    let [r1, r2, r3] = r;
+    // Eqn 3 (x along the first edge), eqn 4 generalised (the second receiver need not be
+    // at a right angle), eqn 5 corrected.
+    let x = (r1 * r1 - r2 * r2 + t.d_m * t.d_m) / (2.0 * t.d_m);
+    let y = (r1 * r1 - r3 * r3 + t.i_m * t.i_m + t.j_m * t.j_m - 2.0 * t.i_m * x) / (2.0 * t.j_m);
+    let h2 = r1 * r1 - x * x - y * y;
+    let h = if h2 >= 0.0 {
+        h2.sqrt()
+    } else {
+        // How far sphere 1 misses the radical line of the three: a range disagreement.
+        let miss_m = x.hypot(y) - r1;
+        if miss_m > tolerance_m {
+            return Trilateration::Inconsistent { miss_m };
+        }
+        0.0
+    };
+    Trilateration::Point(t.origin_m + t.ex * x + t.ey * y + t.ez * h)
+}
+
+fn corner_sums(triples: &[Triple; 3], centre_m: Vector3<f64>, ranges: &Ranges, tolerance_m: f64) -> PointSums {
+    let mut sums = PointSums::default();
+    for t in triples {
+        let [a, b, c] = t.receivers;
+        let (Some(r1), Some(r2), Some(r3)) = (ranges.0[a], ranges.0[b], ranges.0[c]) else {
+            continue;
+        };
+        match trilaterate(t, [r1, r2, r3], tolerance_m) {
+            Trilateration::Point(p) => {
+                sums.sum_m += p;
+                sums.sum_sq_m2 += (p - centre_m).norm_squared();
+                sums.used += 1;
+            }
+            Trilateration::Inconsistent { .. } => sums.rejected += 1,
+        }
+    }
+    sums
+}
+
+/// One MU: the corner `corner` for both arrays.
+pub fn measure_corner(
+    geometry: &Geometry,
+    corner: usize,
+    wrist: &Ranges,
+    tool: &Ranges,
+    tolerance_m: f64,
+) -> CornerMeasurement {
+    let triples = &geometry.triples[corner];
+    CornerMeasurement {
+        wrist: corner_sums(triples, geometry.centroid_m, wrist, tolerance_m),
+        tool: corner_sums(triples, geometry.centroid_m, tool, tolerance_m),
+    }
+}
+
+/// All eight MUs.
+pub fn measure(geometry: &Geometry, wrist: &Ranges, tool: &Ranges, tolerance_m: f64) -> [CornerMeasurement; RECEIVERS] {
+    std::array::from_fn(|corner| measure_corner(geometry, corner, wrist, tool, tolerance_m))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rig::Rig;
+
+    fn exact_ranges(g: &Geometry, p: Vector3<f64>) -> Ranges {
+        Ranges(g.positions_m.map(|r| Some((p - r).norm())))
+    }
+
+    #[test]
+    fn noise_free_ranges_give_every_triple_exact() {
+        let g = Rig::default().geometry;
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..2000 {
+            let p = Vector3::new(0.05 + 1.9 * next(), 0.05 + 1.9 * next(), 0.05 + 1.9 * next());
+            let ranges = exact_ranges(&g, p);
+            for t in g.all_triples() {
+                let r = t.receivers.map(|k| ranges.0[k].unwrap());
+                match trilaterate(t, r, 0.0) {
+                    Trilateration::Point(q) => assert!((q - p).norm() < 1e-9, "{p} → {q}"),
+                    other => panic!("{other:?} for {p}"),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_non_right_angled_triple_is_exact_too() {
+        // Measured positions off the perfect box: the general closed form must still be exact.
+        let text = "[receivers]\npositions_m = [[0.03,0,0],[2.05,0.02,0],[2,1.97,0.04],[0,2,0],[0,0.02,2.01],[2,0,2],[2,2,2.06],[0,2,1.98]]\n";
+        let g = Rig::from_toml_str(text, "t").unwrap().geometry;
+        let p = Vector3::new(0.7, 1.2, 0.9);
+        let ranges = exact_ranges(&g, p);
+        for t in g.all_triples() {
+            let r = t.receivers.map(|k| ranges.0[k].unwrap());
+            let Trilateration::Point(q) = trilaterate(t, r, 0.0) else {
+                panic!()
+            };
+            assert!((q - p).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn blocked_receivers_drop_their_triples() {
+        let g = Rig::default().geometry;
+        let p = Vector3::new(0.8, 1.1, 0.6);
+        let used = |blocked: &[usize]| {
+            let mut r = exact_ranges(&g, p);
+            for &k in blocked {
+                r.0[k] = None;
+            }
+            measure(&g, &r, &r, 0.005)
+                .iter()
+                .map(|c| u32::from(c.wrist.used))
+                .sum::<u32>()
+        };
+        assert_eq!(used(&[]), 24);
+        assert_eq!(used(&[0]), 15);
+        // Two receivers on one edge: 9 + 9 lost, less the 4 triples that hold both
+        // (two at each end of the edge): 14 lost, 10 left.
+        assert_eq!(used(&[0, 1]), 10);
+        // Figure 19: receivers 3, 6 and 7 shadowed by the arm.
+        let left = used(&[2, 5, 6]);
+        let by_count = g
+            .all_triples()
+            .filter(|t| t.receivers.iter().all(|k| ![2, 5, 6].contains(k)))
+            .count() as u32;
+        assert_eq!(left, by_count);
+        assert_eq!(used(&[0, 1, 2, 3, 4, 5, 6, 7]), 0);
+    }
+
+    #[test]
+    fn disagreeing_ranges_are_rejected_and_small_disagreement_clamped() {
+        let g = Rig::default().geometry;
+        let t = &g.triples[0][0];
+        // A point on the triple's plane (z = 0): radicand 0.
+        let p = Vector3::new(0.6, 0.7, 0.0);
+        let r = t.receivers.map(|k| (p - g.positions_m[k]).norm());
+        let shrink = |by: f64| [r[0] - by, r[1], r[2]];
+        assert!(matches!(trilaterate(t, shrink(0.001), 0.005), Trilateration::Point(q) if (q - p).norm() < 0.01));
+        assert!(matches!(
+            trilaterate(t, shrink(0.05), 0.005),
+            Trilateration::Inconsistent { .. }
+        ));
+    }
+}

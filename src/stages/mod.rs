@@ -1,0 +1,88 @@
+//! The paper's five processing units (§9.2), one module each, passing plain data:
+//!
+//! | stage | module | in → out |
+//! |---|---|---|
+//! | MU  | [`measure`]  | [`Ranges`](crate::sensor::Ranges) of both arrays → [`CornerMeasurement`](measure::CornerMeasurement) ×8 |
+//! | AU  | [`average`]  | corner sums → [`Averaged`](average::Averaged): Q and P1 in the base frame |
+//! | IJU | [`arm`]      | Q → [`ArmSolutions`](arm::ArmSolutions): θ1–θ3, four configurations |
+//! | RU  | [`rotation`] | Q, P1, θ1–θ3 → [`Orientation`](rotation::Orientation): R_T6 |
+//! | FJU | [`wrist`]    | θ1–θ3, R_T6 → [`WristSolution`](wrist::WristSolution) ×2: θ4–θ6 |
+//!
+//! [`solve`] runs them for one sample; it is pure, so samples may run in parallel. The
+//! one sequential step, choosing among the candidates, is [`crate::select`].
+
+pub mod arm;
+pub mod average;
+pub mod measure;
+pub mod rotation;
+pub mod wrist;
+
+use crate::rig::{RECEIVERS, Rig};
+use crate::sensor::{self, Counts, Ranges};
+
+/// One row of a count log, in SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Sample time, seconds (the row index when the log has no time column).
+    pub time_s: f64,
+    /// Air temperature, °C.
+    pub temp_c: f64,
+    pub wrist: Counts,
+    pub tool: Counts,
+    /// θ6 from an encoder, radians, when the log has it.
+    pub theta6_rad: Option<f64>,
+}
+
+/// Everything the five stages compute for one sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solved {
+    pub wrist_ranges: Ranges,
+    pub tool_ranges: Ranges,
+    /// MU outputs.
+    pub corners: [measure::CornerMeasurement; RECEIVERS],
+    /// AU output.
+    pub averaged: average::Averaged,
+    /// IJU output; `None` without a wrist fix.
+    pub arm: Option<Result<arm::ArmSolutions, arm::Unreachable>>,
+    /// RU output per arm configuration; `None` without a tool fix (or P1 on Q).
+    pub orientations: [Option<rotation::Orientation>; 4],
+    /// FJU output per arm configuration.
+    pub wrists: [Option<[wrist::WristSolution; 2]>; 4],
+}
+
+/// MU → AU → IJU → RU → FJU for one sample.
+pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
+    let wrist_ranges = sensor::ranges(&rig.sensor, sample.temp_c, &sample.wrist);
+    let tool_ranges = sensor::ranges(&rig.sensor, sample.temp_c, &sample.tool);
+    let corners = measure::measure(
+        &rig.geometry,
+        &wrist_ranges,
+        &tool_ranges,
+        rig.thresholds.range_tolerance_m,
+    );
+    let averaged = average::average(&rig.geometry, &rig.base_origin_m, &corners);
+    let arm = averaged
+        .wrist
+        .fix
+        .map(|q| arm::solve_arm(&rig.robot, &rig.thresholds, &q.base_m));
+    let mut orientations = [None; 4];
+    let mut wrists = [None; 4];
+    if let (Some(Ok(arms)), Some(q), Some(p1)) = (&arm, averaged.wrist.fix, averaged.tool.fix) {
+        for (k, a) in arms.candidates.iter().enumerate() {
+            orientations[k] = rotation::orient(a, rig.tool_length_m, &q.base_m, &p1.base_m);
+            wrists[k] = orientations[k].map(|o| wrist::solve_wrist(a, &o.rotation));
+        }
+    }
+    Solved {
+        wrist_ranges,
+        tool_ranges,
+        corners,
+        averaged,
+        arm,
+        orientations,
+        wrists,
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,176 @@
+//! Round trips of the inverse formulas through forward kinematics (ERRATA: verify, do not
+//! trust). Tolerances: 1e-9 m and 1e-9 rad, far above f64 round-off for arm-sized numbers
+//! and far below anything count rounding could produce.
+
+use nalgebra::{Matrix3, Vector3};
+use proptest::prelude::*;
+
+use super::arm::{solve_arm, wrap_pi};
+use super::rotation::orient;
+use super::wrist::solve_wrist;
+use crate::kinematics::{Configuration, Joints, Wrist, configuration_of, forward, k2_of, k6_of};
+use crate::rig::Rig;
+
+const TOL: f64 = 1e-9;
+
+fn joints_strategy() -> impl Strategy<Value = Joints> {
+    let r = Rig::default();
+    let l = r.robot.limits_rad;
+    (
+        l[0][0]..l[0][1],
+        l[1][0]..l[1][1],
+        l[2][0]..l[2][1],
+        l[3][0]..l[3][1],
+        l[4][0]..l[4][1],
+        l[5][0]..l[5][1],
+    )
+        .prop_map(|(a, b, c, d, e, f)| [a, b, c, d, e, f])
+}
+
+fn away_from_singularities(th: &Joints) -> bool {
+    let r = Rig::default().robot;
+    k2_of(&r, th).abs() > 0.01 && k6_of(&r, th).abs() > 0.01 && th[4].sin().abs() > 0.05
+}
+
+fn same_angle(a: f64, b: f64) -> bool {
+    wrap_pi(a - b).abs() < TOL
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 4000, ..ProptestConfig::default() })]
+
+    /// All four IJU candidates reach Q; one of them is the input, with the input's labels.
+    #[test]
+    fn iju_candidates_reach_the_wrist_centre(th in joints_strategy()) {
+        prop_assume!(away_from_singularities(&th));
+        let rig = Rig::default();
+        let pose = forward(&rig.robot, rig.tool_length_m, &th);
+        let arms = solve_arm(&rig.robot, &rig.thresholds, &pose.wrist_m).expect("reachable");
+        let mut found = 0;
+        for a in &arms.candidates {
+            let [t1, t2, t3] = a.theta_rad;
+            let back = forward(&rig.robot, rig.tool_length_m, &[t1, t2, t3, 0.0, 0.0, 0.0]).wrist_m;
+            prop_assert!((back - pose.wrist_m).norm() < TOL, "{a:?}");
+            // The labels mean what ERRATA §2 says of the joints.
+            let c = configuration_of(&rig.robot, &[t1, t2, t3, 0.0, -0.5, 0.0]);
+            prop_assert_eq!((c.shoulder, c.elbow), (a.shoulder, a.elbow));
+            if same_angle(t1, th[0]) && same_angle(t2, th[1]) && same_angle(t3, th[2]) {
+                found += 1;
+                let truth = configuration_of(&rig.robot, &th);
+                prop_assert_eq!((truth.shoulder, truth.elbow), (a.shoulder, a.elbow));
+            }
+        }
+        prop_assert_eq!(found, 1);
+    }
+
+    /// With the true R_T6, all eight candidates reproduce the whole pose (eqns 59–74), and
+    /// the candidate with the input's labels is the input.
+    #[test]
+    fn eight_candidates_reproduce_the_full_pose(th in joints_strategy()) {
+        prop_assume!(away_from_singularities(&th));
+        let rig = Rig::default();
+        let pose = forward(&rig.robot, rig.tool_length_m, &th);
+        let arms = solve_arm(&rig.robot, &rig.thresholds, &pose.wrist_m).unwrap();
+        let truth = configuration_of(&rig.robot, &th);
+        let mut found = 0;
+        for a in &arms.candidates {
+            for w in solve_wrist(a, &pose.rotation) {
+                let [t1, t2, t3] = a.theta_rad;
+                let [t4, t5, t6] = w.theta_rad;
+                let cand = [t1, t2, t3, t4, t5, t6];
+                let back = forward(&rig.robot, rig.tool_length_m, &cand);
+                prop_assert!((back.rotation - pose.rotation).norm() < TOL);
+                prop_assert!((back.tool_m - pose.tool_m).norm() < TOL);
+                let label = configuration_of(&rig.robot, &cand);
+                prop_assert_eq!(label, Configuration { shoulder: a.shoulder, elbow: a.elbow, wrist: w.wrist });
+                // Eqn 59 ⇔ S5 < 0: noflip; eqn 63 ⇔ S5 > 0: flip.
+                prop_assert_eq!(w.wrist == Wrist::NoFlip, w.s5 < 0.0);
+                if label == truth {
+                    found += 1;
+                    for k in 0..6 {
+                        prop_assert!(same_angle(cand[k], th[k]), "joint {}: {} vs {}", k + 1, cand[k], th[k]);
+                    }
+                }
+            }
+        }
+        prop_assert_eq!(found, 1);
+    }
+
+    /// The RU (section 7, corrected) from Q and P1 alone: every candidate puts the tool point
+    /// on P1; θ4 and θ5 are the input's for the input's labels; θ6 = −θ4 (ERRATA §4).
+    #[test]
+    fn ru_recovers_the_approach_vector_and_theta6_is_minus_theta4(th in joints_strategy()) {
+        prop_assume!(away_from_singularities(&th));
+        let rig = Rig::default();
+        let pose = forward(&rig.robot, rig.tool_length_m, &th);
+        let arms = solve_arm(&rig.robot, &rig.thresholds, &pose.wrist_m).unwrap();
+        let truth = configuration_of(&rig.robot, &th);
+        for a in &arms.candidates {
+            let o = orient(a, rig.tool_length_m, &pose.wrist_m, &pose.tool_m).unwrap();
+            prop_assert!((o.tool_offset_m - rig.tool_length_m).abs() < TOL);
+            for w in solve_wrist(a, &o.rotation) {
+                let [t1, t2, t3] = a.theta_rad;
+                let [t4, t5, t6] = w.theta_rad;
+                prop_assert!(same_angle(t6, -t4));
+                let back = forward(&rig.robot, rig.tool_length_m, &[t1, t2, t3, t4, t5, t6]);
+                prop_assert!((back.tool_m - pose.tool_m).norm() < TOL);
+                prop_assert!((back.rotation - o.rotation).norm() < TOL);
+                prop_assert!((o.gamma_rad - t5.abs()).abs() < 1e-7);
+                if (a.shoulder, a.elbow, w.wrist) == (truth.shoulder, truth.elbow, truth.wrist) {
+                    prop_assert!(same_angle(t4, th[3]) && same_angle(t5, th[4]));
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_paper_figure_18_joints_come_back_from_its_wrist_point() {
+    // Figure 18: the selected wrist point (−420, −180, −277) mm, joints (−176.16, −86.60,
+    // 14.80)°. The point is printed to 1 mm, so the joints agree to about 0.2°.
+    let rig = Rig::default();
+    let arms = solve_arm(&rig.robot, &rig.thresholds, &Vector3::new(-0.420, -0.180, -0.277)).unwrap();
+    let want = [-176.16f64, -86.60, 14.80];
+    let hit = arms.candidates.iter().find(|a| {
+        a.theta_rad
+            .iter()
+            .zip(want)
+            .all(|(t, w)| (t.to_degrees() - w).abs() < 0.2)
+    });
+    let hit = hit.expect("one candidate is the paper's");
+    assert_eq!((hit.shoulder.as_str(), hit.elbow.as_str()), ("right", "below"));
+}
+
+#[test]
+fn out_of_reach_points_are_refused_not_faked() {
+    let rig = Rig::default();
+    for q in [
+        Vector3::new(1.0, 0.0, 0.0),
+        Vector3::new(0.0, 0.0, 0.95),
+        Vector3::new(0.05, 0.05, 0.2),
+    ] {
+        assert!(solve_arm(&rig.robot, &rig.thresholds, &q).is_err(), "{q}");
+    }
+}
+
+#[test]
+fn ru_handles_the_frozen_and_the_opposite_tool_point() {
+    let rig = Rig::default();
+    let th = [0.3, 0.4, -0.5, 0.0, 0.0, 0.0];
+    let pose = forward(&rig.robot, rig.tool_length_m, &th);
+    let arms = solve_arm(&rig.robot, &rig.thresholds, &pose.wrist_m).unwrap();
+    let a = arms
+        .candidates
+        .iter()
+        .find(|a| same_angle(a.theta_rad[0], 0.3) && same_angle(a.theta_rad[1], 0.4))
+        .unwrap();
+    let o = orient(a, rig.tool_length_m, &pose.wrist_m, &pose.tool_m).unwrap();
+    assert!(o.gamma_rad.abs() < 1e-9);
+    let opposite = pose.wrist_m - (pose.tool_m - pose.wrist_m);
+    let o = orient(a, rig.tool_length_m, &pose.wrist_m, &opposite).unwrap();
+    assert!((o.gamma_rad - std::f64::consts::PI).abs() < 1e-9);
+    let a_col: Vector3<f64> = o.rotation.column(2).into();
+    assert!((a_col - (opposite - pose.wrist_m) / rig.tool_length_m).norm() < 1e-9);
+    assert!(orient(a, rig.tool_length_m, &pose.wrist_m, &pose.wrist_m).is_none());
+    let _: Matrix3<f64> = o.rotation;
+}

@@ -1,0 +1,90 @@
+//! Stage 5, the Final Joint calculations Unit (FJU, paper §6.3.2 and §9.2): θ4–θ6 from
+//! θ1–θ3 and the s and a columns of R_T6 (eqns 59–74), both wrist configurations.
+
+use nalgebra::Matrix3;
+
+use crate::kinematics::Wrist;
+use crate::stages::arm::{ArmSolution, wrap_pi};
+
+/// θ4–θ6 of one wrist configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WristSolution {
+    pub wrist: Wrist,
+    /// θ4, θ5, θ6, radians, each in (−π, π].
+    pub theta_rad: [f64; 3],
+    /// S5 = k10 (eqn 65).
+    pub s5: f64,
+}
+
+/// The approach and slide vectors expressed as the eqns 60–62 and 70–73 combinations.
+struct Frame3 {
+    k7: f64,
+    k9: f64,
+    k11: f64,
+    k15: f64,
+    k16: f64,
+    k17: f64,
+}
+
+fn frame3(arm: &ArmSolution, r: &Matrix3<f64>) -> Frame3 {
+    let [t1, t2, t3] = arm.theta_rad;
+    let (s1, c1) = t1.sin_cos();
+    let (s23, c23) = (t2 + t3).sin_cos();
+    let (sx, sy, sz) = (r[(0, 1)], r[(1, 1)], r[(2, 1)]);
+    let (ax, ay, az) = (r[(0, 2)], r[(1, 2)], r[(2, 2)]);
+    let k7 = c1 * ay - s1 * ax; // eqn 60
+    let k8 = c1 * ax + s1 * ay; // eqn 61
+    let k9 = c23 * k8 + s23 * az; // eqn 62
+    let k11 = -s23 * k8 + c23 * az; // eqn 66
+    let k14 = c1 * sx + s1 * sy; // eqn 70
+    let k15 = s1 * sx - c1 * sy; // eqn 71
+    let k16 = -s23 * k14 + c23 * sz; // eqn 72
+    let k17 = c23 * k14 + s23 * sz; // eqn 73
+    Frame3 {
+        k7,
+        k9,
+        k11,
+        k15,
+        k16,
+        k17,
+    }
+}
+
+fn with_theta4(f: &Frame3, theta4: f64, wrist: Wrist) -> WristSolution {
+    let (s4, c4) = theta4.sin_cos();
+    let k10 = -c4 * f.k9 - s4 * f.k7; // eqn 65
+    let theta5 = k10.atan2(f.k11); // eqn 64
+    let k18 = c4 * f.k17 - s4 * f.k15; // eqn 74
+    let k12 = -f.k11 * k18 - k10 * f.k16; // eqn 68
+    let k13 = -s4 * f.k17 - c4 * f.k15; // eqn 69
+    let theta6 = k12.atan2(k13); // eqn 67
+    WristSolution {
+        wrist,
+        theta_rad: [wrap_pi(theta4), wrap_pi(theta5), wrap_pi(theta6)],
+        s5: k10,
+    }
+}
+
+/// The FJU: `[noflip, flip]` for one arm configuration and the RU's rotation.
+/// Noflip is eqn 59 (S5 ≤ 0), flip eqn 63 (S5 ≥ 0): (θ4 + 180°, −θ5, θ6 + 180°).
+pub fn solve_wrist(arm: &ArmSolution, rotation: &Matrix3<f64>) -> [WristSolution; 2] {
+    let f = frame3(arm, rotation);
+    [
+        with_theta4(&f, f.k7.atan2(f.k9), Wrist::NoFlip),   // eqn 59
+        with_theta4(&f, (-f.k7).atan2(-f.k9), Wrist::Flip), // eqn 63
+    ]
+}
+
+/// The FJU with θ4 held (inside the wrist threshold, DESIGN §3): θ5 and θ6 from eqns
+/// 64–74 with the given θ4, and its flip (θ4 + 180°). Labels follow the sign of S5; at
+/// S5 = 0 the held value is labelled noflip.
+pub fn solve_wrist_held(arm: &ArmSolution, rotation: &Matrix3<f64>, theta4_rad: f64) -> [WristSolution; 2] {
+    let f = frame3(arm, rotation);
+    [theta4_rad, theta4_rad + std::f64::consts::PI].map(|t4| {
+        let mut w = with_theta4(&f, t4, Wrist::NoFlip);
+        if w.s5 > 0.0 || (w.s5 == 0.0 && t4 != theta4_rad) {
+            w.wrist = Wrist::Flip;
+        }
+        w
+    })
+}
