@@ -1,3 +1,302 @@
-pub fn main() -> std::process::ExitCode {
-    std::process::ExitCode::SUCCESS
+//! The command line (clap derive; doc comments are the help text).
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::kinematics::Configuration;
+use crate::trajectory::{AngleUnit, LengthUnit};
+
+/// Ultrasonic location measurement for a PUMA 560: count logs in, Cartesian and joint
+/// trajectories out.
+///
+/// The pipeline is that of Zalzala & Morris: per-corner trilateration (MU), global average
+/// (AU), joints 1-3 (IJU), orientation from the wrist and tool points (RU), joints 4-6
+/// (FJU), then configuration tracking across samples.
+///
+/// Exit codes: 0 success, 1 input or runtime error (or `diff` found differences),
+/// 2 usage error.
+#[derive(Debug, Parser)]
+#[command(name = "ulmd", version, propagate_version = true, max_term_width = 100)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Count logs → Cartesian and joint trajectories (the main job).
+    ///
+    /// Reads each LOG (or stdin for `-` or none) and writes one CSV row per sample, in
+    /// order, to stdout (or -o). Rows that cannot be solved keep their place with empty
+    /// numeric fields and status no_fix.
+    ///
+    /// Examples:
+    ///   ulmd run fixtures/sweep.csv
+    ///   ulmd run --rig lab.toml log.csv -o traj.csv
+    ///   cat log.csv | ulmd run --joints joints.csv --cartesian cart.csv
+    ///   ulmd run log.csv --start left,below,noflip --units mm
+    #[command(verbatim_doc_comment)]
+    Run(RunArgs),
+    /// A joint trajectory → the count log a rig would record (the forward model).
+    ///
+    /// Examples:
+    ///   ulmd simulate --demo sweep --seed 1 > log.csv
+    ///   ulmd simulate --demo sweep --noise-counts 1.5 --block 3,6,7@1.0-2.0 --truth truth.csv -o log.csv
+    ///   ulmd simulate --joints-csv plan.csv --rate-hz 50
+    #[command(verbatim_doc_comment)]
+    Simulate(SimulateArgs),
+    /// One sample from the command line, laid out like the paper's Figure 18.
+    ///
+    /// Example:
+    ///   ulmd sample --wrist 4012,4410,...,5120 --tool 3990,...,5101 --temp-c 21.5
+    #[command(verbatim_doc_comment)]
+    Sample(SampleArgs),
+    /// Forward kinematics: six joints (degrees) → wrist point, tool point, rotation, Euler angles.
+    ///
+    /// Example:
+    ///   ulmd fk 10,-30,20,0,45,0
+    #[command(verbatim_doc_comment)]
+    Fk(FkArgs),
+    /// Inverse kinematics: wrist and tool points (base frame, metres) → all eight candidates.
+    ///
+    /// Example:
+    ///   ulmd ik --wrist 0.2,0.3,0.4 --tool 0.25,0.3,0.48
+    #[command(verbatim_doc_comment)]
+    Ik(IkArgs),
+    /// Compares two trajectory CSVs within tolerances; exit 0 if they agree, 1 if not.
+    ///
+    /// Numbers are compared within --tol-m (lengths; --tol-mm for _mm columns) and
+    /// --tol-deg (angles modulo 360; radians columns converted), labels, statuses and flags
+    /// exactly. An empty field equals only an empty field.
+    ///
+    /// Example (CI regression):
+    ///   ulmd run log.csv | ulmd diff - expected.csv
+    #[command(verbatim_doc_comment)]
+    Diff(DiffArgs),
+    /// Prints the built-in rig file (every key a rig file may set, with its default).
+    Rig,
+}
+
+/// The rig file option, shared by the commands that use a rig.
+#[derive(Debug, Clone, Args)]
+pub struct RigArgs {
+    /// Rig file (TOML); keys it leaves out come from the built-in rig (`ulmd rig`).
+    #[arg(long, value_name = "FILE")]
+    pub rig: Option<PathBuf>,
+}
+
+/// Output unit options.
+#[derive(Debug, Clone, Args)]
+pub struct UnitArgs {
+    /// Length unit of the output.
+    #[arg(long, value_enum, default_value_t = LengthUnit::M)]
+    pub units: LengthUnit,
+    /// Angle unit of the output.
+    #[arg(long, value_enum, default_value_t = AngleUnit::Deg)]
+    pub angles: AngleUnit,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Count logs (CSV); `-` or none reads stdin. Each log is tracked from the start
+    /// configuration; their rows are written one after another under one header.
+    #[arg(value_name = "LOG")]
+    pub logs: Vec<String>,
+    /// Write the combined table here instead of stdout (`-` for stdout).
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Also write the Cartesian trajectory (Q, P1, orientation) here. Without -o the
+    /// combined table is then not written to stdout.
+    #[arg(long, value_name = "FILE")]
+    pub cartesian: Option<PathBuf>,
+    /// Also write the joint trajectory (θ1…θ6 and labels) here. Without -o the combined
+    /// table is then not written to stdout.
+    #[arg(long, value_name = "FILE")]
+    pub joints: Option<PathBuf>,
+    #[command(flatten)]
+    pub rig: RigArgs,
+    /// Configuration of the first solved sample: shoulder,elbow,wrist.
+    #[arg(
+        long,
+        value_name = "S,E,W",
+        default_value = "right,above,noflip",
+        conflicts_with = "start_joints"
+    )]
+    pub start: Configuration,
+    /// Joints the arm starts near, degrees: the first sample takes the nearest candidate.
+    #[arg(long, value_name = "T1,..,T6", allow_hyphen_values = true, value_parser = parse_six_deg)]
+    pub start_joints: Option<[f64; 6]>,
+    #[command(flatten)]
+    pub units: UnitArgs,
+    /// The logs have no header: columns are time_s, temp_c, wrist1..8, tool1..8 [, theta6_deg].
+    #[arg(long)]
+    pub no_header: bool,
+    /// Worker threads; 1 runs the sequential reference path. Default: all cores.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Samples in flight per block (memory stays bounded by it).
+    #[arg(long, value_name = "N", default_value_t = crate::pipeline::DEFAULT_BLOCK, value_parser = parse_block)]
+    pub block_size: usize,
+}
+
+/// Built-in demo trajectories of `simulate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Demo {
+    /// A smooth sweep of all six joints through the workspace.
+    Sweep,
+    /// The wrist crossing θ5 = 0 (θ5 from -20° to +20° with θ4 still).
+    WristCrossing,
+    /// The wrist centre driven radially out of the arm's reach and back.
+    Reach,
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// A built-in trajectory (default: sweep).
+    #[arg(long, value_enum, conflicts_with = "joints_csv")]
+    pub demo: Option<Demo>,
+    /// A joint trajectory CSV: time_s, theta1_deg … theta6_deg; one sample per row.
+    #[arg(long, value_name = "FILE")]
+    pub joints_csv: Option<PathBuf>,
+    /// Sample rate, Hz, of the demos; with --joints-csv, --resample uses it too.
+    #[arg(long, value_name = "HZ", default_value_t = 20.0)]
+    pub rate_hz: f64,
+    /// Resample a --joints-csv at --rate-hz (linear interpolation) instead of one sample per row.
+    #[arg(long, requires = "joints_csv")]
+    pub resample: bool,
+    /// Duration, seconds (demos; a joints CSV runs its own length).
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    pub duration_s: f64,
+    /// Air temperature at the start, °C (default: the rig's).
+    #[arg(long, value_name = "C", allow_hyphen_values = true)]
+    pub temp_c: Option<f64>,
+    /// Temperature drift, °C per second.
+    #[arg(long, value_name = "C_PER_S", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub temp_drift_c_per_s: f64,
+    /// Gaussian noise on every count, standard deviation in counts (0: exact rounding only).
+    #[arg(long, value_name = "SIGMA", default_value_t = 0.0)]
+    pub noise_counts: f64,
+    /// Receivers blocked over a time window: R1,R2,…@T0-T1 (seconds; repeatable), e.g.
+    /// 3,6,7@1.0-2.5 for the arm shadowing receivers 3, 6 and 7 (Figure 19). Both arrays.
+    #[arg(long = "block", value_name = "RCVRS@T0-T1")]
+    pub blocks: Vec<String>,
+    /// Write the encoder column theta6_deg into the log.
+    #[arg(long)]
+    pub theta6_column: bool,
+    /// Seed of the noise generator: the same arguments give the same bytes.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Write the log here instead of stdout.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Write the true trajectory (wrist and tool points, joints, labels) here.
+    #[arg(long, value_name = "FILE")]
+    pub truth: Option<PathBuf>,
+    #[command(flatten)]
+    pub rig: RigArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct SampleArgs {
+    /// The wrist array's eight counts, receivers 1..8 (0 for no echo).
+    #[arg(long, value_name = "N1,..,N8", value_parser = parse_counts)]
+    pub wrist: [u32; 8],
+    /// The tool array's eight counts, receivers 1..8 (0 for no echo).
+    #[arg(long, value_name = "N1,..,N8", value_parser = parse_counts)]
+    pub tool: [u32; 8],
+    /// Air temperature, °C (default: the rig's).
+    #[arg(long, value_name = "C", allow_hyphen_values = true)]
+    pub temp_c: Option<f64>,
+    /// θ6 from an encoder, degrees.
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub theta6_deg: Option<f64>,
+    /// Configuration to select: shoulder,elbow,wrist.
+    #[arg(long, value_name = "S,E,W", default_value = "right,above,noflip")]
+    pub start: Configuration,
+    #[command(flatten)]
+    pub rig: RigArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct FkArgs {
+    /// θ1,…,θ6 in degrees.
+    #[arg(value_name = "T1,..,T6", allow_hyphen_values = true, value_parser = parse_six_deg)]
+    pub joints: [f64; 6],
+    #[command(flatten)]
+    pub rig: RigArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct IkArgs {
+    /// Wrist centre Q, base frame, metres.
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true, value_parser = parse_point)]
+    pub wrist: [f64; 3],
+    /// Tool point P1, base frame, metres.
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true, value_parser = parse_point)]
+    pub tool: [f64; 3],
+    #[command(flatten)]
+    pub rig: RigArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct DiffArgs {
+    /// The trajectory under test (`-` for stdin).
+    pub a: String,
+    /// The expected trajectory.
+    pub b: String,
+    /// Tolerance on lengths in metres (_m columns).
+    #[arg(long, value_name = "M", default_value_t = 1e-4)]
+    pub tol_m: f64,
+    /// Tolerance on angles in degrees, compared modulo 360 (_deg and _rad columns).
+    #[arg(long, value_name = "DEG", default_value_t = 0.01)]
+    pub tol_deg: f64,
+    /// Tolerance on other numbers (time_s, triple counts).
+    #[arg(long, value_name = "X", default_value_t = 1e-9)]
+    pub tol_other: f64,
+    /// How many differing rows to report.
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    pub show: usize,
+}
+
+fn parse_list<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("{x:?} is not a finite number"))
+        })
+        .collect::<Result<_, _>>()?;
+    v.try_into()
+        .map_err(|v: Vec<f64>| format!("expected {N} comma-separated {what}, found {}", v.len()))
+}
+
+fn parse_six_deg(s: &str) -> Result<[f64; 6], String> {
+    parse_list::<6>(s, "angles in degrees")
+}
+
+fn parse_point(s: &str) -> Result<[f64; 3], String> {
+    parse_list::<3>(s, "coordinates in metres")
+}
+
+fn parse_counts(s: &str) -> Result<[u32; 8], String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|x| {
+            crate::log::parse_count(x.trim().as_bytes())
+                .ok_or_else(|| format!("{x:?} is not a non-negative integer count"))
+        })
+        .collect::<Result<_, _>>()?;
+    v.try_into()
+        .map_err(|v: Vec<u32>| format!("expected 8 comma-separated counts, found {}", v.len()))
+}
+
+fn parse_block(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if (1..=1 << 20).contains(&n) => Ok(n),
+        _ => Err(format!("expected a block size from 1 to {}, found {s:?}", 1 << 20)),
+    }
 }

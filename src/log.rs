@@ -1,1 +1,383 @@
+//! Reading count logs (DESIGN §2): CSV with a header, columns matched by name in any
+//! order (the rig's `[log]` table renames them), unknown columns ignored; or `--no-header`,
+//! positional. Records are reused and fields parsed from bytes; every error names the
+//! file, line and column and what was expected.
 
+use std::fs::File;
+use std::io::{self, BufReader, Read};
+use std::path::Path;
+
+use crate::error::InputError;
+use crate::rig::{RECEIVERS, Rig};
+use crate::sensor::{Counts, TEMPERATURE_RANGE_C};
+use crate::stages::Sample;
+
+/// Where each field of a sample is in a record.
+#[derive(Debug, Clone)]
+struct Columns {
+    wrist: [usize; RECEIVERS],
+    tool: [usize; RECEIVERS],
+    time_s: Option<usize>,
+    temp_c: Option<usize>,
+    theta6_deg: Option<usize>,
+    /// Column names, for messages.
+    names: Vec<String>,
+    /// Fields a record must have (the header's width; the positional minimum without one).
+    width: usize,
+    /// Whether records may be longer than `width` (positional logs may carry θ6).
+    exact: bool,
+}
+
+/// A count log being read, one block of samples at a time.
+pub struct LogReader<R: Read> {
+    file: String,
+    rdr: csv::Reader<R>,
+    record: csv::ByteRecord,
+    columns: Columns,
+    /// Index of the next data row (0-based), the time when the log has none.
+    row: u64,
+    default_temp_c: f64,
+    /// A record read ahead (the first data row of a header-less log).
+    pending: bool,
+}
+
+impl<R: Read> std::fmt::Debug for LogReader<R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LogReader")
+            .field("file", &self.file)
+            .field("row", &self.row)
+            .finish()
+    }
+}
+
+/// The columns of a header-less log, in order (DESIGN §2's table).
+pub fn positional_names() -> Vec<String> {
+    let mut v = vec!["time_s".to_string(), "temp_c".to_string()];
+    v.extend((1..=RECEIVERS).map(|k| format!("wrist{k}")));
+    v.extend((1..=RECEIVERS).map(|k| format!("tool{k}")));
+    v.push("theta6_deg".to_string());
+    v
+}
+
+/// Opens a log file, or stdin for `-`.
+pub fn open(path: &str, rig: &Rig, no_header: bool) -> Result<LogReader<Box<dyn Read + Send>>, InputError> {
+    let (name, reader): (String, Box<dyn Read + Send>) = if path == "-" {
+        ("<stdin>".to_string(), Box::new(io::stdin()))
+    } else {
+        let f = File::open(Path::new(path)).map_err(|source| InputError::Io {
+            file: path.to_string(),
+            source,
+        })?;
+        (path.to_string(), Box::new(BufReader::with_capacity(1 << 16, f)))
+    };
+    LogReader::new(reader, name, rig, no_header)
+}
+
+impl<R: Read> LogReader<R> {
+    /// Reads the header (unless `no_header`) and maps the columns.
+    pub fn new(reader: R, file: String, rig: &Rig, no_header: bool) -> Result<LogReader<R>, InputError> {
+        let mut rdr = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .delimiter(rig.log.delimiter)
+            .trim(csv::Trim::All)
+            .buffer_capacity(1 << 16)
+            .from_reader(reader);
+        let mut record = csv::ByteRecord::new();
+        let got = read_record(&mut rdr, &mut record, &file)?;
+        let expected_names = || {
+            let mut v: Vec<String> = rig.log.wrist.iter().chain(rig.log.tool.iter()).cloned().collect();
+            v.push(format!(
+                "optional {}, {}, {}",
+                rig.log.time_s, rig.log.temp_c, rig.log.theta6_deg
+            ));
+            v.join(", ")
+        };
+        if !got {
+            return Err(InputError::Empty {
+                file,
+                expected: if no_header {
+                    positional_names().join(", ")
+                } else {
+                    expected_names()
+                },
+            });
+        }
+        let columns = if no_header {
+            let names = positional_names();
+            Columns {
+                time_s: Some(0),
+                temp_c: Some(1),
+                wrist: std::array::from_fn(|k| 2 + k),
+                tool: std::array::from_fn(|k| 2 + RECEIVERS + k),
+                theta6_deg: (record.len() > 2 + 2 * RECEIVERS).then_some(2 + 2 * RECEIVERS),
+                width: 2 + 2 * RECEIVERS,
+                exact: false,
+                names,
+            }
+        } else {
+            header_columns(&record, rig, &file)?
+        };
+        Ok(LogReader {
+            file,
+            rdr,
+            record,
+            columns,
+            row: 0,
+            default_temp_c: rig.sensor.temperature_c,
+            pending: no_header,
+        })
+    }
+
+    /// The file's name as errors give it.
+    pub fn file(&self) -> &str {
+        &self.file
+    }
+
+    /// Whether the log gives θ6 from an encoder.
+    pub fn has_theta6(&self) -> bool {
+        self.columns.theta6_deg.is_some()
+    }
+
+    /// Appends up to `max` samples to `out`; returns how many (0 at the end of the log).
+    pub fn read_block(&mut self, out: &mut Vec<Sample>, max: usize) -> Result<usize, InputError> {
+        let mut n = 0;
+        while n < max {
+            if self.pending {
+                self.pending = false;
+            } else if !read_record(&mut self.rdr, &mut self.record, &self.file)? {
+                break;
+            }
+            out.push(self.parse()?);
+            self.row += 1;
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    fn line(&self) -> u64 {
+        self.record.position().map_or(0, |p| p.line())
+    }
+
+    fn field_error(&self, col: usize, expected: &'static str) -> InputError {
+        InputError::Field {
+            file: self.file.clone(),
+            line: self.line(),
+            column: col + 1,
+            name: self.columns.names.get(col).cloned().unwrap_or_default(),
+            expected,
+            found: String::from_utf8_lossy(self.record.get(col).unwrap_or_default()).into_owned(),
+        }
+    }
+
+    fn parse(&self) -> Result<Sample, InputError> {
+        let c = &self.columns;
+        let len = self.record.len();
+        if len < c.width || (c.exact && len > c.width) {
+            let column = if len < c.width { len + 1 } else { c.width + 1 };
+            return Err(InputError::ShortRow {
+                file: self.file.clone(),
+                line: self.line(),
+                column,
+                name: c.names.get(column - 1).cloned().unwrap_or_else(|| "(none)".to_string()),
+                found: len,
+                expected: c.width,
+            });
+        }
+        let count = |col: usize| -> Result<u32, InputError> {
+            parse_count(&self.record[col])
+                .ok_or_else(|| self.field_error(col, "a non-negative integer count (empty or 0 for no echo)"))
+        };
+        let mut wrist = [0u32; RECEIVERS];
+        let mut tool = [0u32; RECEIVERS];
+        for k in 0..RECEIVERS {
+            wrist[k] = count(c.wrist[k])?;
+            tool[k] = count(c.tool[k])?;
+        }
+        let time_s = match c.time_s {
+            Some(col) => parse_finite(&self.record[col]).ok_or_else(|| self.field_error(col, "a time in seconds"))?,
+            None => self.row as f64,
+        };
+        let temp_c = match c.temp_c {
+            Some(col) if self.record[col].is_empty() => self.default_temp_c,
+            Some(col) => parse_finite(&self.record[col])
+                .filter(|t| TEMPERATURE_RANGE_C.contains(t))
+                .ok_or_else(|| self.field_error(col, "an air temperature in °C, from -100 to 200"))?,
+            None => self.default_temp_c,
+        };
+        let theta6_rad = match c.theta6_deg {
+            Some(col) if col < len && !self.record[col].is_empty() => Some(
+                parse_finite(&self.record[col])
+                    .ok_or_else(|| self.field_error(col, "an angle in degrees"))?
+                    .to_radians(),
+            ),
+            _ => None,
+        };
+        Ok(Sample {
+            time_s,
+            temp_c,
+            wrist: Counts(wrist),
+            tool: Counts(tool),
+            theta6_rad,
+        })
+    }
+}
+
+fn read_record<R: Read>(
+    rdr: &mut csv::Reader<R>,
+    record: &mut csv::ByteRecord,
+    file: &str,
+) -> Result<bool, InputError> {
+    rdr.read_byte_record(record).map_err(|e| {
+        let line = e.position().map_or(0, |p| p.line());
+        match e.into_kind() {
+            csv::ErrorKind::Io(source) => InputError::Io {
+                file: file.to_string(),
+                source,
+            },
+            other => InputError::Csv {
+                file: file.to_string(),
+                line,
+                message: format!("{other:?}"),
+            },
+        }
+    })
+}
+
+fn header_columns(record: &csv::ByteRecord, rig: &Rig, file: &str) -> Result<Columns, InputError> {
+    let mut names: Vec<String> = record.iter().map(|f| String::from_utf8_lossy(f).into_owned()).collect();
+    if let Some(first) = names.first_mut() {
+        // A byte-order mark from a spreadsheet export is not part of the name.
+        *first = first.trim_start_matches('\u{feff}').to_string();
+    }
+    let find = |want: &str| -> Result<Option<usize>, InputError> {
+        let mut hits = names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| n.as_str() == want)
+            .map(|(k, _)| k);
+        let first = hits.next();
+        if let (Some(a), Some(b)) = (first, hits.next()) {
+            return Err(InputError::DuplicateColumn {
+                file: file.to_string(),
+                name: want.to_string(),
+                first: a + 1,
+                second: b + 1,
+            });
+        }
+        Ok(first)
+    };
+    let mut missing = Vec::new();
+    let mut wrist = [0; RECEIVERS];
+    let mut tool = [0; RECEIVERS];
+    for (slots, names) in [(&mut wrist, &rig.log.wrist), (&mut tool, &rig.log.tool)] {
+        for (slot, name) in slots.iter_mut().zip(names) {
+            match find(name)? {
+                Some(i) => *slot = i,
+                None => missing.push(name.clone()),
+            }
+        }
+    }
+    if !missing.is_empty() {
+        return Err(InputError::MissingColumns {
+            file: file.to_string(),
+            columns: missing,
+        });
+    }
+    Ok(Columns {
+        wrist,
+        tool,
+        time_s: find(&rig.log.time_s)?,
+        temp_c: find(&rig.log.temp_c)?,
+        theta6_deg: find(&rig.log.theta6_deg)?,
+        width: names.len(),
+        exact: true,
+        names,
+    })
+}
+
+/// A count: digits (or a number with a zero fraction, as some loggers write); empty is 0,
+/// "no echo". Values beyond u32 saturate (they are ≥ max_count: no echo either).
+pub fn parse_count(field: &[u8]) -> Option<u32> {
+    if field.is_empty() {
+        return Some(0);
+    }
+    if field.iter().all(u8::is_ascii_digit) {
+        let mut v: u64 = 0;
+        for &b in field {
+            v = v.saturating_mul(10).saturating_add(u64::from(b - b'0'));
+        }
+        return Some(u32::try_from(v).unwrap_or(u32::MAX));
+    }
+    let x = parse_finite(field)?;
+    (x >= 0.0 && x.fract() == 0.0).then(|| if x > f64::from(u32::MAX) { u32::MAX } else { x as u32 })
+}
+
+/// A finite decimal number (no NaN, no infinity).
+pub fn parse_finite(field: &[u8]) -> Option<f64> {
+    let s = std::str::from_utf8(field).ok()?;
+    // Rust's parser accepts "nan", "inf" and "infinity": never data here.
+    let x: f64 = s.parse().ok()?;
+    x.is_finite().then_some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(text: &str) -> Result<Vec<Sample>, InputError> {
+        let rig = Rig::default();
+        let mut r = LogReader::new(text.as_bytes(), "t.csv".into(), &rig, false)?;
+        let mut out = Vec::new();
+        while r.read_block(&mut out, 2)? > 0 {}
+        Ok(out)
+    }
+
+    const HEADER: &str = "time_s,temp_c,wrist1,wrist2,wrist3,wrist4,wrist5,wrist6,wrist7,wrist8,tool1,tool2,tool3,tool4,tool5,tool6,tool7,tool8";
+
+    #[test]
+    fn counts_parse_and_blocked_values_are_data() {
+        assert_eq!(parse_count(b"1955"), Some(1955));
+        assert_eq!(parse_count(b""), Some(0));
+        assert_eq!(parse_count(b"1955.0"), Some(1955));
+        assert_eq!(parse_count(b"99999999999"), Some(u32::MAX));
+        for bad in [&b"-3"[..], b"1.5", b"abc", b"nan", b"1e999", b"0x10"] {
+            assert_eq!(parse_count(bad), None, "{}", String::from_utf8_lossy(bad));
+        }
+        assert_eq!(parse_finite(b"inf"), None);
+    }
+
+    #[test]
+    fn columns_in_any_order_unknown_ignored() {
+        let text = "tool1,tool2,tool3,tool4,tool5,tool6,tool7,tool8,note,wrist1,wrist2,wrist3,wrist4,wrist5,wrist6,wrist7,wrist8\n\
+                    11,12,13,14,15,16,17,18,hello,1,2,3,4,5,6,7,\n";
+        let s = read(text).unwrap();
+        assert_eq!(s[0].wrist.0, [1, 2, 3, 4, 5, 6, 7, 0]);
+        assert_eq!(s[0].tool.0[7], 18);
+        assert_eq!(s[0].time_s, 0.0);
+        assert_eq!(s[0].temp_c, 20.0);
+        assert_eq!(s[0].theta6_rad, None);
+    }
+
+    #[test]
+    fn errors_name_line_and_column() {
+        let e = read(&format!(
+            "{HEADER}\n0,20,1,2,3,4,5,6,7,8,1,2,3,4,5,6,7,8\n0.1,20,1,2,x3,4,5,6,7,8,1,2,3,4,5,6,7,8\n"
+        ))
+        .unwrap_err();
+        assert!(e.to_string().starts_with("t.csv:3:5: column \"wrist3\""), "{e}");
+        let e = read(&format!("{HEADER}\n0,20,1,2,3\n")).unwrap_err();
+        assert!(
+            e.to_string().starts_with("t.csv:2:6: row has 5 fields, expected 18"),
+            "{e}"
+        );
+        let e = read("time_s,wrist1\n").unwrap_err();
+        assert!(e.to_string().contains("missing required columns: wrist2"), "{e}");
+        let e = read("").unwrap_err();
+        assert!(e.to_string().contains("empty"), "{e}");
+        let e = read(&format!("{HEADER}\n0,nan,1,2,3,4,5,6,7,8,1,2,3,4,5,6,7,8\n")).unwrap_err();
+        assert!(e.to_string().starts_with("t.csv:2:2: column \"temp_c\""), "{e}");
+        let e = read(&format!("{HEADER},wrist1\n")).unwrap_err();
+        assert!(e.to_string().contains("appears twice"), "{e}");
+    }
+}

@@ -1,7 +1,28 @@
-//! The `ulmd` binary: parse, run, report the error chain once.
+//! The `ulmd` binary: parse the command line, run it, render an error chain once.
+//! Usage errors exit 2 (clap), input and runtime errors 1, a closed stdout 0.
 
 use std::process::ExitCode;
 
+use clap::Parser;
+use ulmd::cli::Cli;
+use ulmd::commands::{Done, dispatch};
+
 fn main() -> ExitCode {
-    ulmd::cli::main()
+    match dispatch(Cli::parse().command) {
+        Ok(Done::Success) => ExitCode::SUCCESS,
+        Ok(Done::Differ) => ExitCode::from(1),
+        // `ulmd run log | head`: the reader went away; that is not a failure.
+        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ulmd: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }

@@ -1,1 +1,369 @@
+//! Output rows (DESIGN §4): one per input sample, with the Cartesian trajectory (Q, P1,
+//! orientation), the joint trajectory, labels, triple counts, spreads, status and flags.
 
+use std::fmt;
+use std::io::Write;
+
+use nalgebra::Vector3;
+
+use crate::kinematics::{self, Elbow, Shoulder, Wrist};
+use crate::rig::Rig;
+use crate::select::Outcome;
+use crate::stages::{Sample, Solved};
+
+/// Length unit of the output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LengthUnit {
+    /// Metres, 6 decimals (`_m` columns).
+    #[default]
+    M,
+    /// Millimetres, 3 decimals (`_mm` columns).
+    Mm,
+}
+
+/// Angle unit of the output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum AngleUnit {
+    /// Degrees, 4 decimals (`_deg` columns).
+    #[default]
+    Deg,
+    /// Radians, 6 decimals (`_rad` columns).
+    Rad,
+}
+
+/// Units of an output table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Units {
+    pub length: LengthUnit,
+    pub angle: AngleUnit,
+}
+
+impl Units {
+    fn length(&self) -> (&'static str, f64, usize) {
+        match self.length {
+            LengthUnit::M => ("m", 1.0, 6),
+            LengthUnit::Mm => ("mm", 1000.0, 3),
+        }
+    }
+    fn angle(&self) -> (&'static str, f64, usize) {
+        match self.angle {
+            AngleUnit::Deg => ("deg", 180.0 / std::f64::consts::PI, 4),
+            AngleUnit::Rad => ("rad", 1.0, 6),
+        }
+    }
+}
+
+/// Which table: everything, or one of the two trajectories.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Table {
+    Combined,
+    Cartesian,
+    Joints,
+}
+
+/// `status` (DESIGN §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    Ok,
+    /// Solved, but see the flags.
+    Flagged,
+    /// No wrist fix, or out of reach.
+    NoFix,
+}
+
+impl Status {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Flagged => "flagged",
+            Status::NoFix => "no_fix",
+        }
+    }
+}
+
+/// The flags of a row, a bit each, written in this order.
+pub const FLAG_NAMES: [&str; 8] = [
+    "shoulder_singular",
+    "elbow_singular",
+    "wrist_singular",
+    "joint_limit",
+    "unreachable",
+    "tool_no_fix",
+    "inconsistent_ranges",
+    "theta6_assumed",
+];
+
+/// A set of flags.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Flags(u16);
+
+impl Flags {
+    pub const SHOULDER_SINGULAR: Flags = Flags(1 << 0);
+    pub const ELBOW_SINGULAR: Flags = Flags(1 << 1);
+    pub const WRIST_SINGULAR: Flags = Flags(1 << 2);
+    pub const JOINT_LIMIT: Flags = Flags(1 << 3);
+    pub const UNREACHABLE: Flags = Flags(1 << 4);
+    pub const TOOL_NO_FIX: Flags = Flags(1 << 5);
+    pub const INCONSISTENT_RANGES: Flags = Flags(1 << 6);
+    pub const THETA6_ASSUMED: Flags = Flags(1 << 7);
+
+    pub fn set(&mut self, flag: Flags, on: bool) {
+        if on {
+            self.0 |= flag.0;
+        }
+    }
+    pub fn contains(self, flag: Flags) -> bool {
+        self.0 & flag.0 == flag.0
+    }
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+    /// The flags that make a solved row `flagged`: all but the informational
+    /// `theta6_assumed` (without an encoder every row has it).
+    pub fn warrant_attention(self) -> bool {
+        self.0 & !Flags::THETA6_ASSUMED.0 != 0
+    }
+}
+
+impl fmt::Display for Flags {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut first = true;
+        for (k, name) in FLAG_NAMES.iter().enumerate() {
+            if self.0 & (1 << k) != 0 {
+                if !first {
+                    f.write_str(";")?;
+                }
+                f.write_str(name)?;
+                first = false;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One output row, SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Row {
+    pub time_s: f64,
+    pub wrist_m: Option<Vector3<f64>>,
+    pub tool_m: Option<Vector3<f64>>,
+    /// φ, γ, ψ of eqn 32, radians.
+    pub euler_rad: Option<[f64; 3]>,
+    pub theta_rad: [Option<f64>; 6],
+    pub shoulder: Option<Shoulder>,
+    pub elbow: Option<Elbow>,
+    pub wrist: Option<Wrist>,
+    pub wrist_triples: u8,
+    pub tool_triples: u8,
+    pub wrist_spread_m: Option<f64>,
+    pub tool_spread_m: Option<f64>,
+    pub status: Status,
+    pub flags: Flags,
+}
+
+impl Row {
+    /// Assembles the row of one sample from what the stages computed and what selection
+    /// chose. A row that cannot be solved keeps its time, triple counts, status and flags;
+    /// its other numeric fields are empty.
+    pub fn new(rig: &Rig, sample: &Sample, solved: &Solved, outcome: &Outcome) -> Row {
+        let av = &solved.averaged;
+        let mut flags = Flags::default();
+        flags.set(
+            Flags::INCONSISTENT_RANGES,
+            av.wrist.rejected > 0 || av.tool.rejected > 0,
+        );
+        flags.set(Flags::TOOL_NO_FIX, av.tool.fix.is_none());
+        let mut row = Row {
+            time_s: sample.time_s,
+            wrist_m: None,
+            tool_m: None,
+            euler_rad: None,
+            theta_rad: [None; 6],
+            shoulder: None,
+            elbow: None,
+            wrist: None,
+            wrist_triples: av.wrist.triples,
+            tool_triples: av.tool.triples,
+            wrist_spread_m: None,
+            tool_spread_m: None,
+            status: Status::NoFix,
+            flags,
+        };
+        let chosen = match outcome {
+            Outcome::NoWristFix => return row,
+            Outcome::Unreachable(_) => {
+                row.flags.set(Flags::UNREACHABLE, true);
+                return row;
+            }
+            Outcome::Solved(c) => c,
+        };
+        let (q, arms) = match (av.wrist.fix, &solved.arm) {
+            (Some(q), Some(Ok(arms))) => (q, arms),
+            _ => return row,
+        };
+        row.wrist_m = Some(q.base_m);
+        row.wrist_spread_m = Some(q.spread_m);
+        if let Some(p1) = av.tool.fix {
+            row.tool_m = Some(p1.base_m);
+            row.tool_spread_m = Some(p1.spread_m);
+            // The two fixes must be a tool length apart; otherwise some ranges are wrong.
+            let offset = (p1.base_m - q.base_m).norm();
+            row.flags.set(
+                Flags::INCONSISTENT_RANGES,
+                (offset - rig.tool_length_m).abs() > rig.thresholds.range_tolerance_m,
+            );
+        }
+        row.theta_rad = chosen.theta_rad;
+        row.shoulder = Some(chosen.shoulder);
+        row.elbow = Some(chosen.elbow);
+        row.wrist = chosen.wrist;
+        if let [Some(t1), Some(t2), Some(t3), Some(t4), Some(t5), Some(t6)] = chosen.theta_rad {
+            let pose = kinematics::forward(&rig.robot, rig.tool_length_m, &[t1, t2, t3, t4, t5, t6]);
+            row.euler_rad = Some(kinematics::euler_zxz(&pose.rotation));
+        }
+        row.flags.set(Flags::SHOULDER_SINGULAR, arms.shoulder_singular);
+        row.flags.set(Flags::ELBOW_SINGULAR, arms.elbow_singular);
+        row.flags.set(Flags::WRIST_SINGULAR, chosen.wrist_singular);
+        row.flags.set(Flags::JOINT_LIMIT, chosen.joint_limit);
+        row.flags.set(Flags::TOOL_NO_FIX, chosen.wrist.is_none());
+        row.flags.set(Flags::THETA6_ASSUMED, chosen.theta6_assumed);
+        row.status = if row.flags.warrant_attention() {
+            Status::Flagged
+        } else {
+            Status::Ok
+        };
+        row
+    }
+}
+
+/// The header line of a table (with its newline).
+pub fn header(table: Table, units: Units) -> String {
+    let (l, _, _) = units.length();
+    let (a, _, _) = units.angle();
+    let mut cols: Vec<String> = vec!["time_s".into()];
+    if table != Table::Joints {
+        for p in ["wrist", "tool"] {
+            for x in ["x", "y", "z"] {
+                cols.push(format!("{p}_{x}_{l}"));
+            }
+        }
+        for e in ["phi", "gamma", "psi"] {
+            cols.push(format!("{e}_{a}"));
+        }
+    }
+    if table != Table::Cartesian {
+        for k in 1..=6 {
+            cols.push(format!("theta{k}_{a}"));
+        }
+        cols.extend(["shoulder", "elbow", "wrist"].map(String::from));
+    }
+    if table != Table::Joints {
+        cols.extend(["wrist_triples".to_string(), "tool_triples".to_string()]);
+        cols.extend([format!("wrist_spread_{l}"), format!("tool_spread_{l}")]);
+    }
+    cols.extend(["status", "flags"].map(String::from));
+    let mut s = cols.join(",");
+    s.push('\n');
+    s
+}
+
+/// Appends `v` with `decimals` decimals; never "-0.000".
+pub fn push_fixed(out: &mut Vec<u8>, v: f64, decimals: usize) {
+    let start = out.len();
+    let _ = write!(out, "{v:.decimals$}");
+    if out[start] == b'-' && out[start + 1..].iter().all(|&b| b == b'0' || b == b'.') {
+        out.remove(start);
+    }
+}
+
+fn push_opt(out: &mut Vec<u8>, v: Option<f64>, scale: f64, decimals: usize) {
+    out.push(b',');
+    if let Some(v) = v {
+        push_fixed(out, v * scale, decimals);
+    }
+}
+
+fn push_label(out: &mut Vec<u8>, s: Option<&str>) {
+    out.push(b',');
+    if let Some(s) = s {
+        out.extend_from_slice(s.as_bytes());
+    }
+}
+
+/// Appends one row of `table` (with its newline).
+pub fn write_row(out: &mut Vec<u8>, table: Table, units: Units, row: &Row) {
+    let (_, ls, ld) = units.length();
+    let (_, asc, ad) = units.angle();
+    push_fixed(out, row.time_s, 6);
+    if table != Table::Joints {
+        for p in [row.wrist_m, row.tool_m] {
+            for k in 0..3 {
+                push_opt(out, p.map(|p| p[k]), ls, ld);
+            }
+        }
+        for k in 0..3 {
+            push_opt(out, row.euler_rad.map(|e| e[k]), asc, ad);
+        }
+    }
+    if table != Table::Cartesian {
+        for t in row.theta_rad {
+            push_opt(out, t, asc, ad);
+        }
+        push_label(out, row.shoulder.map(Shoulder::as_str));
+        push_label(out, row.elbow.map(Elbow::as_str));
+        push_label(out, row.wrist.map(Wrist::as_str));
+    }
+    if table != Table::Joints {
+        let _ = write!(out, ",{},{}", row.wrist_triples, row.tool_triples);
+        push_opt(out, row.wrist_spread_m, ls, ld);
+        push_opt(out, row.tool_spread_m, ls, ld);
+    }
+    let _ = writeln!(out, ",{},{}", row.status.as_str(), row.flags);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fixed_decimals_never_print_negative_zero() {
+        let mut v = Vec::new();
+        push_fixed(&mut v, -0.0000001, 6);
+        v.push(b' ');
+        push_fixed(&mut v, -0.0000006, 6);
+        v.push(b' ');
+        push_fixed(&mut v, -0.0, 4);
+        assert_eq!(String::from_utf8(v).unwrap(), "0.000000 -0.000001 0.0000");
+    }
+
+    #[test]
+    fn header_has_the_design_columns_in_order() {
+        let h = header(Table::Combined, Units::default());
+        assert_eq!(
+            h.trim_end(),
+            "time_s,wrist_x_m,wrist_y_m,wrist_z_m,tool_x_m,tool_y_m,tool_z_m,phi_deg,gamma_deg,psi_deg,\
+             theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg,shoulder,elbow,wrist,\
+             wrist_triples,tool_triples,wrist_spread_m,tool_spread_m,status,flags"
+        );
+        let h = header(
+            Table::Joints,
+            Units {
+                length: LengthUnit::Mm,
+                angle: AngleUnit::Rad,
+            },
+        );
+        assert!(h.starts_with("time_s,theta1_rad,") && h.trim_end().ends_with("wrist,status,flags"));
+    }
+
+    #[test]
+    fn flags_print_in_design_order() {
+        let mut f = Flags::default();
+        f.set(Flags::THETA6_ASSUMED, true);
+        f.set(Flags::SHOULDER_SINGULAR, true);
+        assert_eq!(f.to_string(), "shoulder_singular;theta6_assumed");
+        assert!(f.warrant_attention());
+        let mut g = Flags::default();
+        g.set(Flags::THETA6_ASSUMED, true);
+        assert!(!g.warrant_attention());
+    }
+}
