@@ -66,9 +66,10 @@ pub enum Command {
     Ik(IkArgs),
     /// Compares two trajectory CSVs within tolerances; exit 0 if they agree, 1 if not.
     ///
-    /// Numbers are compared within --tol-m (lengths; --tol-mm for _mm columns) and
-    /// --tol-deg (angles modulo 360; radians columns converted), labels, statuses and flags
-    /// exactly. An empty field equals only an empty field.
+    /// Columns are matched by name. Numbers are compared within --tol-m (_m columns; _mm
+    /// columns in millimetres) and --tol-deg (_deg and _rad columns, modulo a turn);
+    /// labels, statuses and flags (as sets) exactly; an empty field equals only an empty
+    /// field. Prints the first differing rows and the largest deviation per column.
     ///
     /// Example (CI regression):
     ///   ulmd run log.csv | ulmd diff - expected.csv
@@ -245,15 +246,19 @@ pub struct DiffArgs {
     pub a: String,
     /// The expected trajectory.
     pub b: String,
-    /// Tolerance on lengths in metres (_m columns).
-    #[arg(long, value_name = "M", default_value_t = 1e-4)]
+    /// Tolerance on lengths in metres (_m columns; _mm columns get it in millimetres).
+    #[arg(long, value_name = "M", default_value_t = 1e-5)]
     pub tol_m: f64,
     /// Tolerance on angles in degrees, compared modulo 360 (_deg and _rad columns).
-    #[arg(long, value_name = "DEG", default_value_t = 0.01)]
+    #[arg(long, value_name = "DEG", default_value_t = 1e-3)]
     pub tol_deg: f64,
     /// Tolerance on other numbers (time_s, triple counts).
     #[arg(long, value_name = "X", default_value_t = 1e-9)]
     pub tol_other: f64,
+    /// Compare only these columns (comma-separated), e.g. to check a run against the
+    /// simulator's truth.
+    #[arg(long, value_name = "COLS")]
+    pub columns: Option<String>,
     /// How many differing rows to report.
     #[arg(long, value_name = "N", default_value_t = 5)]
     pub show: usize,

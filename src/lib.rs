@@ -14,6 +14,7 @@
 
 pub mod cli;
 pub mod commands;
+pub mod diff;
 pub mod error;
 pub mod kinematics;
 pub mod log;

@@ -16,6 +16,10 @@ use crate::stages::{Sample, Solved};
 /// is inside.
 pub const LIMIT_SLACK_RAD: f64 = 1e-9;
 
+/// Candidates whose distances to the reference differ by less than this (squared
+/// radians, relative) are tied.
+pub const TIE_RAD2: f64 = 1e-12;
+
 /// How the first solved sample picks its configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Start {
@@ -65,15 +69,21 @@ pub enum Outcome {
     Solved(Chosen),
 }
 
-#[derive(Debug, Clone, Copy)]
-struct Candidate {
-    shoulder: Shoulder,
-    elbow: Elbow,
-    wrist: Option<Wrist>,
-    theta_rad: [Option<f64>; 6],
-    feasible: bool,
-    wrist_singular: bool,
-    held: bool,
+/// One of the up to eight joint solutions of a sample, ready for selection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    pub shoulder: Shoulder,
+    pub elbow: Elbow,
+    /// `None` without an orientation (no tool fix).
+    pub wrist: Option<Wrist>,
+    /// θ1…θ6, radians, each moved by ±360° into its limits where possible.
+    pub theta_rad: [Option<f64>; 6],
+    /// Every known joint inside its limits.
+    pub feasible: bool,
+    /// |S5| inside the wrist threshold.
+    pub wrist_singular: bool,
+    /// θ4 held at the reference's value.
+    pub held: bool,
 }
 
 /// Configuration tracking across the samples of one log.
@@ -84,6 +94,8 @@ pub struct Tracker {
     start: Start,
     /// The last selected value of each joint (unwrapped), radians.
     last: [Option<f64>; 6],
+    /// The labels of the last selection.
+    last_labels: Option<(Shoulder, Elbow, Option<Wrist>)>,
 }
 
 /// Moves `theta` by a multiple of 360° into `[lo, hi]`, nearest `reference` (or the value
@@ -122,6 +134,7 @@ impl Tracker {
             thresholds: rig.thresholds.clone(),
             start,
             last: [None; 6],
+            last_labels: None,
         }
     }
 
@@ -137,59 +150,6 @@ impl Tracker {
         r
     }
 
-    fn candidates(&self, sample: &Sample, solved: &Solved, reference: &[Option<f64>; 6]) -> Vec<Candidate> {
-        let Some(Ok(arms)) = &solved.arm else {
-            return Vec::new();
-        };
-        let limits = self.robot.limits_rad;
-        let mut out = Vec::with_capacity(8);
-        for (k, arm) in arms.candidates.iter().enumerate() {
-            let [t1, t2, t3] = arm.theta_rad;
-            let wrists: Vec<(Option<WristSolution>, bool, bool)> = match (solved.wrists[k], solved.orientations[k]) {
-                (Some(free), Some(o)) => {
-                    let singular = free[0].s5.abs() < self.thresholds.wrist_sin;
-                    match reference[3] {
-                        Some(t4) if singular => solve_wrist_held(arm, &o.rotation, t4)
-                            .into_iter()
-                            .map(|w| (Some(w), true, true))
-                            .collect(),
-                        _ => free.into_iter().map(|w| (Some(w), singular, false)).collect(),
-                    }
-                }
-                _ => vec![(None, false, false)],
-            };
-            for (w, wrist_singular, held) in wrists {
-                let mut theta = [Some(t1), Some(t2), Some(t3), None, None, None];
-                if let Some(w) = w {
-                    theta[3] = Some(w.theta_rad[0]);
-                    theta[4] = Some(w.theta_rad[1]);
-                    theta[5] = Some(w.theta_rad[2]);
-                }
-                if let Some(t6) = sample.theta6_rad {
-                    theta[5] = Some(t6);
-                }
-                let mut feasible = true;
-                for j in 0..6 {
-                    if let Some(t) = theta[j] {
-                        let (v, ok) = fit_to_limits(t, limits[j], reference[j]);
-                        theta[j] = Some(v);
-                        feasible &= ok;
-                    }
-                }
-                out.push(Candidate {
-                    shoulder: arm.shoulder,
-                    elbow: arm.elbow,
-                    wrist: w.map(|w| w.wrist),
-                    theta_rad: theta,
-                    feasible,
-                    wrist_singular,
-                    held,
-                });
-            }
-        }
-        out
-    }
-
     /// Chooses the joints of the next sample and remembers them.
     pub fn select(&mut self, sample: &Sample, solved: &Solved) -> Outcome {
         match &solved.arm {
@@ -198,14 +158,25 @@ impl Tracker {
             Some(Ok(_)) => {}
         }
         let reference = self.reference();
-        let cands = self.candidates(sample, solved, &reference);
+        let cands = candidates(&self.robot, &self.thresholds, sample.theta6_rad, solved, &reference);
         // θ6 counts in the distance only when an encoder gave it.
         let joints = if sample.theta6_rad.is_some() { 0..6 } else { 0..5 };
+        let last_labels = self.last_labels;
+        // Where two branches meet (a clamped elbow, a held wrist) their candidates coincide:
+        // a tie keeps the labels of the previous selection, else the first in order.
+        let same_labels = |c: &Candidate| last_labels == Some((c.shoulder, c.elbow, c.wrist));
         let nearest = |pool: &mut dyn Iterator<Item = &Candidate>| {
             let mut best: Option<(&Candidate, f64)> = None;
             for c in pool {
                 let d = distance(&c.theta_rad, &reference, joints.clone());
-                if best.is_none_or(|(_, bd)| d < bd) {
+                let better = match best {
+                    None => true,
+                    Some((b, bd)) => {
+                        let tie = (d - bd).abs() <= TIE_RAD2 * (1.0 + bd);
+                        if tie { same_labels(c) && !same_labels(b) } else { d < bd }
+                    }
+                };
+                if better {
                     best = Some((c, d));
                 }
             }
@@ -242,6 +213,7 @@ impl Tracker {
                 self.last[j] = Some(t);
             }
         }
+        self.last_labels = Some((c.shoulder, c.elbow, c.wrist));
         Outcome::Solved(Chosen {
             shoulder: c.shoulder,
             elbow: c.elbow,
@@ -253,6 +225,69 @@ impl Tracker {
             theta6_assumed: sample.theta6_rad.is_none() && c.wrist.is_some(),
         })
     }
+}
+
+/// All candidates of a solved sample: four arm configurations × two wrist configurations
+/// (one each without an orientation), θ6 from the encoder when given, every joint moved by
+/// ±360° into its limits nearest the `reference`. Inside the wrist threshold, when the
+/// reference has a θ4, θ4 is held at it.
+pub fn candidates(
+    robot: &Robot,
+    thresholds: &Thresholds,
+    theta6_encoder_rad: Option<f64>,
+    solved: &Solved,
+    reference: &[Option<f64>; 6],
+) -> Vec<Candidate> {
+    let Some(Ok(arms)) = &solved.arm else {
+        return Vec::new();
+    };
+    let limits = robot.limits_rad;
+    let mut out = Vec::with_capacity(8);
+    for (k, arm) in arms.candidates.iter().enumerate() {
+        let [t1, t2, t3] = arm.theta_rad;
+        let wrists: Vec<(Option<WristSolution>, bool, bool)> = match (solved.wrists[k], solved.orientations[k]) {
+            (Some(free), Some(o)) => {
+                let singular = free[0].s5.abs() < thresholds.wrist_sin;
+                match reference[3] {
+                    Some(t4) if singular => solve_wrist_held(arm, &o.rotation, t4)
+                        .into_iter()
+                        .map(|w| (Some(w), true, true))
+                        .collect(),
+                    _ => free.into_iter().map(|w| (Some(w), singular, false)).collect(),
+                }
+            }
+            _ => vec![(None, false, false)],
+        };
+        for (w, wrist_singular, held) in wrists {
+            let mut theta = [Some(t1), Some(t2), Some(t3), None, None, None];
+            if let Some(w) = w {
+                theta[3] = Some(w.theta_rad[0]);
+                theta[4] = Some(w.theta_rad[1]);
+                theta[5] = Some(w.theta_rad[2]);
+            }
+            if let Some(t6) = theta6_encoder_rad {
+                theta[5] = Some(t6);
+            }
+            let mut feasible = true;
+            for j in 0..6 {
+                if let Some(t) = theta[j] {
+                    let (v, ok) = fit_to_limits(t, limits[j], reference[j]);
+                    theta[j] = Some(v);
+                    feasible &= ok;
+                }
+            }
+            out.push(Candidate {
+                shoulder: arm.shoulder,
+                elbow: arm.elbow,
+                wrist: w.map(|w| w.wrist),
+                theta_rad: theta,
+                feasible,
+                wrist_singular,
+                held,
+            });
+        }
+    }
+    out
 }
 
 #[cfg(test)]

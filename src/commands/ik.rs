@@ -1,5 +1,74 @@
-//! stub
-use anyhow::Result;
-pub fn run(_args: &crate::cli::IkArgs) -> Result<()> {
-    anyhow::bail!("not yet")
+//! `ulmd ik --wrist X,Y,Z --tool X,Y,Z`: all eight candidates (IJU → RU → FJU).
+
+use std::io::Write;
+
+use anyhow::{Result, bail};
+use nalgebra::Vector3;
+
+use crate::cli::IkArgs;
+use crate::select::candidates;
+use crate::stages::average::{ArrayFix, Averaged, Fix};
+use crate::stages::{Solved, arm, rotation, wrist};
+use crate::trajectory::{Flags, push_fixed};
+
+pub fn run(args: &IkArgs) -> Result<()> {
+    let rig = super::load_rig(&args.rig)?;
+    let q = Vector3::from(args.wrist);
+    let p1 = Vector3::from(args.tool);
+    let arms = match arm::solve_arm(&rig.robot, &rig.thresholds, &q) {
+        Ok(a) => a,
+        Err(u) => bail!("unreachable: {u}"),
+    };
+    let mut orientations = [None; 4];
+    let mut wrists = [None; 4];
+    for (k, a) in arms.candidates.iter().enumerate() {
+        orientations[k] = rotation::orient(a, rig.tool_length_m, &q, &p1);
+        wrists[k] = orientations[k].map(|o| wrist::solve_wrist(a, &o.rotation));
+    }
+    let fix = |p: Vector3<f64>| ArrayFix {
+        triples: 0,
+        rejected: 0,
+        fix: Some(Fix {
+            env_m: p + rig.base_origin_m,
+            base_m: p,
+            spread_m: 0.0,
+        }),
+    };
+    let solved = Solved {
+        wrist_ranges: Default::default(),
+        tool_ranges: Default::default(),
+        corners: Default::default(),
+        averaged: Averaged {
+            wrist: fix(q),
+            tool: fix(p1),
+        },
+        arm: Some(Ok(arms)),
+        orientations,
+        wrists,
+    };
+    let mut out = Vec::new();
+    out.extend_from_slice(
+        b"shoulder,elbow,wrist,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg,feasible,flags\n",
+    );
+    for c in candidates(&rig.robot, &rig.thresholds, None, &solved, &[None; 6]) {
+        let _ = write!(out, "{},{},{}", c.shoulder, c.elbow, c.wrist.map_or("", |w| w.as_str()));
+        for t in c.theta_rad {
+            out.push(b',');
+            if let Some(t) = t {
+                push_fixed(&mut out, t.to_degrees(), 4);
+            }
+        }
+        let mut f = Flags::default();
+        f.set(Flags::SHOULDER_SINGULAR, arms.shoulder_singular);
+        f.set(Flags::ELBOW_SINGULAR, arms.elbow_singular);
+        f.set(Flags::WRIST_SINGULAR, c.wrist_singular);
+        f.set(Flags::JOINT_LIMIT, !c.feasible);
+        f.set(Flags::TOOL_NO_FIX, c.wrist.is_none());
+        f.set(Flags::THETA6_ASSUMED, c.wrist.is_some());
+        let _ = writeln!(out, ",{},{f}", if c.feasible { "yes" } else { "no" });
+    }
+    let mut stdout = std::io::stdout().lock();
+    stdout.write_all(&out)?;
+    stdout.flush()?;
+    Ok(())
 }

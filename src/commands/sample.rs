@@ -1,5 +1,141 @@
-//! stub
-use anyhow::Result;
-pub fn run(_args: &crate::cli::SampleArgs) -> Result<()> {
-    anyhow::bail!("not yet")
+//! `ulmd sample`: one sample from the command line, laid out like the paper's Figure 18:
+//! the receivers' counts, what each corner's MU produced (environment frame, like C1…C8),
+//! the selected points (base frame) and the joints with their labels.
+
+use std::fmt::Write as _;
+use std::io::Write;
+
+use anyhow::{Result, bail};
+
+use crate::cli::SampleArgs;
+use crate::rig::RECEIVERS;
+use crate::select::{Outcome, Start, Tracker};
+use crate::sensor::{Counts, TEMPERATURE_RANGE_C};
+use crate::stages::{Sample, solve};
+use crate::trajectory::Row;
+
+fn mm(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".to_string(), |x| format!("{:.1}", x * 1000.0))
+}
+
+pub fn run(args: &SampleArgs) -> Result<()> {
+    let rig = super::load_rig(&args.rig)?;
+    let temp_c = args.temp_c.unwrap_or(rig.sensor.temperature_c);
+    if !TEMPERATURE_RANGE_C.contains(&temp_c) {
+        bail!("--temp-c must be within -100 to 200 °C, found {temp_c}");
+    }
+    let sample = Sample {
+        time_s: 0.0,
+        temp_c,
+        wrist: Counts(args.wrist),
+        tool: Counts(args.tool),
+        theta6_rad: args.theta6_deg.map(f64::to_radians),
+    };
+    let solved = solve(&rig, &sample);
+    let outcome = Tracker::new(&rig, Start::Configuration(args.start)).select(&sample, &solved);
+    let row = Row::new(&rig, &sample, &solved, &outcome);
+
+    let mut s = String::new();
+    let rule = "-".repeat(78);
+    s += "*** The Ultrasonic Position Measurement System ***\n\n";
+    let _ = writeln!(
+        s,
+        "{rule}\n Receivers Data   (temperature {temp_c:.2} °C; 0 = no echo)\n{rule}"
+    );
+    s += "        ";
+    for k in 1..=RECEIVERS {
+        let _ = write!(s, "{:>8}", format!("Rcvr #{k}"));
+    }
+    s += "\n";
+    for (name, counts, ranges) in [
+        ("Wrist", &args.wrist, &solved.wrist_ranges),
+        ("Tool", &args.tool, &solved.tool_ranges),
+    ] {
+        let _ = write!(s, "{name:<8}");
+        for n in counts {
+            let _ = write!(s, "{n:>8}");
+        }
+        let _ = write!(s, "\n{:<8}", "  mm");
+        for r in ranges.0 {
+            let _ = write!(s, "{:>8}", mm(r));
+        }
+        s += "\n";
+    }
+    let _ = writeln!(
+        s,
+        "\n{rule}\n End-Effector Positions (mm, environment frame: each corner's MU)\n{rule}"
+    );
+    let _ = writeln!(
+        s,
+        "{:<6}{:>27}{:>9}   {:>27}{:>9}",
+        "", "wrist array  X    Y    Z", "triples", "tool array  X    Y    Z", "triples"
+    );
+    for (k, c) in solved.corners.iter().enumerate() {
+        let fmt = |m: Option<nalgebra::Vector3<f64>>| match m {
+            Some(p) => format!("{:>9.1}{:>9.1}{:>9.1}", p.x * 1000.0, p.y * 1000.0, p.z * 1000.0),
+            None => format!("{:>9}{:>9}{:>9}", "-", "-", "-"),
+        };
+        let _ = writeln!(
+            s,
+            "C{} >  {}{:>9}   {}{:>9}",
+            k + 1,
+            fmt(c.wrist.mean_m()),
+            c.wrist.used,
+            fmt(c.tool.mean_m()),
+            c.tool.used
+        );
+    }
+    let _ = writeln!(s, "\n{rule}\n Selected Values (mm, robot base frame)\n{rule}");
+    let v = |p: Option<nalgebra::Vector3<f64>>| match p {
+        Some(p) => format!("{:>9.1}{:>9.1}{:>9.1}", p.x * 1000.0, p.y * 1000.0, p.z * 1000.0),
+        None => "   no fix".to_string(),
+    };
+    let _ = writeln!(
+        s,
+        "Wrist Q   {}   ({} triples, spread {} mm)",
+        v(row.wrist_m),
+        row.wrist_triples,
+        mm(row.wrist_spread_m)
+    );
+    let _ = writeln!(
+        s,
+        "Tool  P1  {}   ({} triples, spread {} mm)",
+        v(row.tool_m),
+        row.tool_triples,
+        mm(row.tool_spread_m)
+    );
+    let _ = writeln!(s, "\n{rule}\n Joint Positions (degs)\n{rule}");
+    for (k, t) in row.theta_rad.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "Joint #{} = {}",
+            k + 1,
+            t.map_or("-".to_string(), |t| format!("{:.2}", t.to_degrees()))
+        );
+    }
+    if let Some(e) = row.euler_rad {
+        let _ = writeln!(
+            s,
+            "Euler     phi {:.2}  gamma {:.2}  psi {:.2}",
+            e[0].to_degrees(),
+            e[1].to_degrees(),
+            e[2].to_degrees()
+        );
+    }
+    let label = |x: Option<&str>| x.unwrap_or("-").to_string();
+    let _ = writeln!(
+        s,
+        "Config    {}, {}, {}",
+        label(row.shoulder.map(|x| x.as_str())),
+        label(row.elbow.map(|x| x.as_str())),
+        label(row.wrist.map(|x| x.as_str()))
+    );
+    let _ = writeln!(s, "Status    {}   {}", row.status.as_str(), row.flags);
+    if let Outcome::Unreachable(u) = outcome {
+        let _ = writeln!(s, "          {u}");
+    }
+    let mut out = std::io::stdout().lock();
+    out.write_all(s.as_bytes())?;
+    out.flush()?;
+    Ok(())
 }

@@ -1,0 +1,326 @@
+//! Comparing two trajectory tables (`ulmd diff`), row by row in lockstep so memory stays
+//! bounded: numbers within a tolerance chosen by the column's unit suffix, angles modulo a
+//! turn, labels, statuses and flags exactly (flags as sets).
+
+use std::fmt::Write as _;
+
+/// Tolerances of a comparison.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerances {
+    /// Lengths, metres (`_m` columns; `_mm` columns get 1000× this in millimetres).
+    pub m: f64,
+    /// Angles, degrees (`_deg` columns; `_rad` columns get this in radians), modulo 360°.
+    pub deg: f64,
+    /// Any other number (time, triple counts).
+    pub other: f64,
+}
+
+/// How a column is compared.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Kind {
+    /// Numbers within the tolerance (in the column's own unit).
+    Number(f64),
+    /// Angles within the tolerance, modulo `turn`.
+    Angle { tol: f64, turn: f64 },
+    /// `;`-separated sets, compared as sets.
+    Flags,
+    /// Exact text (labels, status), or numbers if both parse.
+    Exact,
+}
+
+/// The comparison a column gets, from its name.
+pub fn kind_of(name: &str, tol: &Tolerances) -> Kind {
+    if name == "flags" {
+        Kind::Flags
+    } else if ["shoulder", "elbow", "wrist", "status", "reachable"].contains(&name) {
+        Kind::Exact
+    } else if name.ends_with("_deg") {
+        Kind::Angle {
+            tol: tol.deg,
+            turn: 360.0,
+        }
+    } else if name.ends_with("_rad") {
+        Kind::Angle {
+            tol: tol.deg.to_radians(),
+            turn: std::f64::consts::TAU,
+        }
+    } else if name.ends_with("_mm") {
+        Kind::Number(tol.m * 1000.0)
+    } else if name.ends_with("_m") {
+        Kind::Number(tol.m)
+    } else {
+        Kind::Number(tol.other)
+    }
+}
+
+/// How far apart two cells are: `Ok(deviation)` for two numbers (0 for equal text),
+/// `Err(())` when they cannot agree (number vs empty, different labels).
+pub fn deviation(kind: Kind, a: &str, b: &str) -> Result<f64, ()> {
+    if a == b {
+        return Ok(0.0);
+    }
+    match kind {
+        Kind::Flags => {
+            let mut fa: Vec<&str> = a.split(';').filter(|s| !s.is_empty()).collect();
+            let mut fb: Vec<&str> = b.split(';').filter(|s| !s.is_empty()).collect();
+            fa.sort_unstable();
+            fb.sort_unstable();
+            if fa == fb { Ok(0.0) } else { Err(()) }
+        }
+        Kind::Exact => match (parse(a), parse(b)) {
+            (Some(x), Some(y)) if x == y => Ok(0.0),
+            _ => Err(()),
+        },
+        Kind::Number(_) => match (parse(a), parse(b)) {
+            (Some(x), Some(y)) => Ok((x - y).abs()),
+            _ => Err(()),
+        },
+        Kind::Angle { turn, .. } => match (parse(a), parse(b)) {
+            (Some(x), Some(y)) => {
+                let d = (x - y).rem_euclid(turn);
+                Ok(d.min(turn - d))
+            }
+            _ => Err(()),
+        },
+    }
+}
+
+fn parse(s: &str) -> Option<f64> {
+    s.trim().parse::<f64>().ok().filter(|v| v.is_finite())
+}
+
+fn tolerance(kind: Kind) -> f64 {
+    match kind {
+        Kind::Number(t) | Kind::Angle { tol: t, .. } => t,
+        Kind::Flags | Kind::Exact => 0.0,
+    }
+}
+
+/// One differing cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellDiff {
+    /// 1-based data row.
+    pub row: u64,
+    pub column: String,
+    pub a: String,
+    pub b: String,
+    /// `None` when the two cannot be compared as numbers.
+    pub deviation: Option<f64>,
+}
+
+/// The outcome of a comparison.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Report {
+    pub rows_a: u64,
+    pub rows_b: u64,
+    pub columns: Vec<String>,
+    pub only_in_a: Vec<String>,
+    pub only_in_b: Vec<String>,
+    /// Rows with at least one difference.
+    pub rows_differing: u64,
+    /// The first differing cells, at most `show` rows' worth.
+    pub first: Vec<CellDiff>,
+    /// Per compared column: the largest numeric deviation, its tolerance, and how many
+    /// rows differ in it.
+    pub per_column: Vec<(String, f64, f64, u64)>,
+}
+
+impl Report {
+    pub fn agree(&self) -> bool {
+        self.rows_a == self.rows_b && self.only_in_a.is_empty() && self.only_in_b.is_empty() && self.rows_differing == 0
+    }
+
+    /// The report as text.
+    pub fn render(&self, name_a: &str, name_b: &str) -> String {
+        let mut s = String::new();
+        if self.agree() {
+            let _ = writeln!(
+                s,
+                "agree: {} rows × {} columns within tolerance",
+                self.rows_a,
+                self.columns.len()
+            );
+            return s;
+        }
+        let _ = writeln!(s, "differ: {name_a} and {name_b}");
+        if self.rows_a != self.rows_b {
+            let _ = writeln!(s, "  rows: {} vs {}", self.rows_a, self.rows_b);
+        }
+        if !self.only_in_a.is_empty() {
+            let _ = writeln!(s, "  columns only in {name_a}: {}", self.only_in_a.join(", "));
+        }
+        if !self.only_in_b.is_empty() {
+            let _ = writeln!(s, "  columns only in {name_b}: {}", self.only_in_b.join(", "));
+        }
+        if self.rows_differing > 0 {
+            let _ = writeln!(
+                s,
+                "  {} of {} compared rows differ; first differences:",
+                self.rows_differing,
+                self.rows_a.min(self.rows_b)
+            );
+            for d in &self.first {
+                let dev = d.deviation.map_or(String::new(), |v| format!(" (off by {v:.6})"));
+                let _ = writeln!(s, "    row {} {}: {:?} vs {:?}{dev}", d.row, d.column, d.a, d.b);
+            }
+            let _ = writeln!(s, "  largest deviation per column (tolerance; rows differing):");
+            for (c, dev, tol, n) in &self.per_column {
+                if *n > 0 || *dev > 0.0 {
+                    let _ = writeln!(s, "    {c}: {dev:.6} ({tol}; {n})");
+                }
+            }
+        }
+        s
+    }
+}
+
+/// Compares two CSV tables read from `a` and `b`; `only` restricts the columns.
+pub fn compare<RA: std::io::Read, RB: std::io::Read>(
+    a: RA,
+    b: RB,
+    tol: &Tolerances,
+    only: Option<&[String]>,
+    show: usize,
+) -> Result<Report, csv::Error> {
+    let mut ra = csv::ReaderBuilder::new().flexible(true).from_reader(a);
+    let mut rb = csv::ReaderBuilder::new().flexible(true).from_reader(b);
+    let ha: Vec<String> = ra.headers()?.iter().map(String::from).collect();
+    let hb: Vec<String> = rb.headers()?.iter().map(String::from).collect();
+    let mut report = Report::default();
+    let wanted = |c: &String| only.is_none_or(|o| o.contains(c));
+    report.only_in_a = ha.iter().filter(|c| wanted(c) && !hb.contains(c)).cloned().collect();
+    report.only_in_b = hb.iter().filter(|c| wanted(c) && !ha.contains(c)).cloned().collect();
+    let cols: Vec<(String, usize, usize, Kind)> = ha
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| wanted(c))
+        .filter_map(|(i, c)| {
+            hb.iter()
+                .position(|x| x == c)
+                .map(|j| (c.clone(), i, j, kind_of(c, tol)))
+        })
+        .collect();
+    report.columns = cols.iter().map(|c| c.0.clone()).collect();
+    let mut worst = vec![(0.0f64, 0u64); cols.len()];
+    let (mut rec_a, mut rec_b) = (csv::StringRecord::new(), csv::StringRecord::new());
+    let mut shown_rows = 0;
+    loop {
+        let got_a = ra.read_record(&mut rec_a)?;
+        let got_b = rb.read_record(&mut rec_b)?;
+        report.rows_a += u64::from(got_a);
+        report.rows_b += u64::from(got_b);
+        if !(got_a && got_b) {
+            // Count the rest of the longer table.
+            while got_a && ra.read_record(&mut rec_a)? {
+                report.rows_a += 1;
+            }
+            while got_b && rb.read_record(&mut rec_b)? {
+                report.rows_b += 1;
+            }
+            break;
+        }
+        let row = report.rows_a;
+        let mut row_differs = false;
+        for (k, (name, i, j, kind)) in cols.iter().enumerate() {
+            let (x, y) = (rec_a.get(*i).unwrap_or(""), rec_b.get(*j).unwrap_or(""));
+            let dev = deviation(*kind, x, y);
+            let bad = match dev {
+                Ok(d) => {
+                    worst[k].0 = worst[k].0.max(d);
+                    d > tolerance(*kind)
+                }
+                Err(()) => true,
+            };
+            if bad {
+                worst[k].1 += 1;
+                row_differs = true;
+                if shown_rows < show {
+                    report.first.push(CellDiff {
+                        row,
+                        column: name.clone(),
+                        a: x.to_string(),
+                        b: y.to_string(),
+                        deviation: dev.ok(),
+                    });
+                }
+            }
+        }
+        if row_differs {
+            report.rows_differing += 1;
+            shown_rows += 1;
+        }
+    }
+    report.per_column = cols
+        .iter()
+        .zip(worst)
+        .map(|((name, _, _, kind), (dev, n))| (name.clone(), dev, tolerance(*kind), n))
+        .collect();
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TOL: Tolerances = Tolerances {
+        m: 1e-4,
+        deg: 0.01,
+        other: 1e-9,
+    };
+
+    fn cmp(a: &str, b: &str) -> Report {
+        compare(a.as_bytes(), b.as_bytes(), &TOL, None, 5).unwrap()
+    }
+
+    #[test]
+    fn angles_compare_modulo_a_turn_and_lengths_within_tolerance() {
+        let a = "x_m,t_deg,r_rad,flags\n1.00000,179.999,3.14159,a;b\n";
+        let b = "x_m,t_deg,r_rad,flags\n1.00005,-179.999,-3.14159,b;a\n";
+        assert!(cmp(a, b).agree(), "{:?}", cmp(a, b));
+        let c = "x_m,t_deg,r_rad,flags\n1.0002,179.999,3.14159,a;b\n";
+        let r = cmp(a, c);
+        assert!(!r.agree());
+        assert_eq!(r.first[0].column, "x_m");
+        assert!((r.first[0].deviation.unwrap() - 0.0002).abs() < 1e-12);
+    }
+
+    #[test]
+    fn labels_statuses_flags_and_empties_are_exact() {
+        let a = "shoulder,status,flags,x_m\nright,ok,,\n";
+        for b in [
+            "shoulder,status,flags,x_m\nleft,ok,,\n",
+            "shoulder,status,flags,x_m\nright,flagged,,\n",
+            "shoulder,status,flags,x_m\nright,ok,joint_limit,\n",
+            "shoulder,status,flags,x_m\nright,ok,,0.0\n",
+        ] {
+            assert!(!cmp(a, b).agree(), "{b}");
+        }
+    }
+
+    #[test]
+    fn row_counts_and_columns_must_match() {
+        let r = cmp("x_m\n1\n2\n", "x_m\n1\n");
+        assert_eq!((r.rows_a, r.rows_b), (2, 1));
+        assert!(!r.agree());
+        let r = cmp("x_m,y_m\n1,2\n", "x_m\n1\n");
+        assert_eq!(r.only_in_a, vec!["y_m".to_string()]);
+        assert!(!r.agree());
+        let only = vec!["x_m".to_string()];
+        assert!(
+            compare("x_m,y_m\n1,2\n".as_bytes(), "x_m\n1\n".as_bytes(), &TOL, Some(&only), 5)
+                .unwrap()
+                .agree()
+        );
+    }
+
+    #[test]
+    fn the_report_names_the_first_rows_and_the_worst_deviation() {
+        let a = "time_s,theta1_deg\n0,10\n1,20\n2,30\n";
+        let b = "time_s,theta1_deg\n0,10\n1,20.5\n2,31\n";
+        let r = cmp(a, b);
+        assert_eq!(r.rows_differing, 2);
+        let text = r.render("a.csv", "b.csv");
+        assert!(text.contains("row 2 theta1_deg: \"20\" vs \"20.5\""), "{text}");
+        assert!(text.contains("theta1_deg: 1.000000 (0.01; 2)"), "{text}");
+    }
+}

@@ -1,0 +1,194 @@
+//! `ulmd simulate` → `ulmd run` → compare with the simulator's truth (`--truth`).
+//!
+//! Bounds (see `forward.rs` for the derivation): count rounding moves a range by ≤ 0.17 mm;
+//! Gaussian count noise of σ counts adds about 3σ·0.34 mm at worst over a few hundred
+//! samples. Positions: 1 mm + 3σ·0.34 mm·3 (geometry). Joints scale the same way.
+
+use super::common::{Table, angle_diff_deg, ok, path_str, scratch};
+
+struct Bounds {
+    pos_m: f64,
+    arm_deg: f64,
+    wrist_deg: f64,
+}
+
+fn bounds(noise_counts: f64) -> Bounds {
+    let k = 1.0 + 6.0 * noise_counts; // (0.5 + 3σ) / 0.5
+    Bounds {
+        pos_m: 1e-3 * k,
+        arm_deg: 0.4 * k,
+        wrist_deg: 1.15 * k,
+    }
+}
+
+/// Simulates with `args`, runs, and returns (output, truth).
+fn simulate_and_run(name: &str, args: &[&str]) -> (Table, Table) {
+    let dir = scratch(name);
+    let log = dir.join("log.csv");
+    let truth = dir.join("truth.csv");
+    let mut a = vec!["simulate", "-o", path_str(&log), "--truth", path_str(&truth)];
+    a.extend_from_slice(args);
+    ok(&a, None);
+    let out = Table::parse(&ok(&["run", path_str(&log)], None));
+    let truth = Table::parse(&std::fs::read_to_string(&truth).unwrap());
+    assert_eq!(out.rows.len(), truth.rows.len());
+    (out, truth)
+}
+
+/// Every solved row agrees with the truth within `b`; labels agree except where the truth
+/// itself is on a branch boundary (θ5 inside the wrist threshold).
+fn agree(out: &Table, truth: &Table, b: &Bounds) -> usize {
+    let mut compared = 0;
+    for i in 0..out.rows.len() {
+        if truth.text(i, "reachable") != "yes" || out.text(i, "status") == "no_fix" {
+            continue;
+        }
+        compared += 1;
+        for p in ["wrist", "tool"] {
+            for x in ["x", "y", "z"] {
+                let c = format!("{p}_{x}_m");
+                let (g, t) = (out.num(i, &c).unwrap(), truth.num(i, &c).unwrap());
+                assert!((g - t).abs() < b.pos_m, "row {i} {c}: {g} vs {t}");
+            }
+        }
+        let t5 = truth.num(i, "theta5_deg").unwrap();
+        let s5 = t5.to_radians().sin().abs();
+        // Near the stretched (or folded) arm θ2 and θ3 move by |δQ| / |k6|: the elbow
+        // singularity's sensitivity.
+        let t3 = truth.num(i, "theta3_deg").unwrap().to_radians();
+        let k6 = (-0.0191 * t3.sin() + 0.4331 * t3.cos()).abs();
+        let arm_deg = b.arm_deg.max((b.pos_m / k6).to_degrees());
+        let wrist_singular = out.text(i, "flags").contains("wrist_singular");
+        for k in 1..=5 {
+            let c = format!("theta{k}_deg");
+            let (g, t) = (out.num(i, &c).unwrap(), truth.num(i, &c).unwrap());
+            let tol = match k {
+                1 => b.arm_deg,
+                2 | 3 => arm_deg,
+                4 if wrist_singular => continue, // held: θ4 and θ6 are one there
+                4 => b.wrist_deg / s5,
+                _ => b.wrist_deg,
+            };
+            assert!(angle_diff_deg(g, t) < tol, "row {i} {c}: {g} vs {t} (tol {tol})");
+        }
+        assert_eq!(out.text(i, "shoulder"), truth.text(i, "shoulder"), "row {i}");
+        if !out.text(i, "flags").contains("elbow_singular") {
+            assert_eq!(out.text(i, "elbow"), truth.text(i, "elbow"), "row {i}");
+        }
+        if s5 > 0.0349 {
+            assert_eq!(out.text(i, "wrist"), truth.text(i, "wrist"), "row {i} θ5 {t5}");
+        }
+    }
+    compared
+}
+
+#[test]
+fn clean_sweep() {
+    let (out, truth) = simulate_and_run("clean", &["--demo", "sweep", "--rate-hz", "40"]);
+    assert_eq!(agree(&out, &truth, &bounds(0.0)), 200);
+    assert!(out.rows.iter().all(|r| r["status"] == "ok"));
+}
+
+#[test]
+fn noisy_sweep() {
+    let (out, truth) = simulate_and_run("noisy", &["--demo", "sweep", "--noise-counts", "1.5", "--seed", "7"]);
+    assert_eq!(agree(&out, &truth, &bounds(1.5)), 100);
+}
+
+#[test]
+fn blocked_receivers_for_a_window() {
+    let (out, truth) = simulate_and_run(
+        "blocked",
+        &["--demo", "sweep", "--block", "3,6,7@1.0-2.0", "--block", "1@3-3.5"],
+    );
+    agree(&out, &truth, &bounds(0.0));
+    for (i, r) in out.rows.iter().enumerate() {
+        let t = truth.num(i, "time_s").unwrap();
+        let want = if (1.0..=2.0).contains(&t) {
+            "6"
+        } else if (3.0..=3.5).contains(&t) {
+            "15"
+        } else {
+            "24"
+        };
+        assert_eq!(r["wrist_triples"], want, "t = {t}");
+    }
+}
+
+#[test]
+fn temperature_drift() {
+    // 10 °C → 40 °C over 5 s: uncorrected, ranges would be off by 5%.
+    let (out, truth) = simulate_and_run(
+        "drift",
+        &["--demo", "sweep", "--temp-c", "10", "--temp-drift-c-per-s", "6"],
+    );
+    assert_eq!(agree(&out, &truth, &bounds(0.0)), 100);
+}
+
+#[test]
+fn wrist_crossing_holds_theta4_and_changes_the_label() {
+    let (out, truth) = simulate_and_run("crossing", &["--demo", "wrist-crossing", "--rate-hz", "40"]);
+    assert_eq!(agree(&out, &truth, &bounds(0.0)), 200);
+    let mut held = 0;
+    for i in 0..out.rows.len() {
+        let t5 = truth.num(i, "theta5_deg").unwrap();
+        let flags = out.text(i, "flags");
+        if flags.contains("wrist_singular") {
+            held += 1;
+            // Inside the wrist threshold θ4 holds the value it had outside it (30° here).
+            assert!(t5.abs() < 2.5, "row {i}: θ5 {t5}");
+            assert!(angle_diff_deg(out.num(i, "theta4_deg").unwrap(), 30.0) < 1.0, "row {i}");
+            assert_eq!(out.text(i, "status"), "flagged");
+        } else {
+            assert!(t5.abs() > 1.5, "row {i}: θ5 {t5} not flagged");
+        }
+    }
+    assert!(held >= 5, "{held} rows inside the wrist threshold");
+    assert_eq!(out.text(0, "wrist"), "noflip");
+    assert_eq!(out.text(out.rows.len() - 1, "wrist"), "flip");
+}
+
+#[test]
+fn out_of_reach_is_flagged_not_faked() {
+    let (out, truth) = simulate_and_run("reach", &["--demo", "reach", "--rate-hz", "40"]);
+    agree(&out, &truth, &bounds(0.0));
+    let reach_m = 0.4318 + 0.0191f64.hypot(0.4331);
+    let mut unreachable = 0;
+    for i in 0..out.rows.len() {
+        let (x, y, z) = (
+            truth.num(i, "wrist_x_m").unwrap(),
+            truth.num(i, "wrist_y_m").unwrap(),
+            truth.num(i, "wrist_z_m").unwrap(),
+        );
+        let dist = (x * x + y * y - 0.1505f64.powi(2) + z * z).sqrt();
+        let r = &out.rows[i];
+        if dist > reach_m + 0.012 {
+            unreachable += 1;
+            assert_eq!(
+                (r["status"].as_str(), r["flags"].as_str()),
+                ("no_fix", "unreachable"),
+                "row {i}"
+            );
+            for c in [
+                "wrist_x_m",
+                "tool_z_m",
+                "phi_deg",
+                "theta1_deg",
+                "theta6_deg",
+                "shoulder",
+                "wrist_spread_m",
+            ] {
+                assert_eq!(r[c], "", "row {i} {c}");
+            }
+            assert_eq!(r["wrist_triples"], "24");
+        } else if dist < reach_m - 0.012 {
+            assert_ne!(r["status"], "no_fix", "row {i}");
+        }
+    }
+    assert!(unreachable > 40, "{unreachable}");
+    assert_eq!(
+        out.text(out.rows.len() - 1, "status"),
+        "ok",
+        "tracking resumes after the stretch"
+    );
+}

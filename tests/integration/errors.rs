@@ -1,0 +1,202 @@
+//! Bad input: exit 1 and a message naming the file, line and column; usage errors exit 2;
+//! a closed stdout ends quietly with 0; file outputs appear whole or not at all.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+
+use super::common::{bin, ok, path_str, scratch, ulmd};
+
+const HEADER: &str = "time_s,temp_c,wrist1,wrist2,wrist3,wrist4,wrist5,wrist6,wrist7,wrist8,tool1,tool2,tool3,tool4,tool5,tool6,tool7,tool8";
+
+fn good_log() -> String {
+    ok(&["simulate", "--duration-s", "0.5"], None)
+}
+
+/// Runs `ulmd run` on `text` from a named file and returns (exit code, stderr).
+fn run_file(name: &str, text: &str) -> (i32, String) {
+    let dir = scratch(name);
+    let p = dir.join("bad.csv");
+    std::fs::write(&p, text).unwrap();
+    let out = ulmd(&["run", path_str(&p)], None);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!String::from_utf8_lossy(&out.stdout).to_lowercase().contains("nan"));
+    (out.status.code().unwrap(), err)
+}
+
+#[test]
+fn a_non_numeric_count_names_line_and_column() {
+    let mut lines: Vec<String> = good_log().lines().map(String::from).collect();
+    let mut fields: Vec<&str> = lines[3].split(',').collect();
+    fields[2] = "12x4";
+    lines[3] = fields.join(",");
+    let log = lines.join("\n") + "\n";
+    let (code, err) = run_file("nonnumeric", &log);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("bad.csv:4:3: column \"wrist1\": expected a non-negative integer count"),
+        "{err}"
+    );
+    assert!(err.contains("\"12x4"), "{err}");
+}
+
+#[test]
+fn a_missing_required_column_is_named() {
+    let log = good_log().replacen("tool7,", "toolseven,", 1);
+    let (code, err) = run_file("missing", &log);
+    assert_eq!(code, 1);
+    assert!(err.contains("bad.csv:1: missing required column: tool7"), "{err}");
+}
+
+#[test]
+fn an_empty_file_says_what_was_expected() {
+    let (code, err) = run_file("empty", "");
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("bad.csv: the file is empty; expected a header line with the columns wrist1"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_short_row_names_line_and_the_first_missing_column() {
+    let (code, err) = run_file("short", &format!("{HEADER}\n0,20,1,2,3,4,5,6,7,8,1,2,3\n"));
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("bad.csv:2:14: row has 13 fields, expected 18 (column 14 is \"tool4\")"),
+        "{err}"
+    );
+}
+
+#[test]
+fn nan_and_infinite_values_are_input_errors() {
+    for (bad, col) in [("nan", 2), ("inf", 2), ("-400", 2)] {
+        let (code, err) = run_file("nan", &format!("{HEADER}\n0,{bad},1,2,3,4,5,6,7,8,1,2,3,4,5,6,7,8\n"));
+        assert_eq!(code, 1);
+        assert!(err.contains(&format!("bad.csv:2:{col}: column \"temp_c\"")), "{err}");
+    }
+}
+
+#[test]
+fn garbage_counts_that_parse_are_flagged_not_faked() {
+    // Counts that are numbers but no geometry: every row solved or flagged, never NaN.
+    let text = format!(
+        "{HEADER}\n0,20,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1\n1,20,60000,1,60000,1,60000,1,60000,1,0,0,0,0,0,0,0,0\n2,20,,,,,,,,,,,,,,,,\n3,20,65535,65535,65535,65535,65535,65535,65535,65535,5,5,5,5,5,5,5,5\n"
+    );
+    let dir = scratch("garbage");
+    let p = dir.join("g.csv");
+    std::fs::write(&p, text).unwrap();
+    let out = ok(&["run", path_str(&p)], None);
+    assert!(!out.to_lowercase().contains("nan") && !out.contains("inf"), "{out}");
+    let statuses: Vec<&str> = out.lines().skip(1).map(|l| l.split(',').nth(23).unwrap()).collect();
+    assert_eq!(statuses.len(), 4);
+    assert!(statuses.iter().all(|s| *s == "no_fix"), "{out}");
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    for args in [
+        vec!["run", "--bogus"],
+        vec!["run", "--start", "up,down,left"],
+        vec!["run", "--start-joints", "1,2,3"],
+        vec!["frobnicate"],
+        vec!["run", "--threads", "0"],
+    ] {
+        let out = ulmd(&args, None);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+    }
+}
+
+#[test]
+fn a_bad_rig_file_names_the_key_and_exits_1() {
+    let dir = scratch("badrig");
+    let rig = dir.join("rig.toml");
+    std::fs::write(&rig, "[sensor]\nclock_hz = 0\n").unwrap();
+    let out = ulmd(&["run", "--rig", path_str(&rig)], Some(b""));
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("sensor.clock_hz"));
+    std::fs::write(&rig, "[sensor]\nclok_hz = 1e6\n").unwrap();
+    let out = ulmd(&["run", "--rig", path_str(&rig)], Some(b""));
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("clok_hz"));
+}
+
+#[test]
+fn a_closed_stdout_ends_quietly_with_0() {
+    let dir = scratch("pipe");
+    let log = dir.join("big.csv");
+    ok(
+        &[
+            "simulate",
+            "--rate-hz",
+            "2000",
+            "--duration-s",
+            "20",
+            "-o",
+            path_str(&log),
+        ],
+        None,
+    );
+    let mut child = Command::new(bin())
+        .args(["run", path_str(&log)])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    // The reader is dropped here, as `head -1` would.
+    let out = child.wait_with_output().unwrap();
+    assert!(first.starts_with("time_s,"));
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(String::from_utf8_lossy(&out.stderr), "");
+}
+
+#[test]
+fn file_outputs_appear_whole_or_not_at_all() {
+    let dir = scratch("atomic");
+    let bad = dir.join("bad.csv");
+    let mut log = good_log();
+    log.push_str("9.0,20,oops\n");
+    std::fs::write(&bad, log).unwrap();
+    let out_path = dir.join("out.csv");
+    let joints = dir.join("joints.csv");
+    let out = ulmd(
+        &[
+            "run",
+            path_str(&bad),
+            "-o",
+            path_str(&out_path),
+            "--joints",
+            path_str(&joints),
+        ],
+        None,
+    );
+    assert_eq!(out.status.code(), Some(1));
+    assert!(!out_path.exists() && !joints.exists());
+    // Nothing left behind in the directory but the input.
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+
+    let good = dir.join("good.csv");
+    std::fs::write(&good, good_log()).unwrap();
+    ok(
+        &[
+            "run",
+            path_str(&good),
+            "-o",
+            path_str(&out_path),
+            "--joints",
+            path_str(&joints),
+            "--cartesian",
+            path_str(&dir.join("cart.csv")),
+        ],
+        None,
+    );
+    let combined = std::fs::read_to_string(&out_path).unwrap();
+    let j = std::fs::read_to_string(&joints).unwrap();
+    assert_eq!(combined.lines().count(), 11);
+    assert_eq!(j.lines().count(), 11);
+    assert!(j.starts_with("time_s,theta1_deg,"));
+}

@@ -1,0 +1,8 @@
+//! Integration tests: one binary, one module per topic. They run the real `ulmd` binary.
+
+mod common;
+mod determinism;
+mod end_to_end;
+mod errors;
+mod forward;
+mod robustness;

@@ -1,0 +1,37 @@
+//! Any counts at all through the library: no panic, no NaN, every row well formed.
+
+use proptest::prelude::*;
+use ulmd::pipeline::{Exec, format_rows, process_block};
+use ulmd::rig::Rig;
+use ulmd::select::{Start, Tracker};
+use ulmd::sensor::Counts;
+use ulmd::stages::Sample;
+use ulmd::trajectory::{Table, Units};
+
+fn count() -> impl Strategy<Value = u32> {
+    prop_oneof![Just(0u32), 1u32..20_000, Just(65535u32), any::<u32>()]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+    #[test]
+    fn arbitrary_counts_never_give_nan(
+        rows in prop::collection::vec((prop::array::uniform8(count()), prop::array::uniform8(count()), -50.0f64..60.0, prop::option::of(-400.0f64..400.0)), 1..20)
+    ) {
+        let rig = Rig::default();
+        let samples: Vec<Sample> = rows.iter().enumerate().map(|(i, (w, t, temp, th6))| Sample {
+            time_s: i as f64,
+            temp_c: *temp,
+            wrist: Counts(*w),
+            tool: Counts(*t),
+            theta6_rad: th6.map(f64::to_radians),
+        }).collect();
+        let mut tracker = Tracker::new(&rig, Start::default());
+        let out = process_block(&rig, &samples, &mut tracker, Exec::Sequential);
+        let text = String::from_utf8(format_rows(&out, Table::Combined, Units::default(), Exec::Sequential)).unwrap();
+        prop_assert!(!text.to_lowercase().contains("nan") && !text.contains("inf"), "{}", text);
+        for line in text.lines() {
+            prop_assert_eq!(line.split(',').count(), 25);
+        }
+    }
+}
