@@ -53,11 +53,11 @@ pub fn kind_of(name: &str, tol: &Tolerances) -> Kind {
     }
 }
 
-/// How far apart two cells are: `Ok(deviation)` for two numbers (0 for equal text),
-/// `Err(())` when they cannot agree (number vs empty, different labels).
-pub fn deviation(kind: Kind, a: &str, b: &str) -> Result<f64, ()> {
+/// How far apart two cells are: `Some(deviation)` for two numbers (0 for equal text),
+/// `None` when they cannot agree (number vs empty, different labels).
+pub fn deviation(kind: Kind, a: &str, b: &str) -> Option<f64> {
     if a == b {
-        return Ok(0.0);
+        return Some(0.0);
     }
     match kind {
         Kind::Flags => {
@@ -65,23 +65,17 @@ pub fn deviation(kind: Kind, a: &str, b: &str) -> Result<f64, ()> {
             let mut fb: Vec<&str> = b.split(';').filter(|s| !s.is_empty()).collect();
             fa.sort_unstable();
             fb.sort_unstable();
-            if fa == fb { Ok(0.0) } else { Err(()) }
+            (fa == fb).then_some(0.0)
         }
         Kind::Exact => match (parse(a), parse(b)) {
-            (Some(x), Some(y)) if x == y => Ok(0.0),
-            _ => Err(()),
+            (Some(x), Some(y)) if x == y => Some(0.0),
+            _ => None,
         },
-        Kind::Number(_) => match (parse(a), parse(b)) {
-            (Some(x), Some(y)) => Ok((x - y).abs()),
-            _ => Err(()),
-        },
-        Kind::Angle { turn, .. } => match (parse(a), parse(b)) {
-            (Some(x), Some(y)) => {
-                let d = (x - y).rem_euclid(turn);
-                Ok(d.min(turn - d))
-            }
-            _ => Err(()),
-        },
+        Kind::Number(_) => Some((parse(a)? - parse(b)?).abs()),
+        Kind::Angle { turn, .. } => {
+            let d = (parse(a)? - parse(b)?).rem_euclid(turn);
+            Some(d.min(turn - d))
+        }
     }
 }
 
@@ -225,11 +219,11 @@ pub fn compare<RA: std::io::Read, RB: std::io::Read>(
             let (x, y) = (rec_a.get(*i).unwrap_or(""), rec_b.get(*j).unwrap_or(""));
             let dev = deviation(*kind, x, y);
             let bad = match dev {
-                Ok(d) => {
+                Some(d) => {
                     worst[k].0 = worst[k].0.max(d);
                     d > tolerance(*kind)
                 }
-                Err(()) => true,
+                None => true,
             };
             if bad {
                 worst[k].1 += 1;
@@ -240,7 +234,7 @@ pub fn compare<RA: std::io::Read, RB: std::io::Read>(
                         column: name.clone(),
                         a: x.to_string(),
                         b: y.to_string(),
-                        deviation: dev.ok(),
+                        deviation: dev,
                     });
                 }
             }
