@@ -47,6 +47,23 @@ pub enum InputError {
         found: usize,
         expected: usize,
     },
+    #[error("{file}:{line}:{column}: row has {found} fields, expected {expected} (the header's columns)")]
+    LongRow {
+        file: String,
+        line: u64,
+        column: usize,
+        found: usize,
+        expected: usize,
+    },
+    #[error(
+        "{file}:{line}:{column}: a quoted field is not closed on its line (column {name:?}); expected a closing '\"'"
+    )]
+    UnclosedQuote {
+        file: String,
+        line: u64,
+        column: usize,
+        name: String,
+    },
     #[error("{file}:{line}:{column}: column {name:?}: expected {expected}, found {found:?}")]
     Field {
         file: String,

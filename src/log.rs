@@ -39,6 +39,7 @@ pub struct LogReader<R: Read> {
     default_temp_c: f64,
     /// A record read ahead (the first data row of a header-less log).
     pending: bool,
+    delimiter: u8,
 }
 
 impl<R: Read> std::fmt::Debug for LogReader<R> {
@@ -126,6 +127,7 @@ impl<R: Read> LogReader<R> {
             row: 0,
             default_temp_c: rig.sensor.temperature_c,
             pending: no_header,
+            delimiter: rig.log.delimiter,
         })
     }
 
@@ -173,13 +175,36 @@ impl<R: Read> LogReader<R> {
     fn parse(&self) -> Result<Sample, InputError> {
         let c = &self.columns;
         let len = self.record.len();
-        if len < c.width || (c.exact && len > c.width) {
-            let column = if len < c.width { len + 1 } else { c.width + 1 };
+        if len < c.width {
+            // A quote left open swallows the rest of the file into one field, delimiters
+            // and newlines included: say so rather than "short row".
+            let delimiter = self.delimiter;
+            if let Some(col) = self
+                .record
+                .iter()
+                .position(|f| f.contains(&b'\n') || f.contains(&delimiter))
+            {
+                return Err(InputError::UnclosedQuote {
+                    file: self.file.clone(),
+                    line: self.line(),
+                    column: col + 1,
+                    name: c.names.get(col).cloned().unwrap_or_default(),
+                });
+            }
             return Err(InputError::ShortRow {
                 file: self.file.clone(),
                 line: self.line(),
-                column,
-                name: c.names.get(column - 1).cloned().unwrap_or_else(|| "(none)".to_string()),
+                column: len + 1,
+                name: c.names.get(len).cloned().unwrap_or_default(),
+                found: len,
+                expected: c.width,
+            });
+        }
+        if c.exact && len > c.width {
+            return Err(InputError::LongRow {
+                file: self.file.clone(),
+                line: self.line(),
+                column: c.width + 1,
                 found: len,
                 expected: c.width,
             });

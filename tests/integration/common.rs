@@ -85,3 +85,66 @@ pub fn angle_diff_deg(a: f64, b: f64) -> f64 {
     let d = (a - b).rem_euclid(360.0);
     d.min(360.0 - d)
 }
+
+/// Error bounds of a comparison with the simulator's truth.
+pub struct Bounds {
+    pub pos_m: f64,
+    pub arm_deg: f64,
+    pub wrist_deg: f64,
+}
+
+pub fn bounds(noise_counts: f64) -> Bounds {
+    let k = 1.0 + 6.0 * noise_counts; // (0.5 + 3σ) / 0.5
+    Bounds {
+        pos_m: 1e-3 * k,
+        arm_deg: 0.4 * k,
+        wrist_deg: 1.15 * k,
+    }
+}
+
+/// Every solved row agrees with the truth within `b`; labels agree except where the truth
+/// itself is on a branch boundary (θ5 inside the wrist threshold).
+pub fn agree(out: &Table, truth: &Table, b: &Bounds) -> usize {
+    let mut compared = 0;
+    for i in 0..out.rows.len() {
+        if truth.text(i, "reachable") != "yes" || out.text(i, "status") == "no_fix" {
+            continue;
+        }
+        compared += 1;
+        for p in ["wrist", "tool"] {
+            for x in ["x", "y", "z"] {
+                let c = format!("{p}_{x}_m");
+                let (g, t) = (out.num(i, &c).unwrap(), truth.num(i, &c).unwrap());
+                assert!((g - t).abs() < b.pos_m, "row {i} {c}: {g} vs {t}");
+            }
+        }
+        let t5 = truth.num(i, "theta5_deg").unwrap();
+        let s5 = t5.to_radians().sin().abs();
+        // Near the stretched (or folded) arm θ2 and θ3 move by |δQ| / |k6|: the elbow
+        // singularity's sensitivity.
+        let t3 = truth.num(i, "theta3_deg").unwrap().to_radians();
+        let k6 = (-0.0191 * t3.sin() + 0.4331 * t3.cos()).abs();
+        let arm_deg = b.arm_deg.max((b.pos_m / k6).to_degrees());
+        let wrist_singular = out.text(i, "flags").contains("wrist_singular");
+        for k in 1..=5 {
+            let c = format!("theta{k}_deg");
+            let (g, t) = (out.num(i, &c).unwrap(), truth.num(i, &c).unwrap());
+            let tol = match k {
+                1 => b.arm_deg,
+                2 | 3 => arm_deg,
+                4 if wrist_singular => continue, // held: θ4 and θ6 are one there
+                4 => b.wrist_deg / s5,
+                _ => b.wrist_deg,
+            };
+            assert!(angle_diff_deg(g, t) < tol, "row {i} {c}: {g} vs {t} (tol {tol})");
+        }
+        assert_eq!(out.text(i, "shoulder"), truth.text(i, "shoulder"), "row {i}");
+        if !out.text(i, "flags").contains("elbow_singular") {
+            assert_eq!(out.text(i, "elbow"), truth.text(i, "elbow"), "row {i}");
+        }
+        if s5 > 0.0349 {
+            assert_eq!(out.text(i, "wrist"), truth.text(i, "wrist"), "row {i} θ5 {t5}");
+        }
+    }
+    compared
+}

@@ -4,22 +4,7 @@
 //! Gaussian count noise of σ counts adds about 3σ·0.34 mm at worst over a few hundred
 //! samples. Positions: 1 mm + 3σ·0.34 mm·3 (geometry). Joints scale the same way.
 
-use super::common::{Table, angle_diff_deg, ok, path_str, scratch};
-
-struct Bounds {
-    pos_m: f64,
-    arm_deg: f64,
-    wrist_deg: f64,
-}
-
-fn bounds(noise_counts: f64) -> Bounds {
-    let k = 1.0 + 6.0 * noise_counts; // (0.5 + 3σ) / 0.5
-    Bounds {
-        pos_m: 1e-3 * k,
-        arm_deg: 0.4 * k,
-        wrist_deg: 1.15 * k,
-    }
-}
+use super::common::{Table, agree, angle_diff_deg, bounds, ok, path_str, scratch};
 
 /// Simulates with `args`, runs, and returns (output, truth).
 fn simulate_and_run(name: &str, args: &[&str]) -> (Table, Table) {
@@ -33,53 +18,6 @@ fn simulate_and_run(name: &str, args: &[&str]) -> (Table, Table) {
     let truth = Table::parse(&std::fs::read_to_string(&truth).unwrap());
     assert_eq!(out.rows.len(), truth.rows.len());
     (out, truth)
-}
-
-/// Every solved row agrees with the truth within `b`; labels agree except where the truth
-/// itself is on a branch boundary (θ5 inside the wrist threshold).
-fn agree(out: &Table, truth: &Table, b: &Bounds) -> usize {
-    let mut compared = 0;
-    for i in 0..out.rows.len() {
-        if truth.text(i, "reachable") != "yes" || out.text(i, "status") == "no_fix" {
-            continue;
-        }
-        compared += 1;
-        for p in ["wrist", "tool"] {
-            for x in ["x", "y", "z"] {
-                let c = format!("{p}_{x}_m");
-                let (g, t) = (out.num(i, &c).unwrap(), truth.num(i, &c).unwrap());
-                assert!((g - t).abs() < b.pos_m, "row {i} {c}: {g} vs {t}");
-            }
-        }
-        let t5 = truth.num(i, "theta5_deg").unwrap();
-        let s5 = t5.to_radians().sin().abs();
-        // Near the stretched (or folded) arm θ2 and θ3 move by |δQ| / |k6|: the elbow
-        // singularity's sensitivity.
-        let t3 = truth.num(i, "theta3_deg").unwrap().to_radians();
-        let k6 = (-0.0191 * t3.sin() + 0.4331 * t3.cos()).abs();
-        let arm_deg = b.arm_deg.max((b.pos_m / k6).to_degrees());
-        let wrist_singular = out.text(i, "flags").contains("wrist_singular");
-        for k in 1..=5 {
-            let c = format!("theta{k}_deg");
-            let (g, t) = (out.num(i, &c).unwrap(), truth.num(i, &c).unwrap());
-            let tol = match k {
-                1 => b.arm_deg,
-                2 | 3 => arm_deg,
-                4 if wrist_singular => continue, // held: θ4 and θ6 are one there
-                4 => b.wrist_deg / s5,
-                _ => b.wrist_deg,
-            };
-            assert!(angle_diff_deg(g, t) < tol, "row {i} {c}: {g} vs {t} (tol {tol})");
-        }
-        assert_eq!(out.text(i, "shoulder"), truth.text(i, "shoulder"), "row {i}");
-        if !out.text(i, "flags").contains("elbow_singular") {
-            assert_eq!(out.text(i, "elbow"), truth.text(i, "elbow"), "row {i}");
-        }
-        if s5 > 0.0349 {
-            assert_eq!(out.text(i, "wrist"), truth.text(i, "wrist"), "row {i} θ5 {t5}");
-        }
-    }
-    compared
 }
 
 #[test]

@@ -4,5 +4,6 @@ mod common;
 mod determinism;
 mod end_to_end;
 mod errors;
+mod fixtures;
 mod forward;
 mod robustness;
