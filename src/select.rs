@@ -245,20 +245,21 @@ pub fn candidates(
     let mut out = Vec::with_capacity(8);
     for (k, arm) in arms.candidates.iter().enumerate() {
         let [t1, t2, t3] = arm.theta_rad;
-        let wrists: Vec<(Option<WristSolution>, bool, bool)> = match (solved.wrists[k], solved.orientations[k]) {
-            (Some(free), Some(o)) => {
-                let singular = free[0].s5.abs() < thresholds.wrist_sin;
-                match reference[3] {
-                    Some(t4) if singular => solve_wrist_held(arm, &o.rotation, t4)
-                        .into_iter()
-                        .map(|w| (Some(w), true, true))
-                        .collect(),
-                    _ => free.into_iter().map(|w| (Some(w), singular, false)).collect(),
+        // (wrist solution, singular, held) for each wrist configuration.
+        let (wrists, n): ([(Option<WristSolution>, bool, bool); 2], usize) =
+            match (solved.wrists[k], solved.orientations[k]) {
+                (Some(free), Some(o)) => {
+                    let singular = free[0].s5.abs() < thresholds.wrist_sin;
+                    match reference[3] {
+                        Some(t4) if singular => {
+                            (solve_wrist_held(arm, &o.rotation, t4).map(|w| (Some(w), true, true)), 2)
+                        }
+                        _ => (free.map(|w| (Some(w), singular, false)), 2),
+                    }
                 }
-            }
-            _ => vec![(None, false, false)],
-        };
-        for (w, wrist_singular, held) in wrists {
+                _ => ([(None, false, false); 2], 1),
+            };
+        for &(w, wrist_singular, held) in &wrists[..n] {
             let mut theta = [Some(t1), Some(t2), Some(t3), None, None, None];
             if let Some(w) = w {
                 theta[3] = Some(w.theta_rad[0]);

@@ -267,8 +267,37 @@ pub fn header(table: Table, units: Units) -> String {
     s
 }
 
-/// Appends `v` with `decimals` decimals; never "-0.000".
+/// Appends `v` with `decimals` decimals (round half away from zero of v·10^decimals);
+/// never "-0.000".
 pub fn push_fixed(out: &mut Vec<u8>, v: f64, decimals: usize) {
+    const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
+    // Fast path: an integer number of units in the last place, written digit by digit —
+    // the float formatter costs more than the whole pipeline otherwise.
+    if decimals < POW10.len() {
+        let scaled = (v * POW10[decimals]).round();
+        if scaled.is_finite() && scaled.abs() < 1e15 {
+            let n = scaled as i64;
+            if n < 0 {
+                out.push(b'-');
+            }
+            let mut digits = [0u8; 24];
+            let mut len = 0;
+            let mut m = n.unsigned_abs();
+            // At least decimals + 1 digits, so "0.000123" keeps its leading zeros.
+            while m > 0 || len <= decimals {
+                digits[len] = b'0' + (m % 10) as u8;
+                m /= 10;
+                len += 1;
+            }
+            for k in (0..len).rev() {
+                out.push(digits[k]);
+                if k == decimals && decimals > 0 {
+                    out.push(b'.');
+                }
+            }
+            return;
+        }
+    }
     let start = out.len();
     let _ = write!(out, "{v:.decimals$}");
     if out[start] == b'-' && out[start + 1..].iter().all(|&b| b == b'0' || b == b'.') {
@@ -334,6 +363,30 @@ mod tests {
         v.push(b' ');
         push_fixed(&mut v, -0.0, 4);
         assert_eq!(String::from_utf8(v).unwrap(), "0.000000 -0.000001 0.0000");
+    }
+
+    #[test]
+    fn fixed_decimals_match_the_float_formatter_away_from_ties() {
+        let mut seed = 3u64;
+        for _ in 0..100_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+            let v = (u - 0.5) * 10f64.powi((seed % 9) as i32 - 3);
+            for d in [0, 3, 4, 6] {
+                let mut a = Vec::new();
+                push_fixed(&mut a, v, d);
+                let b = format!("{v:.d$}");
+                let b = if b.starts_with('-') && b[1..].bytes().all(|c| c == b'0' || c == b'.') {
+                    b[1..].to_string()
+                } else {
+                    b
+                };
+                assert_eq!(String::from_utf8(a).unwrap(), b, "{v} at {d}");
+            }
+        }
+        let mut a = Vec::new();
+        push_fixed(&mut a, 1e20, 6);
+        assert_eq!(String::from_utf8(a).unwrap(), format!("{:.6}", 1e20));
     }
 
     #[test]

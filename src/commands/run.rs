@@ -2,13 +2,17 @@
 
 use std::io::Write;
 
+use std::sync::mpsc;
+
 use anyhow::{Context, Result};
 
 use crate::cli::RunArgs;
+use crate::error::InputError;
 use crate::log;
 use crate::output::Output;
 use crate::pipeline::{Exec, format_rows, process_block};
 use crate::select::{Start, Tracker};
+use crate::stages::Sample;
 use crate::trajectory::{Table, Units, header};
 
 pub fn run(args: &RunArgs) -> Result<()> {
@@ -52,26 +56,51 @@ pub fn run(args: &RunArgs) -> Result<()> {
     } else {
         args.logs.clone()
     };
-    let mut samples = Vec::with_capacity(args.block_size);
     for path in &logs {
         let mut reader = log::open(path, &rig, args.no_header)?;
         let mut tracker = Tracker::new(&rig, start);
-        loop {
-            samples.clear();
-            if reader.read_block(&mut samples, args.block_size)? == 0 {
-                break;
+        let mut work = |samples: &[Sample]| -> Result<()> {
+            let rows = process_block(&rig, samples, &mut tracker, exec);
+            for (table, out) in &mut sinks {
+                out.write_all(&format_rows(&rows, *table, units, exec))
+                    .context("cannot write the output")?;
             }
-            let mut work = || -> Result<()> {
-                let rows = process_block(&rig, &samples, &mut tracker, exec);
-                for (table, out) in &mut sinks {
-                    out.write_all(&format_rows(&rows, *table, units, exec))
-                        .context("cannot write the output")?;
+            Ok(())
+        };
+        match exec {
+            Exec::Sequential => {
+                let mut samples = Vec::with_capacity(args.block_size);
+                while reader.read_block(&mut samples, args.block_size)? > 0 {
+                    work(&samples)?;
+                    samples.clear();
                 }
-                Ok(())
-            };
-            match &pool {
-                Some(p) => p.install(work)?,
-                None => work()?,
+            }
+            Exec::Parallel => {
+                // Parsing runs on its own thread, a block or two ahead of the solver.
+                let block = args.block_size;
+                let (tx, rx) = mpsc::sync_channel::<Result<Vec<Sample>, InputError>>(2);
+                std::thread::spawn(move || {
+                    loop {
+                        let mut samples = Vec::with_capacity(block);
+                        let msg = match reader.read_block(&mut samples, block) {
+                            Ok(0) => break,
+                            Ok(_) => Ok(samples),
+                            Err(e) => Err(e),
+                        };
+                        let stop = msg.is_err();
+                        // A closed channel means the consumer stopped (an error of its own).
+                        if tx.send(msg).is_err() || stop {
+                            break;
+                        }
+                    }
+                });
+                for msg in rx {
+                    let samples = msg?;
+                    match &pool {
+                        Some(p) => p.install(|| work(&samples))?,
+                        None => work(&samples)?,
+                    }
+                }
             }
         }
     }
