@@ -93,6 +93,11 @@ pub struct Triple {
     /// Second neighbour in the (ex, ey) frame.
     pub i_m: f64,
     pub j_m: f64,
+    /// d², i² + j², 1 / (2d), 1 / (2j): the constant parts of eqns 3–4, computed once.
+    pub d2_m2: f64,
+    pub ij2_m2: f64,
+    pub inv_2d_per_m: f64,
+    pub inv_2j_per_m: f64,
 }
 
 /// The box structure derived from the receiver positions.
@@ -570,6 +575,10 @@ fn make_triple(p: &[Vector3<f64>; RECEIVERS], centroid: Vector3<f64>, receivers:
         d_m,
         i_m,
         j_m,
+        d2_m2: d_m * d_m,
+        ij2_m2: i_m * i_m + j_m * j_m,
+        inv_2d_per_m: 1.0 / (2.0 * d_m),
+        inv_2j_per_m: 1.0 / (2.0 * j_m),
     }
 }
 

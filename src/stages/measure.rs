@@ -53,8 +53,8 @@ pub fn trilaterate(t: &Triple, r: [f64; 3], tolerance_m: f64) -> Trilateration {
     let [r1, r2, r3] = r;
     // Eqn 3 (x along the first edge), eqn 4 generalised (the second receiver need not be
     // at a right angle), eqn 5 corrected.
-    let x = (r1 * r1 - r2 * r2 + t.d_m * t.d_m) / (2.0 * t.d_m);
-    let y = (r1 * r1 - r3 * r3 + t.i_m * t.i_m + t.j_m * t.j_m - 2.0 * t.i_m * x) / (2.0 * t.j_m);
+    let x = (r1 * r1 - r2 * r2 + t.d2_m2) * t.inv_2d_per_m;
+    let y = (r1 * r1 - r3 * r3 + t.ij2_m2 - 2.0 * t.i_m * x) * t.inv_2j_per_m;
     let h2 = r1 * r1 - x * x - y * y;
     let h = if h2 >= 0.0 {
         h2.sqrt()
