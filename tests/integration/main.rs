@@ -1,5 +1,6 @@
 //! Integration tests: one binary, one module per topic. They run the real `ulmd` binary.
 
+mod commands;
 mod common;
 mod determinism;
 mod end_to_end;
