@@ -32,7 +32,7 @@ pub enum Command {
     /// numeric fields and status no_fix.
     ///
     /// Examples:
-    ///   ulmd run fixtures/sweep.csv
+    ///   ulmd run fixtures/clean_sweep/log.csv
     ///   ulmd run --rig lab.toml log.csv -o traj.csv
     ///   cat log.csv | ulmd run --joints joints.csv --cartesian cart.csv
     ///   ulmd run log.csv --start left,below,noflip --units mm
@@ -49,7 +49,8 @@ pub enum Command {
     /// One sample from the command line, laid out like the paper's Figure 18.
     ///
     /// Example:
-    ///   ulmd sample --wrist 4012,4410,...,5120 --tool 3990,...,5101 --temp-c 21.5
+    ///   ulmd sample --wrist 7540,6062,4898,6641,6294,4417,2600,5183 \
+    ///     --tool 7796,6212,4818,6738,6561,4567,2341,5260 --temp-c 20
     #[command(verbatim_doc_comment)]
     Sample(SampleArgs),
     /// Forward kinematics: six joints (degrees) → wrist point, tool point, rotation, Euler angles.

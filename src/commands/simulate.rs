@@ -37,7 +37,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         seed: args.seed,
     };
     let truth: Vec<TruthSample> = match &args.joints_csv {
-        Some(path) => read_joints(&rig, path, args.rate_hz_given().then_some(args.rate_hz))?,
+        Some(path) => read_joints(&rig, path, args.resample.then_some(args.rate_hz))?,
         None => {
             let d = args.duration_s;
             simulate::times(args.rate_hz, d)
@@ -77,12 +77,6 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     }
     out.write_all(log.as_bytes()).context("cannot write the log")?;
     out.finish()
-}
-
-impl SimulateArgs {
-    fn rate_hz_given(&self) -> bool {
-        self.resample
-    }
 }
 
 /// A joints CSV (`time_s, theta1_deg … theta6_deg`), one sample per row, or resampled at
