@@ -16,6 +16,12 @@ use crate::stages::{Sample, Solved};
 /// is inside.
 pub const LIMIT_SLACK_RAD: f64 = 1e-9;
 
+/// A feasible candidate is preferred to a nearer infeasible one only while its squared
+/// distance from the previous selection exceeds the nearest one's by at most this squared
+/// (radians): 10°, a few samples' motion at lab rates, far less than a change of branch
+/// away from the singularities where branches meet.
+pub const BRANCH_JUMP_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
+
 /// Candidates whose distances to the reference differ by less than this (squared
 /// radians, relative) are tied.
 pub const TIE_RAD2: f64 = 1e-12;
@@ -198,8 +204,22 @@ impl Tracker {
         };
         let chosen = if arm_tracked {
             // Later samples: the feasible candidate nearest the previous; none feasible,
-            // the nearest anyway (flagged).
-            nearest(&mut pool.iter().copied().filter(|c| c.feasible)).or_else(|| nearest(&mut pool.iter().copied()))
+            // the nearest anyway (flagged). A feasible candidate much farther than the
+            // nearest one is another branch: the arm cannot jump there between two samples,
+            // so a measurement just past a limit stays on its branch (flagged) instead.
+            let any = nearest(&mut pool.iter().copied());
+            let feasible = nearest(&mut pool.iter().copied().filter(|c| c.feasible));
+            match (any, feasible) {
+                (Some(a), Some(f)) => {
+                    let d = |c: &Candidate| distance(&c.theta_rad, &reference, joints.clone());
+                    if d(&f) <= d(&a) + BRANCH_JUMP_RAD.powi(2) {
+                        Some(f)
+                    } else {
+                        Some(a)
+                    }
+                }
+                (a, f) => f.or(a),
+            }
         } else {
             // The first solved sample takes the start configuration even when it breaks a
             // limit (flagged).

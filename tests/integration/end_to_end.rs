@@ -130,3 +130,62 @@ fn out_of_reach_is_flagged_not_faked() {
         "tracking resumes after the stretch"
     );
 }
+
+/// A still arm whose joint sits at a limit: noise puts some samples just past it. The
+/// tracker must stay on the arm's branch (flagging `joint_limit`), never jump to another
+/// configuration that happens to be feasible.
+fn at_a_limit(name: &str, joints: &str) -> Table {
+    let dir = scratch(name);
+    let plan = dir.join("plan.csv");
+    std::fs::write(
+        &plan,
+        format!("time_s,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n0,{joints}\n3,{joints}\n"),
+    )
+    .unwrap();
+    let log = ok(
+        &[
+            "simulate",
+            "--joints-csv",
+            path_str(&plan),
+            "--resample",
+            "--rate-hz",
+            "20",
+            "--noise-counts",
+            "1",
+            "--seed",
+            "2",
+        ],
+        None,
+    );
+    Table::parse(&ok(&["run"], Some(log.as_bytes())))
+}
+
+#[test]
+fn noise_at_a_joint_limit_does_not_jump_branches() {
+    for (name, joints, joint) in [
+        ("theta4", "20,30,-140,169.8,-45,0", 4),
+        ("theta1", "159.998,30,-140,20,-45,0", 1),
+    ] {
+        let out = at_a_limit(name, joints);
+        let want: f64 = joints.split(',').nth(joint - 1).unwrap().parse().unwrap();
+        let mut flagged = 0;
+        for i in 0..out.rows.len() {
+            assert_eq!(
+                [out.text(i, "shoulder"), out.text(i, "elbow"), out.text(i, "wrist")],
+                ["right", "above", "noflip"],
+                "{name} row {i}"
+            );
+            let got = out.num(i, &format!("theta{joint}_deg")).unwrap();
+            assert!(angle_diff_deg(got, want) < 1.0, "{name} row {i}: {got}");
+            if out.text(i, "flags").contains("joint_limit") {
+                flagged += 1;
+                assert_eq!(out.text(i, "status"), "flagged");
+            }
+        }
+        assert!(
+            flagged > 0 && flagged < out.rows.len(),
+            "{name}: {flagged} of {} past the limit",
+            out.rows.len()
+        );
+    }
+}
