@@ -5,7 +5,7 @@ use thiserror::Error;
 /// A rig file that cannot be used.
 #[derive(Debug, Error)]
 pub enum RigError {
-    #[error("cannot read rig file {path}: {source}")]
+    #[error("cannot read rig file {path}")]
     Io {
         path: String,
         #[source]
@@ -13,15 +13,19 @@ pub enum RigError {
     },
     #[error("rig file {origin}: {message}")]
     Parse { origin: String, message: String },
-    #[error("rig: {key}: {message}")]
-    Invalid { key: String, message: String },
+    #[error("rig file {origin}: {key}: {message}")]
+    Invalid {
+        origin: String,
+        key: String,
+        message: String,
+    },
 }
 
 /// A count log (or another input CSV) that cannot be read. Every variant names the file;
 /// those about a field name its line and column (both 1-based) and what was expected.
 #[derive(Debug, Error)]
 pub enum InputError {
-    #[error("{file}: cannot read: {source}")]
+    #[error("{file}: cannot read")]
     Io {
         file: String,
         #[source]
@@ -47,7 +51,7 @@ pub enum InputError {
         found: usize,
         expected: usize,
     },
-    #[error("{file}:{line}:{column}: row has {found} fields, expected {expected} (the header's columns)")]
+    #[error("{file}:{line}:{column}: row has {found} fields, expected at most {expected}")]
     LongRow {
         file: String,
         line: u64,

@@ -3,6 +3,7 @@
 //! positional. Records are reused and fields parsed from bytes; every error names the
 //! file, line and column and what was expected.
 
+use std::collections::VecDeque;
 use std::fs::File;
 use std::io::{self, BufReader, Read};
 use std::path::Path;
@@ -24,15 +25,17 @@ struct Columns {
     names: Vec<String>,
     /// Fields a record must have (the header's width; the positional minimum without one).
     width: usize,
-    /// Whether records may be longer than `width` (positional logs may carry θ6).
-    exact: bool,
+    /// Fields a record may have (a positional log may carry θ6 as one more).
+    max_width: usize,
 }
 
 /// A count log being read, one block of samples at a time.
 pub struct LogReader<R: Read> {
     file: String,
-    rdr: csv::Reader<R>,
+    rdr: csv::Reader<LineCounter<R>>,
     record: csv::ByteRecord,
+    /// The line (1-based) the current record starts on.
+    line: u64,
     columns: Columns,
     /// Index of the next data row (0-based), the time when the log has none.
     row: u64,
@@ -77,15 +80,10 @@ pub fn open(path: &str, rig: &Rig, no_header: bool) -> Result<LogReader<Box<dyn 
 impl<R: Read> LogReader<R> {
     /// Reads the header (unless `no_header`) and maps the columns.
     pub fn new(reader: R, file: String, rig: &Rig, no_header: bool) -> Result<LogReader<R>, InputError> {
-        let mut rdr = csv::ReaderBuilder::new()
-            .has_headers(false)
-            .flexible(true)
-            .delimiter(rig.log.delimiter)
-            .trim(csv::Trim::All)
-            .buffer_capacity(1 << 16)
-            .from_reader(reader);
+        let mut rdr = csv_reader(reader, rig.log.delimiter);
         let mut record = csv::ByteRecord::new();
         let got = read_record(&mut rdr, &mut record, &file)?;
+        let line = record_line(&mut rdr, &record);
         let expected_names = || {
             let mut v: Vec<String> = rig.log.wrist.iter().chain(rig.log.tool.iter()).cloned().collect();
             v.push(format!(
@@ -111,9 +109,9 @@ impl<R: Read> LogReader<R> {
                 temp_c: Some(1),
                 wrist: std::array::from_fn(|k| 2 + k),
                 tool: std::array::from_fn(|k| 2 + RECEIVERS + k),
-                theta6_deg: (record.len() > 2 + 2 * RECEIVERS).then_some(2 + 2 * RECEIVERS),
+                theta6_deg: Some(2 + 2 * RECEIVERS),
                 width: 2 + 2 * RECEIVERS,
-                exact: false,
+                max_width: 3 + 2 * RECEIVERS,
                 names,
             }
         } else {
@@ -123,6 +121,7 @@ impl<R: Read> LogReader<R> {
             file,
             rdr,
             record,
+            line,
             columns,
             row: 0,
             default_temp_c: rig.sensor.temperature_c,
@@ -136,11 +135,6 @@ impl<R: Read> LogReader<R> {
         &self.file
     }
 
-    /// Whether the log gives θ6 from an encoder.
-    pub fn has_theta6(&self) -> bool {
-        self.columns.theta6_deg.is_some()
-    }
-
     /// Appends up to `max` samples to `out`; returns how many (0 at the end of the log).
     pub fn read_block(&mut self, out: &mut Vec<Sample>, max: usize) -> Result<usize, InputError> {
         let mut n = 0;
@@ -149,6 +143,8 @@ impl<R: Read> LogReader<R> {
                 self.pending = false;
             } else if !read_record(&mut self.rdr, &mut self.record, &self.file)? {
                 break;
+            } else {
+                self.line = record_line(&mut self.rdr, &self.record);
             }
             out.push(self.parse()?);
             self.row += 1;
@@ -158,7 +154,7 @@ impl<R: Read> LogReader<R> {
     }
 
     fn line(&self) -> u64 {
-        self.record.position().map_or(0, |p| p.line())
+        self.line
     }
 
     fn field_error(&self, col: usize, expected: &'static str) -> InputError {
@@ -200,13 +196,13 @@ impl<R: Read> LogReader<R> {
                 expected: c.width,
             });
         }
-        if c.exact && len > c.width {
+        if len > c.max_width {
             return Err(InputError::LongRow {
                 file: self.file.clone(),
                 line: self.line(),
-                column: c.width + 1,
+                column: c.max_width + 1,
                 found: len,
-                expected: c.width,
+                expected: c.max_width,
             });
         }
         let count = |col: usize| -> Result<u32, InputError> {
@@ -248,13 +244,88 @@ impl<R: Read> LogReader<R> {
     }
 }
 
-fn read_record<R: Read>(
-    rdr: &mut csv::Reader<R>,
+/// Counts lines itself: the csv crate's line numbers go wrong after blank lines (which it
+/// skips), and an error must name the line a lab sees in its editor. It remembers where
+/// each non-blank line starts until the records before it have been read.
+pub struct LineCounter<R> {
+    inner: R,
+    offset: u64,
+    line: u64,
+    at_line_start: bool,
+    starts: VecDeque<(u64, u64)>,
+}
+
+impl<R> LineCounter<R> {
+    fn new(inner: R) -> Self {
+        LineCounter {
+            inner,
+            offset: 0,
+            line: 1,
+            at_line_start: true,
+            starts: VecDeque::new(),
+        }
+    }
+
+    /// The line of the first non-blank line starting at or after byte `byte`; forgets the
+    /// lines before it.
+    fn line_at(&mut self, byte: u64) -> u64 {
+        while self.starts.front().is_some_and(|&(off, _)| off < byte) {
+            self.starts.pop_front();
+        }
+        self.starts.front().map_or(self.line, |&(_, line)| line)
+    }
+}
+
+impl<R: Read> Read for LineCounter<R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        for &b in &buf[..n] {
+            match b {
+                b'\n' => {
+                    self.line += 1;
+                    self.at_line_start = true;
+                }
+                b'\r' => {}
+                _ if self.at_line_start => {
+                    self.starts.push_back((self.offset, self.line));
+                    self.at_line_start = false;
+                }
+                _ => {}
+            }
+            self.offset += 1;
+        }
+        Ok(n)
+    }
+}
+
+/// A CSV reader as ulmd reads every table: no header handling (the caller reads it),
+/// rows of any length (the caller checks them, naming line and column), fields trimmed,
+/// lines counted by [`LineCounter`].
+pub fn csv_reader<R: Read>(reader: R, delimiter: u8) -> csv::Reader<LineCounter<R>> {
+    csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .delimiter(delimiter)
+        .trim(csv::Trim::All)
+        .buffer_capacity(1 << 16)
+        .from_reader(LineCounter::new(reader))
+}
+
+/// The line the record just read starts on.
+pub fn record_line<R: Read>(rdr: &mut csv::Reader<LineCounter<R>>, record: &csv::ByteRecord) -> u64 {
+    let byte = record.position().map_or(0, |p| p.byte());
+    rdr.get_mut().line_at(byte)
+}
+
+/// Reads one record; false at the end. Errors name the file and line.
+pub fn read_record<R: Read>(
+    rdr: &mut csv::Reader<LineCounter<R>>,
     record: &mut csv::ByteRecord,
     file: &str,
 ) -> Result<bool, InputError> {
     rdr.read_byte_record(record).map_err(|e| {
-        let line = e.position().map_or(0, |p| p.line());
+        let byte = e.position().map_or(0, |p| p.byte());
+        let line = rdr.get_mut().line_at(byte);
         match e.into_kind() {
             csv::ErrorKind::Io(source) => InputError::Io {
                 file: file.to_string(),
@@ -316,7 +387,7 @@ fn header_columns(record: &csv::ByteRecord, rig: &Rig, file: &str) -> Result<Col
         temp_c: find(&rig.log.temp_c)?,
         theta6_deg: find(&rig.log.theta6_deg)?,
         width: names.len(),
-        exact: true,
+        max_width: names.len(),
         names,
     })
 }
@@ -382,6 +453,18 @@ mod tests {
         assert_eq!(s[0].time_s, 0.0);
         assert_eq!(s[0].temp_c, 20.0);
         assert_eq!(s[0].theta6_rad, None);
+    }
+
+    #[test]
+    fn line_numbers_count_blank_lines_and_crlf() {
+        let good = "0,20,1,2,3,4,5,6,7,8,1,2,3,4,5,6,7,8";
+        let bad = "0,20,1,abc,3,4,5,6,7,8,1,2,3,4,5,6,7,8";
+        let e = read(&format!("{HEADER}\n{good}\n\n{bad}\n")).unwrap_err();
+        assert!(e.to_string().starts_with("t.csv:4:4:"), "{e}");
+        let e = read(&format!("{HEADER}\r\n{good}\r\n\r\n\r\n{bad}\r\n")).unwrap_err();
+        assert!(e.to_string().starts_with("t.csv:5:4:"), "{e}");
+        let e = read(&format!("\n\n{HEADER}\n{bad}\n")).unwrap_err();
+        assert!(e.to_string().starts_with("t.csv:4:4:"), "{e}");
     }
 
     #[test]

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use ulmd::cli::Cli;
-use ulmd::commands::{Done, dispatch};
+use ulmd::commands::{Done, UsageError, dispatch};
 
 fn main() -> ExitCode {
     match dispatch(Cli::parse().command) {
@@ -15,7 +15,7 @@ fn main() -> ExitCode {
         Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("ulmd: error: {e:#}");
-            ExitCode::from(1)
+            ExitCode::from(if e.downcast_ref::<UsageError>().is_some() { 2 } else { 1 })
         }
     }
 }

@@ -212,6 +212,7 @@ struct LogFile {
 
 fn invalid(key: &str, message: impl Into<String>) -> RigError {
     RigError::Invalid {
+        origin: String::new(),
         key: key.to_string(),
         message: message.into(),
     }
@@ -232,6 +233,19 @@ fn positive(key: &str, v: f64) -> Result<f64, RigError> {
         Err(invalid(key, format!("must be positive, found {v}")))
     }
 }
+
+/// A value within a plausible range for a lab rig: beyond it the arithmetic, not the
+/// physics, would decide the result.
+fn within(key: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, RigError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(invalid(key, format!("must be from {lo:e} to {hi:e} {unit}, found {v}")))
+    }
+}
+
+/// Largest coordinate or length a rig may use, metres.
+const MAX_SIZE_M: f64 = 1000.0;
 
 fn non_negative(key: &str, v: f64) -> Result<f64, RigError> {
     if v.is_finite() && v >= 0.0 {
@@ -278,7 +292,14 @@ impl Rig {
             origin: "built-in rig".to_string(),
             message: e.to_string(),
         })?;
-        Rig::overlay(&file, &default)
+        Rig::overlay(&file, &default).map_err(|e| match e {
+            RigError::Invalid { key, message, .. } => RigError::Invalid {
+                origin: origin.to_string(),
+                key,
+                message,
+            },
+            other => other,
+        })
     }
 
     fn overlay(f: &RigFile, d: &RigFile) -> Result<Rig, RigError> {
@@ -292,7 +313,7 @@ impl Rig {
         let mut positions_m = [Vector3::zeros(); RECEIVERS];
         for (k, p) in positions.iter().enumerate() {
             for &c in p {
-                finite("receivers.positions_m", c)?;
+                within("receivers.positions_m", c, -MAX_SIZE_M, MAX_SIZE_M, "m")?;
             }
             positions_m[k] = Vector3::new(p[0], p[1], p[2]);
         }
@@ -300,10 +321,10 @@ impl Rig {
 
         let origin: [f64; 3] = pick!(f, d, base.origin_m);
         for &c in &origin {
-            finite("base.origin_m", c)?;
+            within("base.origin_m", c, -MAX_SIZE_M, MAX_SIZE_M, "m")?;
         }
 
-        let clock_hz = positive("sensor.clock_hz", pick!(f, d, sensor.clock_hz))?;
+        let clock_hz = within("sensor.clock_hz", pick!(f, d, sensor.clock_hz), 1e3, 1e12, "Hz")?;
         let latency_counts = non_negative("sensor.latency_counts", pick!(f, d, sensor.latency_counts))?;
         let max_count_raw: i64 = pick!(f, d, sensor.max_count);
         let max_count = u32::try_from(max_count_raw).ok().filter(|&m| m >= 2).ok_or_else(|| {
@@ -326,7 +347,7 @@ impl Rig {
                     format!("must be \"paper\" or a speed in m/s, found \"{name}\""),
                 ));
             }
-            SoundSpeedFile::Fixed(c) => SoundSpeed::Fixed(positive("sensor.sound_speed", c)?),
+            SoundSpeedFile::Fixed(c) => SoundSpeed::Fixed(within("sensor.sound_speed", c, 1.0, 1e4, "m/s")?),
         };
         let temperature_c = finite("sensor.temperature_c", pick!(f, d, sensor.temperature_c))?;
         if !crate::sensor::TEMPERATURE_RANGE_C.contains(&temperature_c) {
@@ -340,11 +361,14 @@ impl Rig {
         }
 
         let tool_length_m = positive("tool.length_m", pick!(f, d, tool.length_m))?;
+        within("tool.length_m", tool_length_m, 1e-3, MAX_SIZE_M, "m")?;
 
         let a2_m = positive("robot.a2_m", pick!(f, d, robot.a2_m))?;
-        let a3_m = finite("robot.a3_m", pick!(f, d, robot.a3_m))?;
-        let d3_m = finite("robot.d3_m", pick!(f, d, robot.d3_m))?;
+        within("robot.a2_m", a2_m, 1e-3, MAX_SIZE_M, "m")?;
+        let a3_m = within("robot.a3_m", pick!(f, d, robot.a3_m), -MAX_SIZE_M, MAX_SIZE_M, "m")?;
+        let d3_m = within("robot.d3_m", pick!(f, d, robot.d3_m), -MAX_SIZE_M, MAX_SIZE_M, "m")?;
         let d4_m = positive("robot.d4_m", pick!(f, d, robot.d4_m))?;
+        within("robot.d4_m", d4_m, 1e-3, MAX_SIZE_M, "m")?;
         let limits: Vec<[f64; 2]> = pick!(f, d, robot.limits_deg);
         if limits.len() != 6 {
             return Err(invalid(
@@ -367,8 +391,20 @@ impl Rig {
         }
 
         let thresholds = Thresholds {
-            shoulder_m: non_negative("thresholds.shoulder_m", pick!(f, d, thresholds.shoulder_m))?,
-            elbow_m: non_negative("thresholds.elbow_m", pick!(f, d, thresholds.elbow_m))?,
+            shoulder_m: within(
+                "thresholds.shoulder_m",
+                pick!(f, d, thresholds.shoulder_m),
+                0.0,
+                MAX_SIZE_M,
+                "m",
+            )?,
+            elbow_m: within(
+                "thresholds.elbow_m",
+                pick!(f, d, thresholds.elbow_m),
+                0.0,
+                MAX_SIZE_M,
+                "m",
+            )?,
             wrist_sin: {
                 let w = non_negative("thresholds.wrist_sin", pick!(f, d, thresholds.wrist_sin))?;
                 if w >= 1.0 {
@@ -376,9 +412,12 @@ impl Rig {
                 }
                 w
             },
-            range_tolerance_m: non_negative(
+            range_tolerance_m: within(
                 "thresholds.range_tolerance_m",
                 pick!(f, d, thresholds.range_tolerance_m),
+                0.0,
+                MAX_SIZE_M,
+                "m",
             )?,
         };
 
@@ -645,6 +684,9 @@ mod tests {
     #[test]
     fn impossible_rigs_are_refused_with_the_key_named() {
         assert!(refused("[sensor]\nclock_hz = 0\n").contains("sensor.clock_hz"));
+        assert!(refused("[sensor]\nclock_hz = 1e-300\n").contains("sensor.clock_hz"));
+        assert!(refused("[base]\norigin_m = [1e300, 0, 0]\n").contains("base.origin_m"));
+        assert!(refused("[sensor]\nclock_hz = 0\n").starts_with("rig file t.toml: sensor.clock_hz"));
         assert!(refused("[tool]\nlength_m = -0.1\n").contains("tool.length_m"));
         assert!(refused("[sensor]\nbogus = 1\n").contains("bogus"));
         assert!(refused("[nonsense]\n").contains("nonsense"));

@@ -3,7 +3,9 @@
 use std::fs::File;
 use std::io::{self, BufReader, Read, Write};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
+
+use super::usage;
 
 use super::Done;
 use crate::cli::DiffArgs;
@@ -21,7 +23,7 @@ fn open(path: &str) -> Result<Box<dyn Read>> {
 
 pub fn run(args: &DiffArgs) -> Result<Done> {
     if args.a == "-" && args.b == "-" {
-        bail!("only one of the two tables can be stdin");
+        usage!("only one of the two tables can be stdin");
     }
     for (name, v) in [
         ("--tol-m", args.tol_m),
@@ -29,7 +31,7 @@ pub fn run(args: &DiffArgs) -> Result<Done> {
         ("--tol-other", args.tol_other),
     ] {
         if !(v.is_finite() && v >= 0.0) {
-            bail!("{name} must be zero or positive, found {v}");
+            usage!("{name} must be zero or positive, found {v}");
         }
     }
     let tol = Tolerances {
@@ -44,6 +46,18 @@ pub fn run(args: &DiffArgs) -> Result<Done> {
     let name = |p: &str| if p == "-" { "<stdin>".to_string() } else { p.to_string() };
     let report = compare(open(&args.a)?, open(&args.b)?, &tol, only.as_deref(), args.show)
         .with_context(|| format!("cannot compare {} and {}", name(&args.a), name(&args.b)))?;
+    if let Some(only) = &only {
+        let missing: Vec<&String> = only
+            .iter()
+            .filter(|c| !report.columns.contains(c) && !report.only_in_a.contains(c) && !report.only_in_b.contains(c))
+            .collect();
+        if !missing.is_empty() {
+            usage!(
+                "--columns: {} in neither table",
+                missing.iter().map(|c| c.as_str()).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
     let mut out = io::stdout().lock();
     out.write_all(report.render(&name(&args.a), &name(&args.b)).as_bytes())?;
     out.flush()?;

@@ -13,6 +13,20 @@ pub mod run;
 pub mod sample;
 pub mod simulate;
 
+/// A bad flag value found after parsing (a range clap cannot check, a column name in
+/// neither table): the binary exits 2 for it, as for any usage error.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct UsageError(pub String);
+
+/// Returns a [`UsageError`].
+macro_rules! usage {
+    ($($arg:tt)*) => {
+        return Err(anyhow::Error::new($crate::commands::UsageError(format!($($arg)*))))
+    };
+}
+pub(crate) use usage;
+
 /// What a command asks the process to exit with when it did not fail.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Done {

@@ -37,11 +37,6 @@ pub fn run(args: &RunArgs) -> Result<()> {
     if let Some(p) = &args.joints {
         sinks.push((Table::Joints, Output::create(p)?));
     }
-    for (table, out) in &mut sinks {
-        out.write_all(header(*table, units).as_bytes())
-            .context("cannot write the output")?;
-    }
-
     let exec = if args.threads == Some(1) {
         Exec::Sequential
     } else {
@@ -56,8 +51,15 @@ pub fn run(args: &RunArgs) -> Result<()> {
     } else {
         args.logs.clone()
     };
-    for path in &logs {
+    for (k, path) in logs.iter().enumerate() {
         let mut reader = log::open(path, &rig, args.no_header)?;
+        // The header once the first log has opened, so a missing log writes nothing.
+        if k == 0 {
+            for (table, out) in &mut sinks {
+                out.write_all(header(*table, units).as_bytes())
+                    .context("cannot write the output")?;
+            }
+        }
         let mut tracker = Tracker::new(&rig, start);
         let mut work = |samples: &[Sample]| -> Result<()> {
             let rows = process_block(&rig, samples, &mut tracker, exec);

@@ -5,7 +5,9 @@
 use std::fmt::Write as _;
 use std::io::Write;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
+
+use super::usage;
 
 use crate::cli::SampleArgs;
 use crate::rig::RECEIVERS;
@@ -22,7 +24,7 @@ pub fn run(args: &SampleArgs) -> Result<()> {
     let rig = super::load_rig(&args.rig)?;
     let temp_c = args.temp_c.unwrap_or(rig.sensor.temperature_c);
     if !TEMPERATURE_RANGE_C.contains(&temp_c) {
-        bail!("--temp-c must be within -100 to 200 °C, found {temp_c}");
+        usage!("--temp-c must be within -100 to 200 °C, found {temp_c}");
     }
     let sample = Sample {
         time_s: 0.0,

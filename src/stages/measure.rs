@@ -66,7 +66,12 @@ pub fn trilaterate(t: &Triple, r: [f64; 3], tolerance_m: f64) -> Trilateration {
         }
         0.0
     };
-    Trilateration::Point(t.origin_m + t.ex * x + t.ey * y + t.ez * h)
+    let p = t.origin_m + t.ex * x + t.ey * y + t.ez * h;
+    if !p.iter().all(|c| c.is_finite()) {
+        // Only absurd ranges get here (overflow); they are no position.
+        return Trilateration::Inconsistent { miss_m: f64::INFINITY };
+    }
+    Trilateration::Point(p)
 }
 
 fn corner_sums(triples: &[Triple; 3], centre_m: Vector3<f64>, ranges: &Ranges, tolerance_m: f64) -> PointSums {

@@ -296,3 +296,19 @@ fn simulate_from_a_joints_csv() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn no_header_rows_may_carry_theta6_each() {
+    let log = ok(&["simulate", "--duration-s", "0.15", "--theta6-column"], None);
+    let rows: Vec<&str> = log.lines().skip(1).collect();
+    // First row without θ6, the others with it.
+    let first: Vec<&str> = rows[0].split(',').take(18).collect();
+    let body = format!("{}\n{}\n{}\n", first.join(","), rows[1], rows[2]);
+    let out = Table::parse(&ok(&["run", "--no-header"], Some(body.as_bytes())));
+    assert!(out.text(0, "flags").contains("theta6_assumed"));
+    assert!(!out.text(1, "flags").contains("theta6_assumed"));
+    let too_long = format!("{},1\n", rows[1]);
+    let o = ulmd(&["run", "--no-header"], Some(too_long.as_bytes()));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("<stdin>:1:20: row has 20 fields, expected at most 19"));
+}

@@ -101,10 +101,45 @@ fn usage_errors_exit_2() {
         vec!["run", "--start-joints", "1,2,3"],
         vec!["frobnicate"],
         vec!["run", "--threads", "0"],
+        vec!["simulate", "--rate-hz", "0"],
+        vec!["simulate", "--rate-hz", "1e300", "--duration-s", "1e300"],
+        vec!["simulate", "--block", "9@1-2"],
+        vec![
+            "sample",
+            "--wrist",
+            "1,2,3,4,5,6,7,8",
+            "--tool",
+            "1,2,3,4,5,6,7,8",
+            "--temp-c",
+            "500",
+        ],
+        vec!["diff", "-", "-"],
+        vec!["fk", "1,2,3"],
     ] {
         let out = ulmd(&args, None);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
     }
+}
+
+#[test]
+fn a_column_name_in_neither_table_is_a_usage_error() {
+    let log = good_log();
+    let dir = scratch("diffcols");
+    let p = dir.join("a.csv");
+    std::fs::write(&p, ok(&["run"], Some(log.as_bytes()))).unwrap();
+    let out = ulmd(&["diff", path_str(&p), path_str(&p), "--columns", "theta1_dgg"], None);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("theta1_dgg in neither table"));
+}
+
+#[test]
+fn a_missing_log_writes_nothing_and_says_so_once() {
+    let out = ulmd(&["run", "no/such/log.csv"], None);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(out.stdout.is_empty());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("No such file").count(), 1, "{err}");
+    assert!(err.starts_with("ulmd: error: no/such/log.csv: cannot read:"), "{err}");
 }
 
 #[test]
@@ -114,7 +149,11 @@ fn a_bad_rig_file_names_the_key_and_exits_1() {
     std::fs::write(&rig, "[sensor]\nclock_hz = 0\n").unwrap();
     let out = ulmd(&["run", "--rig", path_str(&rig)], Some(b""));
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("sensor.clock_hz"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains(&format!("rig file {}: sensor.clock_hz", path_str(&rig))));
+    // Values the arithmetic rather than the physics would decide are refused too.
+    std::fs::write(&rig, "[sensor]\nclock_hz = 1e-300\n").unwrap();
+    let out = ulmd(&["run", "--rig", path_str(&rig)], Some(b""));
+    assert_eq!(out.status.code(), Some(1));
     std::fs::write(&rig, "[sensor]\nclok_hz = 1e6\n").unwrap();
     let out = ulmd(&["run", "--rig", path_str(&rig)], Some(b""));
     assert_eq!(out.status.code(), Some(1));
