@@ -7,4 +7,5 @@ mod end_to_end;
 mod errors;
 mod fixtures;
 mod forward;
+mod paper;
 mod robustness;
