@@ -33,14 +33,23 @@ pub fn process_block(rig: &Rig, samples: &[Sample], tracker: &mut Tracker, exec:
             .map(|s| stages::solve(rig, s))
             .collect(),
     };
-    samples
+    // The one sequential step; the rows (forward kinematics for the orientation) are
+    // built in parallel again.
+    let outcomes: Vec<_> = samples
         .iter()
         .zip(&solved)
-        .map(|(s, sol)| {
-            let outcome = tracker.select(s, sol);
-            Row::new(rig, s, sol, &outcome)
-        })
-        .collect()
+        .map(|(s, sol)| tracker.select(s, sol))
+        .collect();
+    match exec {
+        Exec::Sequential => (0..samples.len())
+            .map(|k| Row::new(rig, &samples[k], &solved[k], &outcomes[k]))
+            .collect(),
+        Exec::Parallel => (0..samples.len())
+            .into_par_iter()
+            .with_min_len(64)
+            .map(|k| Row::new(rig, &samples[k], &solved[k], &outcomes[k]))
+            .collect(),
+    }
 }
 
 /// Formats rows as CSV lines of `table`.

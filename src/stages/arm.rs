@@ -49,8 +49,9 @@ pub enum Unreachable {
 
 /// Wraps an angle into (−π, π].
 pub fn wrap_pi(a: f64) -> f64 {
-    let w = a.rem_euclid(2.0 * PI);
-    if w > PI { w - 2.0 * PI } else { w }
+    // floor rather than rem_euclid: this runs dozens of times per sample in selection.
+    let w = a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor();
+    if w <= -PI { w + 2.0 * PI } else { w.min(PI) }
 }
 
 /// The IJU: all four (θ1, θ2, θ3) for a wrist centre in the base frame.
@@ -142,6 +143,7 @@ pub fn solve_arm(robot: &Robot, thresholds: &Thresholds, q_m: &Vector3<f64>) -> 
         }
     }
     let k6_abs = sqrt_k3 * k4.sin();
+    debug_assert!(candidates.iter().all(|c| c.theta_rad.iter().all(|t| t.is_finite())));
     Ok(ArmSolutions {
         candidates,
         k2_abs_m: k2_abs,

@@ -174,3 +174,26 @@ fn ru_handles_the_frozen_and_the_opposite_tool_point() {
     assert!(orient(a, rig.tool_length_m, &pose.wrist_m, &pose.wrist_m).is_none());
     let _: Matrix3<f64> = o.rotation;
 }
+
+#[test]
+fn wrap_pi_maps_into_the_half_open_turn() {
+    use std::f64::consts::PI;
+    for (a, w) in [
+        (0.0, 0.0),
+        (PI, PI),
+        (-PI, PI),
+        (3.0 * PI, PI),
+        (-3.0 * PI, PI),
+        (2.5 * PI, 0.5 * PI),
+        (-0.5, -0.5),
+        (7.0, 7.0 - 2.0 * PI),
+    ] {
+        assert!((wrap_pi(a) - w).abs() < 1e-12, "{a} → {} not {w}", wrap_pi(a));
+    }
+    let mut x = -100.0;
+    while x < 100.0 {
+        let w = wrap_pi(x);
+        assert!(w > -PI && w <= PI && ((x - w) / (2.0 * PI) - ((x - w) / (2.0 * PI)).round()).abs() < 1e-9);
+        x += 0.0137;
+    }
+}
