@@ -11,6 +11,34 @@
 //! RU ([`stages::rotation`]) → FJU ([`stages::wrist`]), then the one sequential step,
 //! [`select`]. [`kinematics`] is the forward model every inverse formula is tested against.
 //! Equations follow `ERRATA.md` where the printed paper is wrong.
+//!
+//! ```
+//! use ulmd::kinematics::forward;
+//! use ulmd::pipeline::{Exec, process_block};
+//! use ulmd::rig::Rig;
+//! use ulmd::select::{Start, Tracker};
+//! use ulmd::sensor::{Counts, count_for_range};
+//! use ulmd::stages::Sample;
+//!
+//! // A pose (radians), its wrist and tool points, and the counts the rig would record.
+//! let rig = Rig::default();
+//! let joints = [0.3, 0.6, -2.4, 0.5, -0.8, 0.2];
+//! let pose = forward(&rig.robot, rig.tool_length_m, &joints);
+//! let counts = |p: nalgebra::Vector3<f64>| {
+//!     Counts(rig.geometry.positions_m.map(|r| {
+//!         count_for_range(&rig.sensor, 20.0, (p + rig.base_origin_m - r).norm()).round() as u32
+//!     }))
+//! };
+//! let sample = Sample { time_s: 0.0, temp_c: 20.0, wrist: counts(pose.wrist_m), tool: counts(pose.tool_m), theta6_rad: None };
+//!
+//! // MU → AU → IJU → RU → FJU, then selection from the default start (right, above, noflip).
+//! let mut tracker = Tracker::new(&rig, Start::default());
+//! let row = &process_block(&rig, &[sample], &mut tracker, Exec::Sequential)[0];
+//! for k in 0..5 {
+//!     assert!((row.theta_rad[k].unwrap() - joints[k]).abs() < 0.01); // count rounding
+//! }
+//! assert_eq!(row.status.as_str(), "ok");
+//! ```
 
 pub mod cli;
 pub mod commands;
