@@ -272,8 +272,8 @@ fn parse_list<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {
             x.trim()
                 .parse::<f64>()
                 .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| format!("{x:?} is not a finite number"))
+                .filter(|v| v.is_finite() && v.abs() <= 1e6)
+                .ok_or_else(|| format!("{x:?} is not a number from -1e6 to 1e6"))
         })
         .collect::<Result<_, _>>()?;
     v.try_into()

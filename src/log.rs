@@ -13,6 +13,9 @@ use crate::rig::{RECEIVERS, Rig};
 use crate::sensor::{Counts, TEMPERATURE_RANGE_C};
 use crate::stages::Sample;
 
+/// An encoder θ6 beyond two turns either way is not a reading of a joint limited to ±266°.
+pub const MAX_ENCODER_DEG: f64 = 720.0;
+
 /// Where each field of a sample is in a record.
 #[derive(Debug, Clone)]
 struct Columns {
@@ -229,7 +232,8 @@ impl<R: Read> LogReader<R> {
         let theta6_rad = match c.theta6_deg {
             Some(col) if col < len && !self.record[col].is_empty() => Some(
                 parse_finite(&self.record[col])
-                    .ok_or_else(|| self.field_error(col, "an angle in degrees"))?
+                    .filter(|t| t.abs() <= MAX_ENCODER_DEG)
+                    .ok_or_else(|| self.field_error(col, "an angle in degrees, within ±720"))?
                     .to_radians(),
             ),
             _ => None,

@@ -11,18 +11,42 @@ use tempfile::NamedTempFile;
 /// Where a table goes.
 pub enum Output {
     Stdout(BufWriter<io::Stdout>),
+    /// A regular file: written beside it, renamed onto it when complete.
     File {
         tmp: BufWriter<NamedTempFile>,
+        path: PathBuf,
+    },
+    /// Something that is not a regular file (a pipe, a device): written directly.
+    Direct {
+        file: BufWriter<fs::File>,
         path: PathBuf,
     },
 }
 
 impl Output {
-    /// `-` is stdout; anything else a file created atomically on [`Output::finish`].
+    /// `-` is stdout; a regular file (new or existing, through any symlinks) is created
+    /// atomically on [`Output::finish`]; a pipe or device is written directly.
     pub fn create(path: &Path) -> Result<Output> {
         if path.as_os_str() == "-" {
             return Ok(Output::stdout());
         }
+        let path = resolve_links(path)?;
+        if let Ok(meta) = fs::metadata(&path) {
+            if meta.is_dir() {
+                anyhow::bail!("cannot write {}: it is a directory", path.display());
+            }
+            if !meta.is_file() {
+                let file = fs::OpenOptions::new()
+                    .write(true)
+                    .open(&path)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+                return Ok(Output::Direct {
+                    file: BufWriter::with_capacity(1 << 16, file),
+                    path,
+                });
+            }
+        }
+        let path = path.as_path();
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
@@ -67,8 +91,30 @@ impl Output {
                 drop(file);
                 Ok(())
             }
+            Output::Direct { mut file, path } => {
+                file.flush().with_context(|| format!("cannot write {}", path.display()))
+            }
         }
     }
+}
+
+/// Follows symlinks (also a dangling one, to the file it names), so the rename replaces
+/// the file and not the link.
+fn resolve_links(path: &Path) -> Result<PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let target = fs::read_link(&p).with_context(|| format!("cannot follow the link {}", p.display()))?;
+                p = match p.parent() {
+                    Some(dir) if target.is_relative() => dir.join(target),
+                    _ => target,
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    anyhow::bail!("cannot write {}: too many levels of symbolic links", path.display())
 }
 
 impl Write for Output {
@@ -76,18 +122,21 @@ impl Write for Output {
         match self {
             Output::Stdout(w) => w.write(buf),
             Output::File { tmp, .. } => tmp.write(buf),
+            Output::Direct { file, .. } => file.write(buf),
         }
     }
     fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
         match self {
             Output::Stdout(w) => w.write_all(buf),
             Output::File { tmp, .. } => tmp.write_all(buf),
+            Output::Direct { file, .. } => file.write_all(buf),
         }
     }
     fn flush(&mut self) -> io::Result<()> {
         match self {
             Output::Stdout(w) => w.flush(),
             Output::File { tmp, .. } => tmp.flush(),
+            Output::Direct { file, .. } => file.flush(),
         }
     }
 }

@@ -545,6 +545,8 @@ impl Geometry {
                 format!("the box has an edge of {shortest} m; receivers coincide"),
             ));
         }
+        // The receiver farthest from the corner it stands for is the one to name.
+        let mut worst = (0usize, 0.0f64);
         for (k, p) in positions_m.iter().enumerate() {
             let ideal = Vector3::from_fn(|axis, _| {
                 if octant[k] & (1 << axis) != 0 {
@@ -554,16 +556,20 @@ impl Geometry {
                 }
             });
             let off = (p - ideal).norm();
-            if off > BOX_TOLERANCE * shortest {
-                return Err(invalid(
-                    KEY,
-                    format!(
-                        "receiver {} is {off:.3} m from the box corner it stands for (more than {:.0}% of the shortest edge, {shortest:.3} m)",
-                        k + 1,
-                        BOX_TOLERANCE * 100.0
-                    ),
-                ));
+            if off > worst.1 {
+                worst = (k, off);
             }
+        }
+        let (k, off) = worst;
+        if off > BOX_TOLERANCE * shortest {
+            return Err(invalid(
+                KEY,
+                format!(
+                    "receiver {} is {off:.3} m from the box corner it stands for (more than {:.0}% of the shortest edge, {shortest:.3} m)",
+                    k + 1,
+                    BOX_TOLERANCE * 100.0
+                ),
+            ));
         }
         let mut neighbours = [[0usize; 3]; RECEIVERS];
         for k in 0..RECEIVERS {
@@ -698,6 +704,9 @@ mod tests {
         let skewed =
             "[receivers]\npositions_m = [[0,0,0],[2,0,0],[2,2,0],[0,2,0],[0,0,2],[2,0,2],[1.2,1.2,1.2],[0,2,2]]\n";
         assert!(refused(skewed).contains("receivers.positions_m"));
+        let one_off =
+            "[receivers]\npositions_m = [[0,0,0],[2,0,0],[2,2,0],[0,2,0],[0,0,2],[2,0,2],[2,2,2],[0,2,3.5]]\n";
+        assert!(refused(one_off).contains("receiver 8 is"), "{}", refused(one_off));
         assert!(refused("[log]\nwrist = [\"a\"]\n").contains("log.wrist"));
         assert!(
             refused("[robot]\nlimits_deg = [[10, -10],[0,1],[0,1],[0,1],[0,1],[0,1]]\n").contains("robot.limits_deg")

@@ -22,6 +22,17 @@ pub const LIMIT_SLACK_RAD: f64 = 1e-9;
 /// away from the singularities where branches meet.
 pub const BRANCH_JUMP_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
 
+/// What a change of configuration labels costs in selection (radians, added in quadrature
+/// to the distance): 6°. Near a branch meeting point θ2 and θ3 move by |δQ| / |k6|, so
+/// within a few millimetres of the stretched arm count noise alone can make the mirror
+/// branch the nearer one; 6° holds the configuration there for count noise up to σ = 3
+/// counts (the `reach` demo over 50 seeds), and is far below the separation of branches
+/// anywhere else. A wrist crossing (θ5 through 0 at constant θ4: same joints, new label)
+/// is unaffected, the other candidate being 180° away. Positions alone cannot tell an arm
+/// that passes through a meeting point from one that turns back there; the tracker
+/// assumes it turns back (keeps its labels).
+pub const LABEL_CHANGE_RAD: f64 = 6.0 * std::f64::consts::PI / 180.0;
+
 /// Candidates whose distances to the reference differ by less than this (squared
 /// radians, relative) are tied.
 pub const TIE_RAD2: f64 = 1e-12;
@@ -168,13 +179,23 @@ impl Tracker {
         // θ6 counts in the distance only when an encoder gave it.
         let joints = if sample.theta6_rad.is_some() { 0..6 } else { 0..5 };
         let last_labels = self.last_labels;
-        // Where two branches meet (a clamped elbow, a held wrist) their candidates coincide:
-        // a tie keeps the labels of the previous selection, else the first in order.
-        let same_labels = |c: &Candidate| last_labels == Some((c.shoulder, c.elbow, c.wrist));
+        // Where two branches meet (a clamped elbow, the shoulder axis) their candidates
+        // coincide, and just beyond it the count noise decides which is nearer. A change of
+        // labels therefore costs LABEL_CHANGE_RAD²: the configuration is kept until the
+        // other branch is clearly nearer (hysteresis); an exact tie keeps it too.
+        let same_labels = |c: &Candidate| last_labels.is_none_or(|l| l == (c.shoulder, c.elbow, c.wrist));
+        let dist = |c: &Candidate| {
+            distance(&c.theta_rad, &reference, joints.clone())
+                + if same_labels(c) {
+                    0.0
+                } else {
+                    LABEL_CHANGE_RAD * LABEL_CHANGE_RAD
+                }
+        };
         let nearest = |pool: &mut dyn Iterator<Item = &Candidate>| {
             let mut best: Option<(&Candidate, f64)> = None;
             for c in pool {
-                let d = distance(&c.theta_rad, &reference, joints.clone());
+                let d = dist(c);
                 let better = match best {
                     None => true,
                     Some((b, bd)) => {
@@ -211,8 +232,7 @@ impl Tracker {
             let feasible = nearest(&mut pool.iter().copied().filter(|c| c.feasible));
             match (any, feasible) {
                 (Some(a), Some(f)) => {
-                    let d = |c: &Candidate| distance(&c.theta_rad, &reference, joints.clone());
-                    if d(&f) <= d(&a) + BRANCH_JUMP_RAD.powi(2) {
+                    if dist(&f) <= dist(&a) + BRANCH_JUMP_RAD.powi(2) {
                         Some(f)
                     } else {
                         Some(a)

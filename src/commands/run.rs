@@ -6,6 +6,7 @@ use std::sync::mpsc;
 
 use anyhow::{Context, Result};
 
+use super::usage;
 use crate::cli::RunArgs;
 use crate::error::InputError;
 use crate::log;
@@ -25,6 +26,21 @@ pub fn run(args: &RunArgs) -> Result<()> {
         length: args.units.units,
         angle: args.units.angles,
     };
+    // Two tables into one file, or stdin read twice, cannot be what was meant.
+    let mut targets: Vec<std::path::PathBuf> = Vec::new();
+    for p in [&args.output, &args.cartesian, &args.joints].into_iter().flatten() {
+        if p.as_os_str() == "-" {
+            continue;
+        }
+        let abs = std::path::absolute(p).unwrap_or_else(|_| p.clone());
+        if targets.contains(&abs) {
+            usage!("{} is given for two outputs", p.display());
+        }
+        targets.push(abs);
+    }
+    if args.logs.iter().filter(|l| l.as_str() == "-").count() > 1 {
+        usage!("stdin (-) can be read only once");
+    }
     let mut sinks: Vec<(Table, Output)> = Vec::new();
     match &args.output {
         Some(p) => sinks.push((Table::Combined, Output::create(p)?)),

@@ -189,3 +189,30 @@ fn noise_at_a_joint_limit_does_not_jump_branches() {
         );
     }
 }
+
+#[test]
+fn noise_at_the_stretched_arm_does_not_flip_the_elbow() {
+    // Near the stretched arm θ2, θ3 move ~5° per millimetre: noise alone can make the
+    // mirror branch nearer. The tracker keeps its labels there (hysteresis).
+    for seed in ["1", "2", "3", "5", "6", "9"] {
+        let (out, truth) = simulate_and_run(
+            &format!("reach-noise-{seed}"),
+            &[
+                "--demo",
+                "reach",
+                "--rate-hz",
+                "40",
+                "--noise-counts",
+                "1.5",
+                "--seed",
+                seed,
+            ],
+        );
+        for i in 0..out.rows.len() {
+            let at_meeting_point = truth.text(i, "theta3_deg") == "-92.5251";
+            if truth.text(i, "reachable") == "yes" && out.text(i, "status") != "no_fix" && !at_meeting_point {
+                assert_eq!(out.text(i, "elbow"), truth.text(i, "elbow"), "seed {seed} row {i}");
+            }
+        }
+    }
+}

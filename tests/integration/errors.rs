@@ -115,6 +115,9 @@ fn usage_errors_exit_2() {
         ],
         vec!["diff", "-", "-"],
         vec!["fk", "1,2,3"],
+        vec!["ik", "--wrist", "1e308,1e308,0", "--tool", "0,0,0"],
+        vec!["run", "-", "-"],
+        vec!["run", "--cartesian", "x.csv", "--joints", "x.csv"],
     ] {
         let out = ulmd(&args, None);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
@@ -238,4 +241,40 @@ fn file_outputs_appear_whole_or_not_at_all() {
     assert_eq!(combined.lines().count(), 11);
     assert_eq!(j.lines().count(), 11);
     assert!(j.starts_with("time_s,theta1_deg,"));
+}
+
+#[test]
+fn outputs_follow_symlinks_and_write_pipes_and_devices_directly() {
+    let dir = scratch("links");
+    let log = dir.join("log.csv");
+    std::fs::write(&log, good_log()).unwrap();
+    let target = dir.join("target.csv");
+    std::fs::write(&target, "old\n").unwrap();
+    let link = dir.join("link.csv");
+    std::os::unix::fs::symlink("target.csv", &link).unwrap();
+    ok(&["run", path_str(&log), "-o", path_str(&link)], None);
+    assert!(
+        std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink(),
+        "the link is kept"
+    );
+    assert!(
+        std::fs::read_to_string(&target).unwrap().starts_with("time_s,"),
+        "the target is written"
+    );
+    // A device is written to, not replaced.
+    ok(&["run", path_str(&log), "-o", "/dev/null"], None);
+    assert!(!std::fs::metadata("/dev/null").unwrap().is_file());
+}
+
+#[test]
+fn an_absurd_encoder_angle_is_an_input_error() {
+    let (code, err) = run_file(
+        "encoder",
+        &format!("{HEADER},theta6_deg\n0,20,1,2,3,4,5,6,7,8,1,2,3,4,5,6,7,8,1e300\n"),
+    );
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("bad.csv:2:19: column \"theta6_deg\": expected an angle in degrees, within ±720"),
+        "{err}"
+    );
 }
