@@ -19,13 +19,21 @@ pub enum Exec {
     Parallel,
 }
 
-/// The default number of samples in flight: enough to keep every core busy, few enough
-/// that memory stays small (a few MiB) whatever the log size.
-pub const DEFAULT_BLOCK: usize = 8192;
+/// The default number of samples per block: enough to keep every core busy, few enough
+/// that memory stays bounded whatever the log size. `run` holds up to about five blocks
+/// (two queued by the reader, one solving, one selecting and writing), some 40 MB.
+pub const DEFAULT_BLOCK: usize = 4096;
 
-/// Solves a block of samples and selects their joints, in order.
-pub fn process_block(rig: &Rig, samples: &[Sample], tracker: &mut Tracker, exec: Exec) -> Vec<Row> {
-    let solved: Vec<stages::Solved> = match exec {
+/// A block of samples whose five stages have run but whose joints are not yet selected.
+#[derive(Debug)]
+pub struct SolvedBlock {
+    pub samples: Vec<Sample>,
+    pub solved: Vec<stages::Solved>,
+}
+
+/// MU → AU → IJU → RU → FJU for every sample of a block (pure: any order, any thread).
+pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
+    let solved = match exec {
         Exec::Sequential => samples.iter().map(|s| stages::solve(rig, s)).collect(),
         Exec::Parallel => samples
             .par_iter()
@@ -33,23 +41,28 @@ pub fn process_block(rig: &Rig, samples: &[Sample], tracker: &mut Tracker, exec:
             .map(|s| stages::solve(rig, s))
             .collect(),
     };
-    // The one sequential step; the rows (forward kinematics for the orientation) are
-    // built in parallel again.
+    SolvedBlock { samples, solved }
+}
+
+/// The one sequential step, in sample order, then the rows (forward kinematics for the
+/// orientation), which are independent again.
+pub fn select_block(rig: &Rig, block: &SolvedBlock, tracker: &mut Tracker, exec: Exec) -> Vec<Row> {
+    let (samples, solved) = (&block.samples, &block.solved);
     let outcomes: Vec<_> = samples
         .iter()
-        .zip(&solved)
+        .zip(solved)
         .map(|(s, sol)| tracker.select(s, sol))
         .collect();
+    let row = |k: usize| Row::new(rig, &samples[k], &solved[k], &outcomes[k]);
     match exec {
-        Exec::Sequential => (0..samples.len())
-            .map(|k| Row::new(rig, &samples[k], &solved[k], &outcomes[k]))
-            .collect(),
-        Exec::Parallel => (0..samples.len())
-            .into_par_iter()
-            .with_min_len(64)
-            .map(|k| Row::new(rig, &samples[k], &solved[k], &outcomes[k]))
-            .collect(),
+        Exec::Sequential => (0..samples.len()).map(row).collect(),
+        Exec::Parallel => (0..samples.len()).into_par_iter().with_min_len(64).map(row).collect(),
     }
+}
+
+/// Solves a block of samples and selects their joints, in order.
+pub fn process_block(rig: &Rig, samples: &[Sample], tracker: &mut Tracker, exec: Exec) -> Vec<Row> {
+    select_block(rig, &solve_block(rig, samples.to_vec(), exec), tracker, exec)
 }
 
 /// Formats rows as CSV lines of `table`.

@@ -11,7 +11,7 @@ use crate::cli::RunArgs;
 use crate::error::InputError;
 use crate::log;
 use crate::output::Output;
-use crate::pipeline::{Exec, format_rows, process_block};
+use crate::pipeline::{Exec, SolvedBlock, format_rows, select_block, solve_block};
 use crate::select::{Start, Tracker};
 use crate::stages::Sample;
 use crate::trajectory::{Table, Units, header};
@@ -77,8 +77,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
             }
         }
         let mut tracker = Tracker::new(&rig, start);
-        let mut work = |samples: &[Sample]| -> Result<()> {
-            let rows = process_block(&rig, samples, &mut tracker, exec);
+        // Selects and writes a solved block.
+        let mut finish = |block: SolvedBlock| -> Result<()> {
+            let rows = select_block(&rig, &block, &mut tracker, exec);
             for (table, out) in &mut sinks {
                 out.write_all(&format_rows(&rows, *table, units, exec))
                     .context("cannot write the output")?;
@@ -89,8 +90,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
             Exec::Sequential => {
                 let mut samples = Vec::with_capacity(args.block_size);
                 while reader.read_block(&mut samples, args.block_size)? > 0 {
-                    work(&samples)?;
-                    samples.clear();
+                    finish(solve_block(&rig, std::mem::take(&mut samples), exec))?;
                 }
             }
             Exec::Parallel => {
@@ -112,12 +112,24 @@ pub fn run(args: &RunArgs) -> Result<()> {
                         }
                     }
                 });
-                for msg in rx {
-                    let samples = msg?;
-                    match &pool {
-                        Some(p) => p.install(|| work(&samples))?,
-                        None => work(&samples)?,
+                // A two-stage pipeline: block k+1 is solved while block k is selected and
+                // written, so the sequential selection does not leave cores idle.
+                let (rig, finish) = (&rig, &mut finish);
+                let run_all = move || -> Result<()> {
+                    let mut pending: Option<SolvedBlock> = None;
+                    for msg in rx {
+                        let samples = msg?;
+                        let prev = pending.take();
+                        let (next, written) =
+                            rayon::join(|| solve_block(rig, samples, exec), || prev.map_or(Ok(()), &mut *finish));
+                        written?;
+                        pending = Some(next);
                     }
+                    pending.map_or(Ok(()), finish)
+                };
+                match &pool {
+                    Some(p) => p.install(run_all)?,
+                    None => run_all()?,
                 }
             }
         }
