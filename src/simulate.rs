@@ -272,9 +272,9 @@ pub fn truth_line(rig: &Rig, out: &mut String, truth: &TruthSample) {
                 push_fixed(&mut b, t.to_degrees(), 4);
             }
             let c: Configuration = kinematics::configuration_of(&rig.robot, &j);
-            let _ = std::io::Write::write_fmt(&mut b, format_args!(",{},{},{},yes\n", c.shoulder, c.elbow, c.wrist));
+            let _ = std::io::Write::write_fmt(&mut b, format_args!(",{},{},{},true\n", c.shoulder, c.elbow, c.wrist));
         }
-        None => b.extend_from_slice(b",,,,,,,,,,no\n"),
+        None => b.extend_from_slice(b",,,,,,,,,,false\n"),
     }
     out.push_str(std::str::from_utf8(&b).unwrap_or_default());
 }

@@ -65,7 +65,7 @@ pub fn run(args: &IkArgs) -> Result<()> {
         f.set(Flags::JOINT_LIMIT, !c.feasible);
         f.set(Flags::TOOL_NO_FIX, c.wrist.is_none());
         f.set(Flags::THETA6_ASSUMED, c.wrist.is_some());
-        let _ = writeln!(out, ",{},{f}", if c.feasible { "yes" } else { "no" });
+        let _ = writeln!(out, ",{},{f}", c.feasible);
     }
     let mut stdout = std::io::stdout().lock();
     stdout.write_all(&out)?;

@@ -144,7 +144,7 @@ fn ik_of_the_figure_18_point_lists_eight_candidates_one_of_them_the_papers() {
     }
     // θ1 = −176° is outside [−160, 160]: every candidate is infeasible and says why.
     for i in 0..8 {
-        assert_eq!(out.text(i, "feasible"), "no");
+        assert_eq!(out.text(i, "feasible"), "false");
         assert!(out.text(i, "flags").contains("joint_limit"));
     }
 }
@@ -170,7 +170,7 @@ fn ik_inverts_fk_through_the_command_line() {
         [out.text(i, "shoulder"), out.text(i, "elbow"), out.text(i, "wrist")],
         ["right", "above", "noflip"]
     );
-    assert_eq!(out.text(i, "feasible"), "yes");
+    assert_eq!(out.text(i, "feasible"), "true");
     // θ6 is not observable from two points: −θ4 (ERRATA §4).
     assert!(angle_diff_deg(out.num(i, "theta6_deg").unwrap(), -joints[3]) < 0.01);
 }

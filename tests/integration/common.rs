@@ -107,7 +107,7 @@ pub fn bounds(noise_counts: f64) -> Bounds {
 pub fn agree(out: &Table, truth: &Table, b: &Bounds) -> usize {
     let mut compared = 0;
     for i in 0..out.rows.len() {
-        if truth.text(i, "reachable") != "yes" || out.text(i, "status") == "no_fix" {
+        if truth.text(i, "reachable") != "true" || out.text(i, "status") == "no_fix" {
             continue;
         }
         compared += 1;

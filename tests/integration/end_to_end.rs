@@ -210,7 +210,7 @@ fn noise_at_the_stretched_arm_does_not_flip_the_elbow() {
         );
         for i in 0..out.rows.len() {
             let at_meeting_point = truth.text(i, "theta3_deg") == "-92.5251";
-            if truth.text(i, "reachable") == "yes" && out.text(i, "status") != "no_fix" && !at_meeting_point {
+            if truth.text(i, "reachable") == "true" && out.text(i, "status") != "no_fix" && !at_meeting_point {
                 assert_eq!(out.text(i, "elbow"), truth.text(i, "elbow"), "seed {seed} row {i}");
             }
         }
