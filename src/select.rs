@@ -22,16 +22,22 @@ pub const LIMIT_SLACK_RAD: f64 = 1e-9;
 /// away from the singularities where branches meet.
 pub const BRANCH_JUMP_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
 
-/// What a change of configuration labels costs in selection (radians, added in quadrature
-/// to the distance): 6°. Near a branch meeting point θ2 and θ3 move by |δQ| / |k6|, so
-/// within a few millimetres of the stretched arm count noise alone can make the mirror
-/// branch the nearer one; 6° holds the configuration there for count noise up to σ = 3
-/// counts (the `reach` demo over 50 seeds), and is far below the separation of branches
-/// anywhere else. A wrist crossing (θ5 through 0 at constant θ4: same joints, new label)
-/// is unaffected, the other candidate being 180° away. Positions alone cannot tell an arm
-/// that passes through a meeting point from one that turns back there; the tracker
-/// assumes it turns back (keeps its labels).
-pub const LABEL_CHANGE_RAD: f64 = 6.0 * std::f64::consts::PI / 180.0;
+/// What a change of elbow branch (eqn 51 ↔ eqn 55, the sign of k6) costs in selection
+/// (radians, added in quadrature to the distance): 6°. Near the stretched arm θ2 and θ3
+/// move by |δQ| / |k6|, so within a few millimetres of it count noise alone can make the
+/// mirror branch the nearer one; 6° holds the branch there for count noise up to σ = 3
+/// counts (the `reach` demo over 50 seeds). Positions cannot tell an elbow that passes
+/// through the stretched arm from one that turns back there (the two are mirror images);
+/// the tracker assumes it turns back. Only the branch is charged, not the labels: a
+/// shoulder crossing (k2 through 0) changes both labels on a continuous joint path, and a
+/// wrist crossing (θ5 through 0) the wrist label; plain nearest-neighbour follows those.
+pub const ELBOW_BRANCH_CHANGE_RAD: f64 = 6.0 * std::f64::consts::PI / 180.0;
+
+/// The elbow's IK branch: true for eqn 51 (+k4, k6 ≤ 0), which is "above" for a right
+/// shoulder and "below" for a left one (ERRATA §2).
+fn elbow_branch(shoulder: Shoulder, elbow: Elbow) -> bool {
+    (shoulder == Shoulder::Right) == (elbow == Elbow::Above)
+}
 
 /// Candidates whose distances to the reference differ by less than this (squared
 /// radians, relative) are tied.
@@ -179,17 +185,19 @@ impl Tracker {
         // θ6 counts in the distance only when an encoder gave it.
         let joints = if sample.theta6_rad.is_some() { 0..6 } else { 0..5 };
         let last_labels = self.last_labels;
-        // Where two branches meet (a clamped elbow, the shoulder axis) their candidates
-        // coincide, and just beyond it the count noise decides which is nearer. A change of
-        // labels therefore costs LABEL_CHANGE_RAD²: the configuration is kept until the
-        // other branch is clearly nearer (hysteresis); an exact tie keeps it too.
+        // An exact tie (branches that coincide) keeps the previous labels. Near the
+        // stretched or folded arm the two elbow branches are mirror images moving at the
+        // same speed and count noise decides which is nearer: a change of elbow branch
+        // costs ELBOW_BRANCH_CHANGE_RAD² (hysteresis).
         let same_labels = |c: &Candidate| last_labels.is_none_or(|l| l == (c.shoulder, c.elbow, c.wrist));
+        let last_branch = last_labels.map(|(s, e, _)| elbow_branch(s, e));
         let dist = |c: &Candidate| {
+            let change = last_branch.is_some_and(|b| b != elbow_branch(c.shoulder, c.elbow));
             distance(&c.theta_rad, &reference, joints.clone())
-                + if same_labels(c) {
-                    0.0
+                + if change {
+                    ELBOW_BRANCH_CHANGE_RAD * ELBOW_BRANCH_CHANGE_RAD
                 } else {
-                    LABEL_CHANGE_RAD * LABEL_CHANGE_RAD
+                    0.0
                 }
         };
         let nearest = |pool: &mut dyn Iterator<Item = &Candidate>| {

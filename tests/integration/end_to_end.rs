@@ -216,3 +216,50 @@ fn noise_at_the_stretched_arm_does_not_flip_the_elbow() {
         }
     }
 }
+
+#[test]
+fn a_shoulder_crossing_over_the_top_changes_both_labels_and_is_followed() {
+    // θ2 from −10° to 190° at θ3 = −90°: the wrist centre passes over the shoulder, k2
+    // changes sign on a continuous joint path, so the truth goes right,below → left,above.
+    let dir = scratch("shoulder");
+    let plan = dir.join("plan.csv");
+    std::fs::write(&plan, "time_s,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n0,20,-10,-90,30,-30,20\n4,20,190,-90,30,-30,20\n").unwrap();
+    for hz in ["20", "200", "1000"] {
+        let truth_path = dir.join("truth.csv");
+        let log = ok(
+            &[
+                "simulate",
+                "--joints-csv",
+                path_str(&plan),
+                "--resample",
+                "--rate-hz",
+                hz,
+                "--noise-counts",
+                "1",
+                "--truth",
+                path_str(&truth_path),
+            ],
+            None,
+        );
+        let out = Table::parse(&ok(&["run", "--start", "right,below,noflip"], Some(log.as_bytes())));
+        let truth = Table::parse(&std::fs::read_to_string(&truth_path).unwrap());
+        assert_eq!(truth.text(0, "shoulder"), "right");
+        assert_eq!(truth.text(truth.rows.len() - 1, "shoulder"), "left");
+        for i in 0..out.rows.len() {
+            if out.text(i, "flags").contains("singular") {
+                continue;
+            }
+            assert_eq!(
+                (out.text(i, "shoulder"), out.text(i, "elbow")),
+                (truth.text(i, "shoulder"), truth.text(i, "elbow")),
+                "{hz} Hz row {i}"
+            );
+            // θ1 moves by |δQ| / |k2| near the shoulder axis: allow 1.5 mm over |k2|.
+            let (x, y) = (truth.num(i, "wrist_x_m").unwrap(), truth.num(i, "wrist_y_m").unwrap());
+            let k2 = (x * x + y * y - 0.1505f64.powi(2)).max(0.0).sqrt();
+            let tol = 0.4f64.max((1.5e-3 / k2).to_degrees());
+            let (g, t) = (out.num(i, "theta1_deg").unwrap(), truth.num(i, "theta1_deg").unwrap());
+            assert!(angle_diff_deg(g, t) < tol, "{hz} Hz row {i}: θ1 {g} vs {t}");
+        }
+    }
+}
