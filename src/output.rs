@@ -15,6 +15,8 @@ pub enum Output {
     File {
         tmp: BufWriter<NamedTempFile>,
         path: PathBuf,
+        /// The permissions of the file it replaces, if any.
+        mode: Option<fs::Permissions>,
     },
     /// Something that is not a regular file (a pipe, a device): written directly.
     Direct {
@@ -27,25 +29,30 @@ impl Output {
     /// `-` is stdout; a regular file (new or existing, through any symlinks) is created
     /// atomically on [`Output::finish`]; a pipe or device is written directly.
     pub fn create(path: &Path) -> Result<Output> {
-        if path.as_os_str() == "-" {
+        if path.as_os_str() == "-" || path == Path::new("/dev/stdout") {
             return Ok(Output::stdout());
         }
-        let path = resolve_links(path)?;
-        if let Ok(meta) = fs::metadata(&path) {
-            if meta.is_dir() {
-                anyhow::bail!("cannot write {}: it is a directory", path.display());
-            }
-            if !meta.is_file() {
-                let file = fs::OpenOptions::new()
-                    .write(true)
-                    .open(&path)
-                    .with_context(|| format!("cannot write {}", path.display()))?;
-                return Ok(Output::Direct {
-                    file: BufWriter::with_capacity(1 << 16, file),
-                    path,
-                });
-            }
+        // A pipe or device, or a path into /dev or /proc (/dev/stdout is whatever fd 1 is,
+        // perhaps a file opened for appending), is written directly, never replaced.
+        let meta = fs::metadata(path).ok();
+        if meta.as_ref().is_some_and(|m| m.is_dir()) {
+            anyhow::bail!("cannot write {}: it is a directory", path.display());
         }
+        if meta.as_ref().is_some_and(|m| !m.is_file()) || path.starts_with("/dev") || path.starts_with("/proc") {
+            // Appending: through /dev/fd/N a file opened by the shell keeps what it holds.
+            let file = fs::OpenOptions::new()
+                .append(true)
+                .create(true)
+                .open(path)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            return Ok(Output::Direct {
+                file: BufWriter::with_capacity(1 << 16, file),
+                path: path.to_path_buf(),
+            });
+        }
+        let path = resolve_links(path)?;
+        // A file that is replaced keeps its permissions.
+        let mode = meta.map(|m| m.permissions());
         let path = path.as_path();
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p,
@@ -61,6 +68,7 @@ impl Output {
         Ok(Output::File {
             tmp: BufWriter::with_capacity(1 << 16, tmp),
             path: path.to_path_buf(),
+            mode,
         })
     }
 
@@ -72,7 +80,7 @@ impl Output {
     pub fn finish(self) -> Result<()> {
         match self {
             Output::Stdout(mut w) => w.flush().context("cannot write to stdout"),
-            Output::File { tmp, path } => {
+            Output::File { tmp, path, mode } => {
                 let tmp = tmp
                     .into_inner()
                     .map_err(|e| e.into_error())
@@ -82,11 +90,12 @@ impl Output {
                     .persist(&path)
                     .map_err(|e| e.error)
                     .with_context(|| format!("cannot create {}", path.display()))?;
-                // NamedTempFile is created 0600; an output file gets the usual permissions.
+                // NamedTempFile is created 0600: a new output file gets the usual
+                // permissions, a replaced one keeps its own.
                 #[cfg(unix)]
                 {
                     use std::os::unix::fs::PermissionsExt;
-                    let _ = file.set_permissions(fs::Permissions::from_mode(0o644));
+                    let _ = file.set_permissions(mode.unwrap_or_else(|| fs::Permissions::from_mode(0o644)));
                 }
                 drop(file);
                 Ok(())
@@ -100,7 +109,7 @@ impl Output {
 
 /// Follows symlinks (also a dangling one, to the file it names), so the rename replaces
 /// the file and not the link.
-fn resolve_links(path: &Path) -> Result<PathBuf> {
+pub fn resolve_links(path: &Path) -> Result<PathBuf> {
     let mut p = path.to_path_buf();
     for _ in 0..40 {
         match fs::symlink_metadata(&p) {

@@ -28,15 +28,22 @@ pub fn run(args: &RunArgs) -> Result<()> {
     };
     // Two tables into one file, or stdin read twice, cannot be what was meant.
     let mut targets: Vec<std::path::PathBuf> = Vec::new();
+    let to_stdout = args.output.is_none() && args.cartesian.is_none() && args.joints.is_none();
+    let mut stdout_tables = usize::from(to_stdout);
     for p in [&args.output, &args.cartesian, &args.joints].into_iter().flatten() {
         if p.as_os_str() == "-" {
+            stdout_tables += 1;
             continue;
         }
-        let abs = std::path::absolute(p).unwrap_or_else(|_| p.clone());
+        let resolved = crate::output::resolve_links(p).unwrap_or_else(|_| p.clone());
+        let abs = std::path::absolute(&resolved).unwrap_or(resolved);
         if targets.contains(&abs) {
             usage!("{} is given for two outputs", p.display());
         }
         targets.push(abs);
+    }
+    if stdout_tables > 1 {
+        usage!("only one table can go to stdout (-)");
     }
     if args.logs.iter().filter(|l| l.as_str() == "-").count() > 1 {
         usage!("stdin (-) can be read only once");
@@ -89,8 +96,16 @@ pub fn run(args: &RunArgs) -> Result<()> {
         match exec {
             Exec::Sequential => {
                 let mut samples = Vec::with_capacity(args.block_size);
-                while reader.read_block(&mut samples, args.block_size)? > 0 {
-                    finish(solve_block(&rig, std::mem::take(&mut samples), exec))?;
+                loop {
+                    match reader.read_block(&mut samples, args.block_size) {
+                        Ok(0) => break,
+                        Ok(_) => finish(solve_block(&rig, std::mem::take(&mut samples), exec))?,
+                        // The rows before a bad line are still written, then the error.
+                        Err(e) => {
+                            finish(solve_block(&rig, std::mem::take(&mut samples), exec))?;
+                            return Err(e.into());
+                        }
+                    }
                 }
             }
             Exec::Parallel => {
@@ -100,15 +115,18 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 std::thread::spawn(move || {
                     loop {
                         let mut samples = Vec::with_capacity(block);
-                        let msg = match reader.read_block(&mut samples, block) {
-                            Ok(0) => break,
-                            Ok(_) => Ok(samples),
-                            Err(e) => Err(e),
-                        };
-                        let stop = msg.is_err();
-                        // A closed channel means the consumer stopped (an error of its own).
-                        if tx.send(msg).is_err() || stop {
+                        let result = reader.read_block(&mut samples, block);
+                        // The rows before a bad line go first, then the error.
+                        if !samples.is_empty() && tx.send(Ok(samples)).is_err() {
                             break;
+                        }
+                        match result {
+                            Ok(0) => break,
+                            Ok(_) => {}
+                            Err(e) => {
+                                let _ = tx.send(Err(e));
+                                break;
+                            }
                         }
                     }
                 });
@@ -118,7 +136,14 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 let run_all = move || -> Result<()> {
                     let mut pending: Option<SolvedBlock> = None;
                     for msg in rx {
-                        let samples = msg?;
+                        let samples = match msg {
+                            Ok(s) => s,
+                            Err(e) => {
+                                // What was solved before the bad line is still written.
+                                pending.map_or(Ok(()), &mut *finish)?;
+                                return Err(e.into());
+                            }
+                        };
                         let prev = pending.take();
                         let (next, written) =
                             rayon::join(|| solve_block(rig, samples, exec), || prev.map_or(Ok(()), &mut *finish));

@@ -278,3 +278,72 @@ fn an_absurd_encoder_angle_is_an_input_error() {
         "{err}"
     );
 }
+
+#[test]
+fn rows_before_a_bad_line_are_written_whatever_the_threads() {
+    let dir = scratch("midlog");
+    let mut lines: Vec<String> = ok(&["simulate", "--rate-hz", "400", "--duration-s", "10"], None)
+        .lines()
+        .map(String::from)
+        .collect();
+    lines[2501] = "1.0,20,1,abc,3,4,5,6,7,8,1,2,3,4,5,6,7,8".to_string();
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    let mut outputs = Vec::new();
+    for args in [
+        vec!["--threads", "1"],
+        vec!["--threads", "2"],
+        vec!["--block-size", "7"],
+        vec![],
+    ] {
+        let mut a = vec!["run", path_str(&bad)];
+        a.extend_from_slice(&args);
+        let out = ulmd(&a, None);
+        assert_eq!(out.status.code(), Some(1));
+        assert!(String::from_utf8_lossy(&out.stderr).contains("bad.csv:2502:4:"));
+        outputs.push(out.stdout);
+    }
+    // The header and the 2500 rows before line 2502, the same bytes on every path.
+    assert_eq!(String::from_utf8_lossy(&outputs[0]).lines().count(), 2501);
+    assert!(outputs.iter().all(|o| *o == outputs[0]));
+}
+
+#[test]
+fn dev_stdout_appends_and_a_replaced_file_keeps_its_mode() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = scratch("devstdout");
+    let log = dir.join("log.csv");
+    std::fs::write(&log, good_log()).unwrap();
+    let app = dir.join("app.txt");
+    std::fs::write(&app, "precious\n").unwrap();
+    let f = std::fs::OpenOptions::new().append(true).open(&app).unwrap();
+    let st = Command::new(bin())
+        .args(["run", path_str(&log), "-o", "/dev/stdout"])
+        .stdout(f)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let text = std::fs::read_to_string(&app).unwrap();
+    assert!(text.starts_with("precious\ntime_s,"), "{text}");
+    let keep = dir.join("keep.csv");
+    std::fs::write(&keep, "x\n").unwrap();
+    std::fs::set_permissions(&keep, std::fs::Permissions::from_mode(0o640)).unwrap();
+    ok(&["run", path_str(&log), "-o", path_str(&keep)], None);
+    assert_eq!(std::fs::metadata(&keep).unwrap().permissions().mode() & 0o777, 0o640);
+    // Two tables into one place, also through a link.
+    std::os::unix::fs::symlink("keep.csv", dir.join("lnk.csv")).unwrap();
+    let out = ulmd(
+        &[
+            "run",
+            path_str(&log),
+            "-o",
+            path_str(&keep),
+            "--joints",
+            path_str(&dir.join("lnk.csv")),
+        ],
+        None,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let out = ulmd(&["run", path_str(&log), "--cartesian", "-", "--joints", "-"], None);
+    assert_eq!(out.status.code(), Some(2));
+}
