@@ -43,7 +43,7 @@ pub enum Command {
     /// Examples:
     ///   ulmd simulate --demo sweep --seed 1 > log.csv
     ///   ulmd simulate --demo sweep --noise-counts 1.5 --block 3,6,7@1.0-2.0 --truth truth.csv -o log.csv
-    ///   ulmd simulate --joints-csv plan.csv --rate-hz 50
+    ///   ulmd simulate --joints-csv plan.csv --resample --rate-hz 50
     #[command(verbatim_doc_comment)]
     Simulate(SimulateArgs),
     /// One sample from the command line, laid out like the paper's Figure 18.
