@@ -3,6 +3,12 @@
 //! sample takes the start configuration (or the candidate nearest the start joints), every
 //! later one the feasible candidate nearest the previous selection. Inside the wrist
 //! threshold θ4 holds its previous value.
+//!
+//! Two refinements keep the arm on a physical path (each with its test): a feasible
+//! candidate much farther than the nearest one is another branch, not where the arm went
+//! ([`BRANCH_JUMP_RAD`]); and a change of elbow branch is charged
+//! ([`ELBOW_BRANCH_CHANGE_RAD`]), because near the stretched arm the two branches are
+//! mirror images and count noise alone would choose.
 
 use std::f64::consts::TAU;
 
