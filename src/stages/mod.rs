@@ -2,7 +2,7 @@
 //!
 //! | stage | module | in → out |
 //! |---|---|---|
-//! | MU  | [`measure`]  | [`Ranges`](crate::sensor::Ranges) of both arrays → [`CornerMeasurement`](measure::CornerMeasurement) ×8 |
+//! | MU  | [`measure`]  | [`Ranges`] of both arrays → [`CornerMeasurement`](measure::CornerMeasurement) ×8 |
 //! | AU  | [`average`]  | corner sums → [`Averaged`](average::Averaged): Q and P1 in the base frame |
 //! | IJU | [`arm`]      | Q → [`ArmSolutions`](arm::ArmSolutions): θ1–θ3, four configurations |
 //! | RU  | [`rotation`] | Q, P1, θ1–θ3 → [`Orientation`](rotation::Orientation): R_T6 |
