@@ -14,7 +14,8 @@ use std::f64::consts::TAU;
 
 use crate::kinematics::{Configuration, Elbow, Joints, Shoulder, Wrist};
 use crate::rig::{Rig, Robot, Thresholds};
-use crate::stages::arm::{Unreachable, wrap_pi};
+use crate::stages::arm::{ArmSolutions, Unreachable, wrap_pi};
+use crate::stages::rotation::Orientation;
 use crate::stages::wrist::{WristSolution, solve_wrist_held};
 use crate::stages::{Sample, Solved};
 
@@ -186,8 +187,19 @@ impl Tracker {
             Some(Err(u)) => return Outcome::Unreachable(*u),
             Some(Ok(_)) => {}
         }
+        let Some(Ok(arms)) = &solved.arm else {
+            return Outcome::NoWristFix;
+        };
         let reference = self.reference();
-        let cands = candidates(&self.robot, &self.thresholds, sample.theta6_rad, solved, &reference);
+        let cands = candidates(
+            &self.robot,
+            &self.thresholds,
+            sample.theta6_rad,
+            arms,
+            &solved.orientations,
+            &solved.wrists,
+            &reference,
+        );
         // θ6 counts in the distance only when an encoder gave it.
         let joints = if sample.theta6_rad.is_some() { 0..6 } else { 0..5 };
         let last_labels = self.last_labels;
@@ -289,30 +301,27 @@ pub fn candidates(
     robot: &Robot,
     thresholds: &Thresholds,
     theta6_encoder_rad: Option<f64>,
-    solved: &Solved,
+    arms: &ArmSolutions,
+    orientations: &[Option<Orientation>; 4],
+    wrist_solutions: &[Option<[WristSolution; 2]>; 4],
     reference: &[Option<f64>; 6],
 ) -> Vec<Candidate> {
-    let Some(Ok(arms)) = &solved.arm else {
-        return Vec::new();
-    };
     let limits = robot.limits_rad;
     let mut out = Vec::with_capacity(8);
     for (k, arm) in arms.candidates.iter().enumerate() {
         let [t1, t2, t3] = arm.theta_rad;
         // (wrist solution, singular, held) for each wrist configuration.
-        let (wrists, n): ([(Option<WristSolution>, bool, bool); 2], usize) =
-            match (solved.wrists[k], solved.orientations[k]) {
-                (Some(free), Some(o)) => {
-                    let singular = free[0].s5.abs() < thresholds.wrist_sin;
-                    match reference[3] {
-                        Some(t4) if singular => {
-                            (solve_wrist_held(arm, &o.rotation, t4).map(|w| (Some(w), true, true)), 2)
-                        }
-                        _ => (free.map(|w| (Some(w), singular, false)), 2),
-                    }
+        let (wrists, n): ([(Option<WristSolution>, bool, bool); 2], usize) = match (wrist_solutions[k], orientations[k])
+        {
+            (Some(free), Some(o)) => {
+                let singular = free[0].s5.abs() < thresholds.wrist_sin;
+                match reference[3] {
+                    Some(t4) if singular => (solve_wrist_held(arm, &o.rotation, t4).map(|w| (Some(w), true, true)), 2),
+                    _ => (free.map(|w| (Some(w), singular, false)), 2),
                 }
-                _ => ([(None, false, false); 2], 1),
-            };
+            }
+            _ => ([(None, false, false); 2], 1),
+        };
         for &(w, wrist_singular, held) in &wrists[..n] {
             let mut theta = [Some(t1), Some(t2), Some(t3), None, None, None];
             if let Some(w) = w {

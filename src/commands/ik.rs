@@ -7,8 +7,7 @@ use nalgebra::Vector3;
 
 use crate::cli::IkArgs;
 use crate::select::candidates;
-use crate::stages::average::{ArrayFix, Averaged, Fix};
-use crate::stages::{Solved, arm, rotation, wrist};
+use crate::stages::{self, arm};
 use crate::trajectory::{Flags, push_fixed};
 
 pub fn run(args: &IkArgs) -> Result<()> {
@@ -19,38 +18,21 @@ pub fn run(args: &IkArgs) -> Result<()> {
         Ok(a) => a,
         Err(u) => bail!("unreachable: {u}"),
     };
-    let mut orientations = [None; 4];
-    let mut wrists = [None; 4];
-    for (k, a) in arms.candidates.iter().enumerate() {
-        orientations[k] = rotation::orient(a, rig.tool_length_m, &q, &p1);
-        wrists[k] = orientations[k].map(|o| wrist::solve_wrist(a, &o.rotation));
-    }
-    let fix = |p: Vector3<f64>| ArrayFix {
-        triples: 0,
-        rejected: 0,
-        fix: Some(Fix {
-            env_m: p + rig.base_origin_m,
-            base_m: p,
-            spread_m: 0.0,
-        }),
-    };
-    let solved = Solved {
-        wrist_ranges: Default::default(),
-        tool_ranges: Default::default(),
-        corners: Default::default(),
-        averaged: Averaged {
-            wrist: fix(q),
-            tool: fix(p1),
-        },
-        arm: Some(Ok(arms)),
-        orientations,
-        wrists,
-    };
+    // IJU → RU → FJU on the given points, as `run` does after the AU.
+    let (orientations, wrists) = stages::orient_and_solve_wrists(&rig, &arms, &q, &p1);
     let mut out = Vec::new();
     out.extend_from_slice(
         b"shoulder,elbow,wrist,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg,feasible,flags\n",
     );
-    for c in candidates(&rig.robot, &rig.thresholds, None, &solved, &[None; 6]) {
+    for c in candidates(
+        &rig.robot,
+        &rig.thresholds,
+        None,
+        &arms,
+        &orientations,
+        &wrists,
+        &[None; 6],
+    ) {
         let _ = write!(out, "{},{},{}", c.shoulder, c.elbow, c.wrist.map_or("", |w| w.as_str()));
         for t in c.theta_rad {
             out.push(b',');

@@ -65,14 +65,10 @@ pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
         .wrist
         .fix
         .map(|q| arm::solve_arm(&rig.robot, &rig.thresholds, &q.base_m));
-    let mut orientations = [None; 4];
-    let mut wrists = [None; 4];
-    if let (Some(Ok(arms)), Some(q), Some(p1)) = (&arm, averaged.wrist.fix, averaged.tool.fix) {
-        for (k, a) in arms.candidates.iter().enumerate() {
-            orientations[k] = rotation::orient(a, rig.tool_length_m, &q.base_m, &p1.base_m);
-            wrists[k] = orientations[k].map(|o| wrist::solve_wrist(a, &o.rotation));
-        }
-    }
+    let (orientations, wrists) = match (&arm, averaged.wrist.fix, averaged.tool.fix) {
+        (Some(Ok(arms)), Some(q), Some(p1)) => orient_and_solve_wrists(rig, arms, &q.base_m, &p1.base_m),
+        _ => ([None; 4], [None; 4]),
+    };
     Solved {
         wrist_ranges,
         tool_ranges,
@@ -82,6 +78,26 @@ pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
         orientations,
         wrists,
     }
+}
+
+/// RU → FJU for each of the four arm configurations, from Q and P1 in the base frame.
+pub fn orient_and_solve_wrists(
+    rig: &Rig,
+    arms: &arm::ArmSolutions,
+    q_m: &nalgebra::Vector3<f64>,
+    p1_m: &nalgebra::Vector3<f64>,
+) -> (
+    [Option<rotation::Orientation>; 4],
+    [Option<[wrist::WristSolution; 2]>; 4],
+) {
+    let orientations = arms
+        .candidates
+        .map(|a| rotation::orient(&a, rig.tool_length_m, q_m, p1_m));
+    let mut wrists = [None; 4];
+    for (k, a) in arms.candidates.iter().enumerate() {
+        wrists[k] = orientations[k].map(|o| wrist::solve_wrist(a, &o.rotation));
+    }
+    (orientations, wrists)
 }
 
 #[cfg(test)]
