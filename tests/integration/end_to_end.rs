@@ -135,29 +135,37 @@ fn out_of_reach_is_flagged_not_faked() {
 /// tracker must stay on the arm's branch (flagging `joint_limit`), never jump to another
 /// configuration that happens to be feasible.
 fn at_a_limit(name: &str, joints: &str) -> Table {
-    let dir = scratch(name);
-    let plan = dir.join("plan.csv");
-    std::fs::write(
-        &plan,
-        format!("time_s,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n0,{joints}\n3,{joints}\n"),
-    )
-    .unwrap();
-    let log = ok(
-        &[
-            "simulate",
-            "--joints-csv",
-            path_str(&plan),
-            "--resample",
-            "--rate-hz",
-            "20",
-            "--noise-counts",
-            "1",
-            "--seed",
-            "2",
-        ],
-        None,
-    );
+    let plan = joint_plan(&scratch(name), &[&format!("0,{joints}"), &format!("3,{joints}")]);
+    let log = simulate_plan(&plan, "20", &["--seed", "2"]);
     Table::parse(&ok(&["run"], Some(log.as_bytes())))
+}
+
+/// A joints CSV for `simulate --joints-csv`: `time_s, θ1 … θ6` (degrees) per row.
+fn joint_plan(dir: &std::path::Path, rows: &[&str]) -> std::path::PathBuf {
+    let plan = dir.join("plan.csv");
+    let mut text = String::from("time_s,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n");
+    for r in rows {
+        text += r;
+        text += "\n";
+    }
+    std::fs::write(&plan, text).unwrap();
+    plan
+}
+
+/// The count log of a joints CSV resampled at `rate_hz`, with 1 count of noise.
+fn simulate_plan(plan: &std::path::Path, rate_hz: &str, extra: &[&str]) -> String {
+    let mut args = vec![
+        "simulate",
+        "--joints-csv",
+        path_str(plan),
+        "--resample",
+        "--rate-hz",
+        rate_hz,
+        "--noise-counts",
+        "1",
+    ];
+    args.extend_from_slice(extra);
+    ok(&args, None)
 }
 
 #[test]
@@ -222,25 +230,10 @@ fn a_shoulder_crossing_over_the_top_changes_both_labels_and_is_followed() {
     // θ2 from −10° to 190° at θ3 = −90°: the wrist centre passes over the shoulder, k2
     // changes sign on a continuous joint path, so the truth goes right,below → left,above.
     let dir = scratch("shoulder");
-    let plan = dir.join("plan.csv");
-    std::fs::write(&plan, "time_s,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n0,20,-10,-90,30,-30,20\n4,20,190,-90,30,-30,20\n").unwrap();
+    let plan = joint_plan(&dir, &["0,20,-10,-90,30,-30,20", "4,20,190,-90,30,-30,20"]);
     for hz in ["20", "200", "1000"] {
         let truth_path = dir.join("truth.csv");
-        let log = ok(
-            &[
-                "simulate",
-                "--joints-csv",
-                path_str(&plan),
-                "--resample",
-                "--rate-hz",
-                hz,
-                "--noise-counts",
-                "1",
-                "--truth",
-                path_str(&truth_path),
-            ],
-            None,
-        );
+        let log = simulate_plan(&plan, hz, &["--truth", path_str(&truth_path)]);
         let out = Table::parse(&ok(&["run", "--start", "right,below,noflip"], Some(log.as_bytes())));
         let truth = Table::parse(&std::fs::read_to_string(&truth_path).unwrap());
         assert_eq!(truth.text(0, "shoulder"), "right");
