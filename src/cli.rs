@@ -5,7 +5,43 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 
 use crate::kinematics::Configuration;
-use crate::trajectory::{AngleUnit, LengthUnit};
+use crate::trajectory::{AngleUnit, LengthUnit, Units};
+
+/// Length unit of an output table (`--units`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LengthArg {
+    /// Metres, 6 decimals (`_m` columns).
+    M,
+    /// Millimetres, 3 decimals (`_mm` columns).
+    Mm,
+}
+
+impl From<LengthArg> for LengthUnit {
+    fn from(a: LengthArg) -> LengthUnit {
+        match a {
+            LengthArg::M => LengthUnit::M,
+            LengthArg::Mm => LengthUnit::Mm,
+        }
+    }
+}
+
+/// Angle unit of an output table (`--angles`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AngleArg {
+    /// Degrees, 4 decimals (`_deg` columns).
+    Deg,
+    /// Radians, 6 decimals (`_rad` columns).
+    Rad,
+}
+
+impl From<AngleArg> for AngleUnit {
+    fn from(a: AngleArg) -> AngleUnit {
+        match a {
+            AngleArg::Deg => AngleUnit::Deg,
+            AngleArg::Rad => AngleUnit::Rad,
+        }
+    }
+}
 
 /// Ultrasonic location measurement for a PUMA 560: count logs in, Cartesian and joint
 /// trajectories out.
@@ -92,11 +128,21 @@ pub struct RigArgs {
 #[derive(Debug, Clone, Args)]
 pub struct UnitArgs {
     /// Length unit of the output.
-    #[arg(long, value_enum, default_value_t = LengthUnit::M)]
-    pub units: LengthUnit,
+    #[arg(long, value_enum, default_value_t = LengthArg::M)]
+    pub units: LengthArg,
     /// Angle unit of the output.
-    #[arg(long, value_enum, default_value_t = AngleUnit::Deg)]
-    pub angles: AngleUnit,
+    #[arg(long, value_enum, default_value_t = AngleArg::Deg)]
+    pub angles: AngleArg,
+}
+
+impl UnitArgs {
+    /// The units the flags ask for.
+    pub fn units(&self) -> Units {
+        Units {
+            length: self.units.into(),
+            angle: self.angles.into(),
+        }
+    }
 }
 
 #[derive(Debug, Args)]

@@ -13,23 +13,22 @@ use crate::rig::Robot;
 pub type Joints = [f64; 6];
 
 /// Shoulder configuration (ERRATA §2: right ⇔ k2 = C1·px + S1·py > 0).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Shoulder {
     Right,
     Left,
 }
 
 /// Elbow configuration (ERRATA §2: above ⇔ k2·k6 < 0).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Elbow {
     Above,
     Below,
 }
 
 /// Wrist configuration (ERRATA §3: noflip ⇔ S5 < 0, eqn 59; flip ⇔ S5 > 0, eqn 63).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Wrist {
-    #[value(name = "noflip")]
     NoFlip,
     Flip,
 }

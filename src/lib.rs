@@ -40,13 +40,10 @@
 //! assert_eq!(row.status.as_str(), "ok");
 //! ```
 
-pub mod cli;
-pub mod commands;
 pub mod diff;
 pub mod error;
 pub mod kinematics;
 pub mod log;
-pub mod output;
 pub mod pipeline;
 pub mod rig;
 pub mod select;

@@ -1,28 +1,20 @@
 //! The `ulmd` binary: parse the command line, run it, render an error chain once.
-//! Usage errors exit 2 (clap), input and runtime errors 1, a closed stdout 0.
+//!
+//! The library (`ulmd::…`) does the work and speaks typed errors; this crate is the edge:
+//! the command line (`cli`), one module per subcommand (`commands`), where tables go
+//! (`output`), and `anyhow` for context. Exit codes: 0 success (also a reader that went
+//! away, `| head`), 1 input or runtime error (`diff`: the tables differ), 2 usage error
+//! (`diff`: trouble), 128 + N on signal N.
+
+mod cli;
+mod commands;
+mod output;
+
+// The command modules name the library's modules as `crate::…`, as if they were one crate.
+use ulmd::{diff, error, kinematics, log, pipeline, rig, select, sensor, simulate, stages, trajectory};
 
 use std::process::ExitCode;
 
-use clap::Parser;
-use ulmd::cli::Cli;
-use ulmd::commands::{Done, UsageError, dispatch};
-
 fn main() -> ExitCode {
-    match dispatch(Cli::parse().command) {
-        Ok(Done::Success) => ExitCode::SUCCESS,
-        Ok(Done::Differ) => ExitCode::from(1),
-        // `ulmd run log | head`: the reader went away; that is not a failure.
-        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("ulmd: error: {e:#}");
-            ExitCode::from(if e.downcast_ref::<UsageError>().is_some() { 2 } else { 1 })
-        }
-    }
-}
-
-fn is_broken_pipe(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.downcast_ref::<std::io::Error>()
-            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
-    })
+    commands::main()
 }

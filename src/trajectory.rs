@@ -12,7 +12,7 @@ use crate::select::Outcome;
 use crate::stages::{Sample, Solved};
 
 /// Length unit of the output.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LengthUnit {
     /// Metres, 6 decimals (`_m` columns).
     #[default]
@@ -22,7 +22,7 @@ pub enum LengthUnit {
 }
 
 /// Angle unit of the output.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum AngleUnit {
     /// Degrees, 4 decimals (`_deg` columns).
     #[default]

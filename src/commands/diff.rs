@@ -1,7 +1,7 @@
 //! `ulmd diff A B`: compare two trajectory CSVs for CI regression.
 
 use std::fs::File;
-use std::io::{self, BufReader, Read, Write};
+use std::io::{self, BufReader, Read};
 
 use anyhow::{Context, Result};
 
@@ -58,8 +58,6 @@ pub fn run(args: &DiffArgs) -> Result<Done> {
             );
         }
     }
-    let mut out = io::stdout().lock();
-    out.write_all(report.render(&name(&args.a), &name(&args.b)).as_bytes())?;
-    out.flush()?;
+    super::print(report.render(&name(&args.a), &name(&args.b)).as_bytes())?;
     Ok(if report.agree() { Done::Success } else { Done::Differ })
 }

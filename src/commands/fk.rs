@@ -1,7 +1,5 @@
 //! `ulmd fk θ1,…,θ6`: forward kinematics (eqns 19–33).
 
-use std::io::Write;
-
 use anyhow::Result;
 
 use crate::cli::FkArgs;
@@ -48,8 +46,6 @@ pub fn run(args: &FkArgs) -> Result<()> {
             format!("outside: {}", outside.join(", "))
         }
     );
-    let mut out = std::io::stdout().lock();
-    out.write_all(s.as_bytes())?;
-    out.flush()?;
+    super::print(s.as_bytes())?;
     Ok(())
 }

@@ -49,8 +49,6 @@ pub fn run(args: &IkArgs) -> Result<()> {
         f.set(Flags::THETA6_ASSUMED, c.wrist.is_some());
         let _ = writeln!(out, ",{},{f}", c.feasible);
     }
-    let mut stdout = std::io::stdout().lock();
-    stdout.write_all(&out)?;
-    stdout.flush()?;
+    super::print(&out)?;
     Ok(())
 }

@@ -1,8 +1,13 @@
-//! One module per subcommand; each takes its parsed arguments and does the job.
+//! One module per subcommand; each takes its parsed arguments and does the job. [`main`]
+//! is the whole process: parse, run, report once, exit with a documented code.
+
+use std::io::{IsTerminal, Write};
+use std::process::ExitCode;
 
 use anyhow::Result;
+use clap::Parser;
 
-use crate::cli::{Command, RigArgs};
+use crate::cli::{Cli, Command, RigArgs};
 use crate::rig::Rig;
 
 pub mod diff;
@@ -19,6 +24,12 @@ pub mod simulate;
 #[error("{0}")]
 pub struct UsageError(pub String);
 
+/// A `diff` that could not compare (a missing file, a malformed table): exit 2, as
+/// diff(1) does for trouble.
+#[derive(Debug, thiserror::Error)]
+#[error("{0:#}")]
+pub struct Trouble(pub anyhow::Error);
+
 /// Returns a [`UsageError`].
 macro_rules! usage {
     ($($arg:tt)*) => {
@@ -34,6 +45,87 @@ pub enum Done {
     Success,
     /// Exit 1 without an error message of its own (e.g. `diff` found differences).
     Differ,
+}
+
+/// Writes to stderr; a stderr that cannot be written (closed, a full disk) loses the
+/// message but never panics.
+pub fn say(text: &str) {
+    let mut e = std::io::stderr().lock();
+    let _ = e.write_all(text.as_bytes());
+    let _ = e.flush();
+}
+
+/// Writes a command's whole output to stdout: a closed stdout or a full disk is an
+/// error; a reader that went away (`| head`) is not.
+pub fn print(bytes: &[u8]) -> Result<()> {
+    use anyhow::Context;
+    let mut f = crate::output::stdout_file()?;
+    match f.write_all(bytes).and_then(|()| f.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.context("cannot write to stdout"),
+    }
+}
+
+/// The process: parse the command line, run the command, report an error chain once.
+pub fn main() -> ExitCode {
+    crate::output::clean_up_on_signals();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return clap_exit(&e),
+    };
+    match dispatch(cli.command) {
+        Ok(Done::Success) => ExitCode::SUCCESS,
+        Ok(Done::Differ) => ExitCode::from(1),
+        Err(e) => {
+            say(&format!("ulmd: error: {e:#}\n"));
+            let usage = e.downcast_ref::<UsageError>().is_some() || e.downcast_ref::<Trouble>().is_some();
+            ExitCode::from(if usage { 2 } else { 1 })
+        }
+    }
+}
+
+/// Help and version go to stdout and must arrive (exit 1 if they cannot, e.g. a full
+/// disk); a usage error goes to stderr with exit 2.
+fn clap_exit(e: &clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    let to_stdout = matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion)
+        || e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand && !e.use_stderr();
+    let colour = |terminal: bool| terminal && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
+    if to_stdout {
+        let text = if colour(std::io::stdout().is_terminal()) {
+            e.render().ansi().to_string()
+        } else {
+            e.render().to_string()
+        };
+        let written = crate::output::stdout_file().and_then(|mut f| {
+            f.write_all(text.as_bytes())?;
+            f.flush()?;
+            Ok(())
+        });
+        return match written {
+            Ok(()) => ExitCode::SUCCESS,
+            // A reader that went away (`ulmd help | head -1`) is not a failure.
+            Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
+            Err(err) => {
+                say(&format!("ulmd: error: cannot write the help: {err:#}\n"));
+                ExitCode::from(1)
+            }
+        };
+    }
+    let text = if colour(std::io::stderr().is_terminal()) {
+        e.render().ansi().to_string()
+    } else {
+        e.render().to_string()
+    };
+    say(&text);
+    ExitCode::from(2)
+}
+
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }
 
 /// Runs a parsed command.

@@ -3,7 +3,6 @@
 //! the selected points (base frame) and the joints with their labels.
 
 use std::fmt::Write as _;
-use std::io::Write;
 
 use anyhow::Result;
 
@@ -136,8 +135,6 @@ pub fn run(args: &SampleArgs) -> Result<()> {
     if let Outcome::Unreachable(u) = outcome {
         let _ = writeln!(s, "          {u}");
     }
-    let mut out = std::io::stdout().lock();
-    out.write_all(s.as_bytes())?;
-    out.flush()?;
+    super::print(s.as_bytes())?;
     Ok(())
 }

@@ -2,10 +2,10 @@
 //! sample is made, written and forgotten at a time.
 
 use std::fs::File;
-use std::io::{BufReader, Write};
+use std::io::BufReader;
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 
 use super::usage;
 use crate::cli::{Demo, SimulateArgs};
@@ -89,25 +89,29 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let mut model = CountModel::new(&rig, &settings).map_err(anyhow::Error::msg)?;
     let mut out = match &args.output {
         Some(p) => Output::create(p)?,
-        None => Output::stdout(),
+        None => Output::stdout()?,
     };
     let mut truth = match &args.truth {
         Some(p) => Some(Output::create(p)?),
         None => None,
     };
-    out.write_all(simulate::log_header(settings.theta6_column).as_bytes())?;
+    out.put(simulate::log_header(settings.theta6_column).as_bytes())?;
     if let Some(t) = &mut truth {
-        t.write_all(simulate::truth_header().as_bytes())?;
+        t.put(simulate::truth_header().as_bytes())?;
     }
     let mut line = String::with_capacity(256);
     for s in samples {
         line.clear();
         model.line(&mut line, &s);
-        out.write_all(line.as_bytes()).context("cannot write the log")?;
+        out.put(line.as_bytes())?;
         if let Some(t) = &mut truth {
             line.clear();
             simulate::truth_line(&rig, &mut line, &s);
-            t.write_all(line.as_bytes()).context("cannot write the truth")?;
+            t.put(line.as_bytes())?;
+        }
+        // stdout's reader went away and there is no truth file to complete.
+        if !out.alive() && truth.is_none() {
+            return Ok(());
         }
     }
     if let Some(t) = truth {
