@@ -3,6 +3,20 @@
 //! turn, labels, statuses and flags exactly (flags as sets).
 
 use std::fmt::Write as _;
+use std::io::Read;
+
+use crate::error::InputError;
+use crate::input::CsvInput;
+
+/// Why two tables could not be compared (diff(1)'s "trouble", exit 2).
+#[derive(Debug, thiserror::Error)]
+pub enum DiffError {
+    #[error(transparent)]
+    Input(#[from] InputError),
+    /// A column asked for with `--columns` that a table lacks.
+    #[error("{file}:{line}: no column {columns} (asked for with --columns)")]
+    MissingRequested { file: String, line: u64, columns: String },
+}
 
 /// Tolerances of a comparison.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -71,10 +85,12 @@ pub fn deviation(kind: Kind, a: &str, b: &str) -> Option<f64> {
             (Some(x), Some(y)) if x == y => Some(0.0),
             _ => None,
         },
-        Kind::Number(_) => Some((parse(a)? - parse(b)?).abs()),
+        // A deviation that is not a finite number (1.7e308 against −1.7e308) is a
+        // difference, never a pass.
+        Kind::Number(_) => Some((parse(a)? - parse(b)?).abs()).filter(|d| d.is_finite()),
         Kind::Angle { turn, .. } => {
             let d = (parse(a)? - parse(b)?).rem_euclid(turn);
-            Some(d.min(turn - d))
+            Some(d.min(turn - d)).filter(|d| d.is_finite())
         }
     }
 }
@@ -93,8 +109,9 @@ fn tolerance(kind: Kind) -> f64 {
 /// One differing cell.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellDiff {
-    /// 1-based data row.
-    pub row: u64,
+    /// The lines (1-based) of the two rows in their files.
+    pub line_a: u64,
+    pub line_b: u64,
     pub column: String,
     pub a: String,
     pub b: String,
@@ -155,7 +172,12 @@ impl Report {
             );
             for d in &self.first {
                 let dev = d.deviation.map_or(String::new(), |v| format!(" (off by {v:.6})"));
-                let _ = writeln!(s, "    row {} {}: {:?} vs {:?}{dev}", d.row, d.column, d.a, d.b);
+                let at = if d.line_a == d.line_b {
+                    format!("line {}", d.line_a)
+                } else {
+                    format!("lines {} / {}", d.line_a, d.line_b)
+                };
+                let _ = writeln!(s, "    {at} {}: {:?} vs {:?}{dev}", d.column, d.a, d.b);
             }
             let _ = writeln!(s, "  largest deviation per column (tolerance; rows differing):");
             for (c, dev, tol, n) in &self.per_column {
@@ -168,18 +190,69 @@ impl Report {
     }
 }
 
-/// Compares two CSV tables read from `a` and `b`; `only` restricts the columns.
-pub fn compare<RA: std::io::Read, RB: std::io::Read>(
-    a: RA,
-    b: RB,
+/// The header of a table to compare: names unique.
+fn header_of<R: Read>(t: &mut CsvInput<R>) -> Result<Vec<String>, DiffError> {
+    let h = t.header(|| "a header line of column names".to_string())?;
+    h.unique(t.file())?;
+    Ok(h.names)
+}
+
+/// Reads the next row; every row must have its header's width.
+fn next_row<R: Read>(t: &mut CsvInput<R>, width: usize, header: &[String]) -> Result<bool, DiffError> {
+    if !t.next_record()? {
+        return Ok(false);
+    }
+    let (n, file, line) = (t.record().len(), t.file().to_string(), t.line());
+    if n < width {
+        return Err(InputError::ShortRow {
+            file,
+            line,
+            column: n + 1,
+            name: header[n].clone(),
+            found: n,
+            expected: width,
+        }
+        .into());
+    }
+    if n > width {
+        return Err(InputError::LongRow {
+            file,
+            line,
+            column: width + 1,
+            found: n,
+            expected: width,
+        }
+        .into());
+    }
+    Ok(true)
+}
+
+/// Compares two CSV tables; `only` restricts the columns (each must be in both).
+pub fn compare<RA: Read, RB: Read>(
+    mut ta: CsvInput<RA>,
+    mut tb: CsvInput<RB>,
     tol: &Tolerances,
     only: Option<&[String]>,
     show: usize,
-) -> Result<Report, csv::Error> {
-    let mut ra = csv::ReaderBuilder::new().flexible(true).from_reader(a);
-    let mut rb = csv::ReaderBuilder::new().flexible(true).from_reader(b);
-    let ha: Vec<String> = ra.headers()?.iter().map(String::from).collect();
-    let hb: Vec<String> = rb.headers()?.iter().map(String::from).collect();
+) -> Result<Report, DiffError> {
+    let ha = header_of(&mut ta)?;
+    let hb = header_of(&mut tb)?;
+    let (line_a, line_b) = (ta.line(), tb.line());
+    if let Some(only) = only {
+        for (t, h, line) in [
+            (&ta.file().to_string(), &ha, line_a),
+            (&tb.file().to_string(), &hb, line_b),
+        ] {
+            let missing: Vec<&str> = only.iter().filter(|c| !h.contains(c)).map(String::as_str).collect();
+            if !missing.is_empty() {
+                return Err(DiffError::MissingRequested {
+                    file: t.clone(),
+                    line,
+                    columns: missing.join(", "),
+                });
+            }
+        }
+    }
     let mut report = Report::default();
     let wanted = |c: &String| only.is_none_or(|o| o.contains(c));
     report.only_in_a = ha.iter().filter(|c| wanted(c) && !hb.contains(c)).cloned().collect();
@@ -196,28 +269,26 @@ pub fn compare<RA: std::io::Read, RB: std::io::Read>(
         .collect();
     report.columns = cols.iter().map(|c| c.0.clone()).collect();
     let mut worst = vec![(0.0f64, 0u64); cols.len()];
-    let (mut rec_a, mut rec_b) = (csv::StringRecord::new(), csv::StringRecord::new());
     let mut shown_rows = 0;
     loop {
-        let got_a = ra.read_record(&mut rec_a)?;
-        let got_b = rb.read_record(&mut rec_b)?;
+        let got_a = next_row(&mut ta, ha.len(), &ha)?;
+        let got_b = next_row(&mut tb, hb.len(), &hb)?;
         report.rows_a += u64::from(got_a);
         report.rows_b += u64::from(got_b);
         if !(got_a && got_b) {
             // Count the rest of the longer table.
-            while got_a && ra.read_record(&mut rec_a)? {
+            while got_a && next_row(&mut ta, ha.len(), &ha)? {
                 report.rows_a += 1;
             }
-            while got_b && rb.read_record(&mut rec_b)? {
+            while got_b && next_row(&mut tb, hb.len(), &hb)? {
                 report.rows_b += 1;
             }
             break;
         }
-        let row = report.rows_a;
         let mut row_differs = false;
         for (k, (name, i, j, kind)) in cols.iter().enumerate() {
-            let (x, y) = (rec_a.get(*i).unwrap_or(""), rec_b.get(*j).unwrap_or(""));
-            let dev = deviation(*kind, x, y);
+            let (x, y) = (ta.field_text(*i), tb.field_text(*j));
+            let dev = deviation(*kind, &x, &y);
             let bad = match dev {
                 Some(d) => {
                     worst[k].0 = worst[k].0.max(d);
@@ -230,10 +301,11 @@ pub fn compare<RA: std::io::Read, RB: std::io::Read>(
                 row_differs = true;
                 if shown_rows < show {
                     report.first.push(CellDiff {
-                        row,
+                        line_a: ta.line(),
+                        line_b: tb.line(),
                         column: name.clone(),
-                        a: x.to_string(),
-                        b: y.to_string(),
+                        a: x,
+                        b: y,
                         deviation: dev,
                     });
                 }
@@ -262,8 +334,12 @@ mod tests {
         other: 1e-9,
     };
 
+    fn table(text: &str) -> CsvInput<&[u8]> {
+        CsvInput::new(text.as_bytes(), "t.csv".into(), b',')
+    }
+
     fn cmp(a: &str, b: &str) -> Report {
-        compare(a.as_bytes(), b.as_bytes(), &TOL, None, 5).unwrap()
+        compare(table(a), table(b), &TOL, None, 5).unwrap()
     }
 
     #[test]
@@ -301,10 +377,29 @@ mod tests {
         assert!(!r.agree());
         let only = vec!["x_m".to_string()];
         assert!(
-            compare("x_m,y_m\n1,2\n".as_bytes(), "x_m\n1\n".as_bytes(), &TOL, Some(&only), 5)
+            compare(table("x_m,y_m\n1,2\n"), table("x_m\n1\n"), &TOL, Some(&only), 5)
                 .unwrap()
                 .agree()
         );
+        let only = vec!["y_m".to_string()];
+        let e = compare(table("x_m,y_m\n1,2\n"), table("x_m\n1\n"), &TOL, Some(&only), 5).unwrap_err();
+        assert!(matches!(e, DiffError::MissingRequested { .. }), "{e}");
+    }
+
+    #[test]
+    fn a_deviation_that_is_not_a_number_is_a_difference() {
+        for col in ["x_m", "t_deg", "n"] {
+            let r = cmp(&format!("{col}\n1.7e308\n"), &format!("{col}\n-1.7e308\n"));
+            assert!(!r.agree(), "{col}");
+        }
+    }
+
+    #[test]
+    fn malformed_tables_are_trouble_not_differences() {
+        let t = |a: &str, b: &str| compare(table(a), table(b), &TOL, None, 5).unwrap_err().to_string();
+        assert!(t("x_m,x_m\n1,1\n", "x_m\n1\n").contains("appears twice"));
+        assert!(t("x_m,y_m\n1\n", "x_m,y_m\n1,2\n").starts_with("t.csv:2:2: row has 1 fields"));
+        assert!(t("x_m\n1\n", "x_m\n1,2\n").starts_with("t.csv:2:2: row has 2 fields"));
     }
 
     #[test]
@@ -314,7 +409,7 @@ mod tests {
         let r = cmp(a, b);
         assert_eq!(r.rows_differing, 2);
         let text = r.render("a.csv", "b.csv");
-        assert!(text.contains("row 2 theta1_deg: \"20\" vs \"20.5\""), "{text}");
+        assert!(text.contains("line 3 theta1_deg: \"20\" vs \"20.5\""), "{text}");
         assert!(text.contains("theta1_deg: 1.000000 (0.01; 2)"), "{text}");
     }
 }

@@ -26,18 +26,22 @@ pub enum RigError {
 #[derive(Debug, Error)]
 pub enum InputError {
     #[error("{file}: cannot read")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    Io { file: String, source: std::io::Error },
     #[error("{file}: the file is empty; expected a header line with the columns {expected}")]
     Empty { file: String, expected: String },
-    #[error("{file}:1: missing required column{}: {}", if columns.len() == 1 { "" } else { "s" }, columns.join(", "))]
-    MissingColumns { file: String, columns: Vec<String> },
-    #[error("{file}:1: column {name:?} appears twice (columns {first} and {second})")]
+    #[error("{file}:{line}: missing required column{}: {}{hint}", if columns.len() == 1 { "" } else { "s" }, columns.join(", "))]
+    MissingColumns {
+        file: String,
+        /// The header's line.
+        line: u64,
+        columns: Vec<String>,
+        /// Empty, or what the header suggests (another delimiter).
+        hint: String,
+    },
+    #[error("{file}:{line}: column {name:?} appears twice (columns {first} and {second})")]
     DuplicateColumn {
         file: String,
+        line: u64,
         name: String,
         first: usize,
         second: usize,
@@ -59,15 +63,12 @@ pub enum InputError {
         found: usize,
         expected: usize,
     },
-    #[error(
-        "{file}:{line}:{column}: a quoted field is not closed on its line (column {name:?}); expected a closing '\"'"
-    )]
-    UnclosedQuote {
-        file: String,
-        line: u64,
-        column: usize,
-        name: String,
-    },
+    #[error("{file}:{line}:{column}: a quoted field is not closed; expected a closing '\"'")]
+    UnclosedQuote { file: String, line: u64, column: usize },
+    #[error("{file}:{line}: the line is longer than {limit} bytes; this is not a table")]
+    LineTooLong { file: String, line: u64, limit: u64 },
+    #[error("{file}:{line}: a quoted field opened here runs past {limit} bytes; a closing '\"' is missing")]
+    QuotedFieldTooLong { file: String, line: u64, limit: u64 },
     #[error("{file}:{line}:{column}: column {name:?}: expected {expected}, found {found:?}")]
     Field {
         file: String,
@@ -77,6 +78,4 @@ pub enum InputError {
         expected: &'static str,
         found: String,
     },
-    #[error("{file}:{line}: {message}")]
-    Csv { file: String, line: u64, message: String },
 }

@@ -42,6 +42,7 @@
 
 pub mod diff;
 pub mod error;
+pub mod input;
 pub mod kinematics;
 pub mod log;
 pub mod pipeline;

@@ -3,12 +3,10 @@
 //! positional. Records are reused and fields parsed from bytes; every error names the
 //! file, line and column and what was expected.
 
-use std::collections::VecDeque;
-use std::fs::File;
-use std::io::{self, BufReader, Read};
-use std::path::Path;
+use std::io::Read;
 
 use crate::error::InputError;
+use crate::input::{CsvInput, Header, Source, parse_finite};
 use crate::rig::{RECEIVERS, Rig};
 use crate::sensor::{Counts, TEMPERATURE_RANGE_C};
 use crate::stages::Sample;
@@ -34,11 +32,7 @@ struct Columns {
 
 /// A count log being read, one block of samples at a time.
 pub struct LogReader<R: Read> {
-    file: String,
-    rdr: csv::Reader<LineCounter<R>>,
-    record: csv::ByteRecord,
-    /// The line (1-based) the current record starts on.
-    line: u64,
+    csv: CsvInput<R>,
     columns: Columns,
     /// Index of the next data row (0-based), the time when the log has none.
     row: u64,
@@ -51,7 +45,7 @@ pub struct LogReader<R: Read> {
 impl<R: Read> std::fmt::Debug for LogReader<R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LogReader")
-            .field("file", &self.file)
+            .field("file", &self.csv.file())
             .field("row", &self.row)
             .finish()
     }
@@ -66,45 +60,27 @@ pub fn positional_names() -> Vec<String> {
     v
 }
 
-/// Opens a log file, or stdin for `-`.
-pub fn open(path: &str, rig: &Rig, no_header: bool) -> Result<LogReader<Box<dyn Read + Send>>, InputError> {
-    let (name, reader): (String, Box<dyn Read + Send>) = if path == "-" {
-        ("<stdin>".to_string(), Box::new(io::stdin()))
-    } else {
-        let f = File::open(Path::new(path)).map_err(|source| InputError::Io {
-            file: path.to_string(),
-            source,
-        })?;
-        (path.to_string(), Box::new(BufReader::with_capacity(1 << 16, f)))
-    };
-    LogReader::new(reader, name, rig, no_header)
+/// Opens a log (a file, or stdin).
+pub fn open(source: &Source, rig: &Rig, no_header: bool) -> Result<LogReader<Box<dyn Read + Send>>, InputError> {
+    LogReader::new(source.open()?, source.name(), rig, no_header)
 }
 
 impl<R: Read> LogReader<R> {
     /// Reads the header (unless `no_header`) and maps the columns.
     pub fn new(reader: R, file: String, rig: &Rig, no_header: bool) -> Result<LogReader<R>, InputError> {
-        let mut rdr = csv_reader(reader, rig.log.delimiter);
-        let mut record = csv::ByteRecord::new();
-        let got = read_record(&mut rdr, &mut record, &file)?;
-        let line = record_line(&mut rdr, &record);
-        let expected_names = || {
-            let mut v: Vec<String> = rig.log.wrist.iter().chain(rig.log.tool.iter()).cloned().collect();
-            v.push(format!(
-                "optional {}, {}, {}",
-                rig.log.time_s, rig.log.temp_c, rig.log.theta6_deg
-            ));
-            v.join(", ")
-        };
-        if !got {
-            return Err(InputError::Empty {
-                file,
-                expected: if no_header {
-                    positional_names().join(", ")
-                } else {
-                    expected_names()
-                },
-            });
-        }
+        let mut csv = CsvInput::new(reader, file, rig.log.delimiter);
+        let header = csv.header(|| {
+            if no_header {
+                positional_names().join(", ")
+            } else {
+                let mut v: Vec<String> = rig.log.wrist.iter().chain(rig.log.tool.iter()).cloned().collect();
+                v.push(format!(
+                    "optional {}, {}, {}",
+                    rig.log.time_s, rig.log.temp_c, rig.log.theta6_deg
+                ));
+                v.join(", ")
+            }
+        })?;
         let columns = if no_header {
             let names = positional_names();
             Columns {
@@ -118,13 +94,10 @@ impl<R: Read> LogReader<R> {
                 names,
             }
         } else {
-            header_columns(&record, rig, &file)?
+            header_columns(&header, rig, csv.file())?
         };
         Ok(LogReader {
-            file,
-            rdr,
-            record,
-            line,
+            csv,
             columns,
             row: 0,
             default_temp_c: rig.sensor.temperature_c,
@@ -133,21 +106,14 @@ impl<R: Read> LogReader<R> {
         })
     }
 
-    /// The file's name as errors give it.
-    pub fn file(&self) -> &str {
-        &self.file
-    }
-
     /// Appends up to `max` samples to `out`; returns how many (0 at the end of the log).
     pub fn read_block(&mut self, out: &mut Vec<Sample>, max: usize) -> Result<usize, InputError> {
         let mut n = 0;
         while n < max {
             if self.pending {
                 self.pending = false;
-            } else if !read_record(&mut self.rdr, &mut self.record, &self.file)? {
+            } else if !self.csv.next_record()? {
                 break;
-            } else {
-                self.line = record_line(&mut self.rdr, &self.record);
             }
             out.push(self.parse()?);
             self.row += 1;
@@ -156,43 +122,39 @@ impl<R: Read> LogReader<R> {
         Ok(n)
     }
 
-    fn line(&self) -> u64 {
-        self.line
-    }
-
     fn field_error(&self, col: usize, expected: &'static str) -> InputError {
         InputError::Field {
-            file: self.file.clone(),
-            line: self.line(),
+            file: self.csv.file().to_string(),
+            line: self.csv.line(),
             column: col + 1,
             name: self.columns.names.get(col).cloned().unwrap_or_default(),
             expected,
-            found: String::from_utf8_lossy(self.record.get(col).unwrap_or_default()).into_owned(),
+            found: self.csv.field_text(col),
         }
     }
 
     fn parse(&self) -> Result<Sample, InputError> {
         let c = &self.columns;
-        let len = self.record.len();
+        let record = self.csv.record();
+        let (file, line) = (self.csv.file(), self.csv.line());
+        let len = record.len();
         if len < c.width {
             // A quote left open swallows the rest of the file into one field, delimiters
             // and newlines included: say so rather than "short row".
             let delimiter = self.delimiter;
-            if let Some(col) = self
-                .record
+            if let Some(col) = record
                 .iter()
-                .position(|f| f.contains(&b'\n') || f.contains(&delimiter))
+                .position(|f| f.contains(&b'\n') || f.contains(&b'\r') || f.contains(&delimiter))
             {
                 return Err(InputError::UnclosedQuote {
-                    file: self.file.clone(),
-                    line: self.line(),
+                    file: file.to_string(),
+                    line,
                     column: col + 1,
-                    name: c.names.get(col).cloned().unwrap_or_default(),
                 });
             }
             return Err(InputError::ShortRow {
-                file: self.file.clone(),
-                line: self.line(),
+                file: file.to_string(),
+                line,
                 column: len + 1,
                 name: c.names.get(len).cloned().unwrap_or_default(),
                 found: len,
@@ -201,15 +163,15 @@ impl<R: Read> LogReader<R> {
         }
         if len > c.max_width {
             return Err(InputError::LongRow {
-                file: self.file.clone(),
-                line: self.line(),
+                file: file.to_string(),
+                line,
                 column: c.max_width + 1,
                 found: len,
                 expected: c.max_width,
             });
         }
         let count = |col: usize| -> Result<u32, InputError> {
-            parse_count(&self.record[col])
+            parse_count(&record[col])
                 .ok_or_else(|| self.field_error(col, "a non-negative integer count (empty or 0 for no echo)"))
         };
         let mut wrist = [0u32; RECEIVERS];
@@ -219,19 +181,19 @@ impl<R: Read> LogReader<R> {
             tool[k] = count(c.tool[k])?;
         }
         let time_s = match c.time_s {
-            Some(col) => parse_finite(&self.record[col]).ok_or_else(|| self.field_error(col, "a time in seconds"))?,
+            Some(col) => parse_finite(&record[col]).ok_or_else(|| self.field_error(col, "a time in seconds"))?,
             None => self.row as f64,
         };
         let temp_c = match c.temp_c {
-            Some(col) if self.record[col].is_empty() => self.default_temp_c,
-            Some(col) => parse_finite(&self.record[col])
+            Some(col) if record[col].is_empty() => self.default_temp_c,
+            Some(col) => parse_finite(&record[col])
                 .filter(|t| TEMPERATURE_RANGE_C.contains(t))
                 .ok_or_else(|| self.field_error(col, "an air temperature in °C, from -100 to 200"))?,
             None => self.default_temp_c,
         };
         let theta6_rad = match c.theta6_deg {
-            Some(col) if col < len && !self.record[col].is_empty() => Some(
-                parse_finite(&self.record[col])
+            Some(col) if col < len && !record[col].is_empty() => Some(
+                parse_finite(&record[col])
                     .filter(|t| t.abs() <= MAX_ENCODER_DEG)
                     .ok_or_else(|| self.field_error(col, "an angle in degrees, within ±720"))?
                     .to_radians(),
@@ -248,151 +210,24 @@ impl<R: Read> LogReader<R> {
     }
 }
 
-/// Counts lines itself: the csv crate's line numbers go wrong after blank lines (which it
-/// skips), and an error must name the line a lab sees in its editor. It remembers where
-/// each non-blank line starts until the records before it have been read.
-pub struct LineCounter<R> {
-    inner: R,
-    offset: u64,
-    line: u64,
-    at_line_start: bool,
-    starts: VecDeque<(u64, u64)>,
-}
-
-impl<R> LineCounter<R> {
-    fn new(inner: R) -> Self {
-        LineCounter {
-            inner,
-            offset: 0,
-            line: 1,
-            at_line_start: true,
-            starts: VecDeque::new(),
-        }
-    }
-
-    /// The line of the first non-blank line starting at or after byte `byte`; forgets the
-    /// lines before it.
-    fn line_at(&mut self, byte: u64) -> u64 {
-        while self.starts.front().is_some_and(|&(off, _)| off < byte) {
-            self.starts.pop_front();
-        }
-        self.starts.front().map_or(self.line, |&(_, line)| line)
-    }
-}
-
-impl<R: Read> Read for LineCounter<R> {
-    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-        let n = self.inner.read(buf)?;
-        for &b in &buf[..n] {
-            match b {
-                b'\n' => {
-                    self.line += 1;
-                    self.at_line_start = true;
-                }
-                b'\r' => {}
-                _ if self.at_line_start => {
-                    self.starts.push_back((self.offset, self.line));
-                    self.at_line_start = false;
-                }
-                _ => {}
-            }
-            self.offset += 1;
-        }
-        Ok(n)
-    }
-}
-
-/// A CSV reader as ulmd reads every table: no header handling (the caller reads it),
-/// rows of any length (the caller checks them, naming line and column), fields trimmed,
-/// lines counted by [`LineCounter`].
-pub fn csv_reader<R: Read>(reader: R, delimiter: u8) -> csv::Reader<LineCounter<R>> {
-    csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .delimiter(delimiter)
-        .trim(csv::Trim::All)
-        .buffer_capacity(1 << 16)
-        .from_reader(LineCounter::new(reader))
-}
-
-/// The line the record just read starts on.
-pub fn record_line<R: Read>(rdr: &mut csv::Reader<LineCounter<R>>, record: &csv::ByteRecord) -> u64 {
-    let byte = record.position().map_or(0, |p| p.byte());
-    rdr.get_mut().line_at(byte)
-}
-
-/// Reads one record; false at the end. Errors name the file and line.
-pub fn read_record<R: Read>(
-    rdr: &mut csv::Reader<LineCounter<R>>,
-    record: &mut csv::ByteRecord,
-    file: &str,
-) -> Result<bool, InputError> {
-    rdr.read_byte_record(record).map_err(|e| {
-        let byte = e.position().map_or(0, |p| p.byte());
-        let line = rdr.get_mut().line_at(byte);
-        match e.into_kind() {
-            csv::ErrorKind::Io(source) => InputError::Io {
-                file: file.to_string(),
-                source,
-            },
-            other => InputError::Csv {
-                file: file.to_string(),
-                line,
-                message: format!("{other:?}"),
-            },
-        }
-    })
-}
-
-fn header_columns(record: &csv::ByteRecord, rig: &Rig, file: &str) -> Result<Columns, InputError> {
-    let mut names: Vec<String> = record.iter().map(|f| String::from_utf8_lossy(f).into_owned()).collect();
-    if let Some(first) = names.first_mut() {
-        // A byte-order mark from a spreadsheet export is not part of the name.
-        *first = first.trim_start_matches('\u{feff}').to_string();
-    }
-    let find = |want: &str| -> Result<Option<usize>, InputError> {
-        let mut hits = names
-            .iter()
-            .enumerate()
-            .filter(|(_, n)| n.as_str() == want)
-            .map(|(k, _)| k);
-        let first = hits.next();
-        if let (Some(a), Some(b)) = (first, hits.next()) {
-            return Err(InputError::DuplicateColumn {
-                file: file.to_string(),
-                name: want.to_string(),
-                first: a + 1,
-                second: b + 1,
-            });
-        }
-        Ok(first)
-    };
-    let mut missing = Vec::new();
-    let mut wrist = [0; RECEIVERS];
-    let mut tool = [0; RECEIVERS];
-    for (slots, names) in [(&mut wrist, &rig.log.wrist), (&mut tool, &rig.log.tool)] {
-        for (slot, name) in slots.iter_mut().zip(names) {
-            match find(name)? {
-                Some(i) => *slot = i,
-                None => missing.push(name.clone()),
-            }
-        }
-    }
-    if !missing.is_empty() {
-        return Err(InputError::MissingColumns {
-            file: file.to_string(),
-            columns: missing,
-        });
-    }
+fn header_columns(header: &Header, rig: &Rig, file: &str) -> Result<Columns, InputError> {
+    let wants: Vec<&str> = rig
+        .log
+        .wrist
+        .iter()
+        .chain(rig.log.tool.iter())
+        .map(String::as_str)
+        .collect();
+    let found = header.require(file, &wants, rig.log.delimiter)?;
     Ok(Columns {
-        wrist,
-        tool,
-        time_s: find(&rig.log.time_s)?,
-        temp_c: find(&rig.log.temp_c)?,
-        theta6_deg: find(&rig.log.theta6_deg)?,
-        width: names.len(),
-        max_width: names.len(),
-        names,
+        wrist: std::array::from_fn(|k| found[k]),
+        tool: std::array::from_fn(|k| found[RECEIVERS + k]),
+        time_s: header.find(file, &rig.log.time_s)?,
+        temp_c: header.find(file, &rig.log.temp_c)?,
+        theta6_deg: header.find(file, &rig.log.theta6_deg)?,
+        width: header.names.len(),
+        max_width: header.names.len(),
+        names: header.names.clone(),
     })
 }
 
@@ -411,14 +246,6 @@ pub fn parse_count(field: &[u8]) -> Option<u32> {
     }
     let x = parse_finite(field)?;
     (x >= 0.0 && x.fract() == 0.0).then(|| if x > f64::from(u32::MAX) { u32::MAX } else { x as u32 })
-}
-
-/// A finite decimal number (no NaN, no infinity).
-pub fn parse_finite(field: &[u8]) -> Option<f64> {
-    let s = std::str::from_utf8(field).ok()?;
-    // Rust's parser accepts "nan", "inf" and "infinity": never data here.
-    let x: f64 = s.parse().ok()?;
-    x.is_finite().then_some(x)
 }
 
 #[cfg(test)]

@@ -20,6 +20,7 @@ use anyhow::{Context, Result};
 use tempfile::NamedTempFile;
 
 use crate::commands::UsageError;
+use crate::input::Source;
 
 /// Temporary files being written: removed if a signal ends the process.
 static IN_FLIGHT: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
@@ -80,6 +81,12 @@ fn opened_by_the_runtime(file: &File) -> bool {
     flags >= 0 && flags & libc::O_ACCMODE == libc::O_RDWR
 }
 
+/// Whether an output path means stdout: `-` (and `/dev/stdout`, which is whatever
+/// descriptor 1 is). The one place that says so.
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == "-" || path == Path::new("/dev/stdout")
+}
+
 /// Where a table goes.
 pub enum Output {
     /// stdout; `alive` turns false when its reader went away (`| head`), after which the
@@ -101,7 +108,7 @@ impl Output {
     /// `-` is stdout; a regular file (new or existing, through any symlinks) is created
     /// atomically on [`Output::finish`]; a pipe or device is written directly.
     pub fn create(path: &Path) -> Result<Output> {
-        if path.as_os_str() == "-" || path == Path::new("/dev/stdout") {
+        if is_stdout(path) {
             return Output::stdout();
         }
         // A pipe or device, or a path into /dev or /proc (/dev/stdout is whatever fd 1 is,
@@ -315,14 +322,13 @@ impl Guard {
         Guard::default()
     }
 
-    /// An input file; `-` is stdin (the file behind it, if it is one).
-    pub fn input(&mut self, path: &Path) -> &mut Guard {
-        let found = if path.as_os_str() == "-" {
-            fd_file_identity(io::stdin().as_fd()).map(|i| ("stdin".to_string(), i))
-        } else {
-            fs::metadata(path)
+    /// An input: a file, or stdin (the file behind it, if it is one).
+    pub fn input(&mut self, source: &Source) -> &mut Guard {
+        let found = match source {
+            Source::Stdin => fd_file_identity(io::stdin().as_fd()).map(|i| ("stdin".to_string(), i)),
+            Source::File(path) => fs::metadata(path)
                 .ok()
-                .map(|m| (path.display().to_string(), identity_of_meta(&m)))
+                .map(|m| (path.display().to_string(), identity_of_meta(&m))),
         };
         self.inputs.extend(found);
         self
@@ -330,7 +336,7 @@ impl Guard {
 
     /// An output file; `-` is stdout (the file behind it, if it is one).
     pub fn output(&mut self, path: &Path) -> &mut Guard {
-        let found = if path.as_os_str() == "-" || path == Path::new("/dev/stdout") {
+        let found = if is_stdout(path) {
             fd_file_identity(io::stdout().as_fd()).map(|i| ("stdout".to_string(), i))
         } else {
             identity(path).map(|i| (path.display().to_string(), i))

@@ -12,13 +12,6 @@ pub struct Counts(pub [u32; RECEIVERS]);
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Ranges(pub [Option<f64>; RECEIVERS]);
 
-impl Ranges {
-    /// How many receivers heard the array.
-    pub fn valid(&self) -> usize {
-        self.0.iter().filter(|r| r.is_some()).count()
-    }
-}
-
 /// Air temperatures the speed-of-sound model is used for, °C. Outside it a log value is
 /// an input error rather than a silently absurd speed.
 pub const TEMPERATURE_RANGE_C: std::ops::RangeInclusive<f64> = -100.0..=200.0;

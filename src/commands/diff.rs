@@ -1,28 +1,17 @@
-//! `ulmd diff A B`: compare two trajectory CSVs for CI regression.
+//! `ulmd diff A B`: compare two trajectory CSVs for CI regression. Exit codes follow
+//! diff(1): 0 the same, 1 different, 2 trouble (a usage error, an unreadable or malformed
+//! table, a requested column missing).
 
-use std::fs::File;
-use std::io::{self, BufReader, Read};
+use anyhow::Result;
 
-use anyhow::{Context, Result};
-
-use super::usage;
-
-use super::Done;
+use super::{Done, Trouble, usage};
 use crate::cli::DiffArgs;
 use crate::diff::{Tolerances, compare};
-
-fn open(path: &str) -> Result<Box<dyn Read>> {
-    if path == "-" {
-        Ok(Box::new(io::stdin()))
-    } else {
-        Ok(Box::new(BufReader::new(
-            File::open(path).with_context(|| format!("cannot read {path}"))?,
-        )))
-    }
-}
+use crate::input::{CsvInput, Source};
 
 pub fn run(args: &DiffArgs) -> Result<Done> {
-    if args.a == "-" && args.b == "-" {
+    let (a, b) = (Source::from_arg(&args.a), Source::from_arg(&args.b));
+    if a == Source::Stdin && b == Source::Stdin {
         usage!("only one of the two tables can be stdin");
     }
     for (name, v) in [
@@ -43,21 +32,11 @@ pub fn run(args: &DiffArgs) -> Result<Done> {
         .columns
         .as_ref()
         .map(|c| c.split(',').map(|s| s.trim().to_string()).collect());
-    let name = |p: &str| if p == "-" { "<stdin>".to_string() } else { p.to_string() };
-    let report = compare(open(&args.a)?, open(&args.b)?, &tol, only.as_deref(), args.show)
-        .with_context(|| format!("cannot compare {} and {}", name(&args.a), name(&args.b)))?;
-    if let Some(only) = &only {
-        let missing: Vec<&String> = only
-            .iter()
-            .filter(|c| !report.columns.contains(c) && !report.only_in_a.contains(c) && !report.only_in_b.contains(c))
-            .collect();
-        if !missing.is_empty() {
-            usage!(
-                "--columns: {} in neither table",
-                missing.iter().map(|c| c.as_str()).collect::<Vec<_>>().join(", ")
-            );
-        }
-    }
-    super::print(report.render(&name(&args.a), &name(&args.b)).as_bytes())?;
+    let compared = (|| -> Result<_> {
+        let (ta, tb) = (CsvInput::open(&a, b',')?, CsvInput::open(&b, b',')?);
+        Ok(compare(ta, tb, &tol, only.as_deref(), args.show)?)
+    })();
+    let report = compared.map_err(|e| Trouble(e.context(format!("cannot compare {} and {}", a.name(), b.name()))))?;
+    super::print(report.render(&a.name(), &b.name()).as_bytes())?;
     Ok(if report.agree() { Done::Success } else { Done::Differ })
 }

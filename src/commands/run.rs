@@ -7,8 +7,9 @@ use anyhow::Result;
 use super::usage;
 use crate::cli::RunArgs;
 use crate::error::InputError;
+use crate::input::Source;
 use crate::log;
-use crate::output::{Guard, Output};
+use crate::output::{self, Guard, Output};
 use crate::pipeline::{Exec, SolvedBlock, format_rows, select_block, solve_block};
 use crate::select::{Start, Tracker};
 use crate::stages::Sample;
@@ -21,12 +22,12 @@ pub fn run(args: &RunArgs) -> Result<()> {
         None => Start::Configuration(args.start),
     };
     let units = args.units.units();
-    let logs: Vec<String> = if args.logs.is_empty() {
-        vec!["-".to_string()]
+    let logs: Vec<Source> = if args.logs.is_empty() {
+        vec![Source::Stdin]
     } else {
-        args.logs.clone()
+        args.logs.iter().map(Source::from_arg).collect()
     };
-    if logs.iter().filter(|l| l.as_str() == "-").count() > 1 {
+    if logs.iter().filter(|l| **l == Source::Stdin).count() > 1 {
         usage!("stdin (-) can be read only once");
     }
     let to_stdout = args.output.is_none() && args.cartesian.is_none() && args.joints.is_none();
@@ -38,16 +39,16 @@ pub fn run(args: &RunArgs) -> Result<()> {
     .into_iter()
     .filter_map(|(t, p)| Some((t, p?)))
     .collect();
-    if requested.iter().filter(|(_, p)| p.as_os_str() == "-").count() > 1 {
+    if requested.iter().filter(|(_, p)| output::is_stdout(p)).count() > 1 {
         usage!("only one table can go to stdout (-)");
     }
     // Nothing is written before every output is known not to be an input or another output.
     let mut guard = Guard::new();
     for l in &logs {
-        guard.input(std::path::Path::new(l));
+        guard.input(l);
     }
     if let Some(r) = &args.rig.rig {
-        guard.input(r);
+        guard.input(&Source::from_arg(r));
     }
     for (_, p) in &requested {
         guard.output(p);

@@ -1,8 +1,6 @@
 //! `ulmd simulate`: a joint trajectory → the count log a rig would record. Streams: one
 //! sample is made, written and forgotten at a time.
 
-use std::fs::File;
-use std::io::BufReader;
 use std::path::Path;
 
 use anyhow::{Result, bail};
@@ -10,7 +8,7 @@ use anyhow::{Result, bail};
 use super::usage;
 use crate::cli::{Demo, SimulateArgs};
 use crate::error::InputError;
-use crate::log::{csv_reader, parse_finite, read_record, record_line};
+use crate::input::{CsvInput, Source, parse_finite};
 use crate::output::Output;
 use crate::simulate::{self, Blockage, CountModel, Settings, TruthSample};
 
@@ -19,6 +17,16 @@ const MAX_SAMPLES: f64 = 1e9;
 
 pub fn run(args: &SimulateArgs) -> Result<()> {
     let rig = super::load_rig(&args.rig)?;
+    // Nothing is written before every output is known not to be an input or another output.
+    let mut guard = crate::output::Guard::new();
+    for input in [&args.rig.rig, &args.joints_csv].into_iter().flatten() {
+        guard.input(&Source::from_arg(input));
+    }
+    guard.output(args.output.as_deref().unwrap_or(Path::new("-")));
+    if let Some(t) = &args.truth {
+        guard.output(t);
+    }
+    guard.check()?;
     if !(args.rate_hz.is_finite() && args.rate_hz > 0.0) {
         usage!("--rate-hz must be positive, found {}", args.rate_hz);
     }
@@ -123,17 +131,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
 /// A joints CSV (`time_s, theta1_deg … theta6_deg`, any column order, more columns
 /// ignored): (time, joints in radians) per row, times increasing.
 fn read_joints(path: &Path) -> Result<Vec<(f64, [f64; 6])>> {
-    let file = path.display().to_string();
-    let f = File::open(path).map_err(|source| InputError::Io {
-        file: file.clone(),
-        source,
-    })?;
-    let mut rdr = csv_reader(BufReader::new(f), b',');
-    let mut rec = csv::ByteRecord::new();
-    if !read_record(&mut rdr, &mut rec, &file)? {
-        bail!("{file}: the file is empty; expected a header with time_s, theta1_deg … theta6_deg");
-    }
-    let header: Vec<String> = rec.iter().map(|h| String::from_utf8_lossy(h).into_owned()).collect();
+    let mut csv = CsvInput::open(&Source::from_arg(path), b',')?;
     let names = [
         "time_s",
         "theta1_deg",
@@ -143,33 +141,30 @@ fn read_joints(path: &Path) -> Result<Vec<(f64, [f64; 6])>> {
         "theta5_deg",
         "theta6_deg",
     ];
-    let missing: Vec<&str> = names
-        .iter()
-        .copied()
-        .filter(|n| !header.iter().any(|h| h == n))
-        .collect();
-    if !missing.is_empty() {
-        return Err(InputError::MissingColumns {
-            file,
-            columns: missing.iter().map(|s| s.to_string()).collect(),
-        }
-        .into());
-    }
-    let idx: Vec<usize> = names
-        .iter()
-        .map(|n| header.iter().position(|h| h == n).unwrap_or(0))
-        .collect();
+    let header = csv.header(|| names.join(", "))?;
+    let idx = header.require(csv.file(), &names, b',')?;
+    let width = header.names.len();
     let mut rows: Vec<(f64, [f64; 6])> = Vec::new();
-    while read_record(&mut rdr, &mut rec, &file)? {
-        let line = record_line(&mut rdr, &rec);
-        if rec.len() != header.len() {
-            return Err(InputError::ShortRow {
-                file,
-                line,
-                column: rec.len().min(header.len()) + 1,
-                name: header.get(rec.len()).cloned().unwrap_or_default(),
-                found: rec.len(),
-                expected: header.len(),
+    while csv.next_record()? {
+        let (file, line, rec) = (csv.file().to_string(), csv.line(), csv.record());
+        if rec.len() != width {
+            return Err(if rec.len() < width {
+                InputError::ShortRow {
+                    file,
+                    line,
+                    column: rec.len() + 1,
+                    name: header.names[rec.len()].clone(),
+                    found: rec.len(),
+                    expected: width,
+                }
+            } else {
+                InputError::LongRow {
+                    file,
+                    line,
+                    column: width + 1,
+                    found: rec.len(),
+                    expected: width,
+                }
             }
             .into());
         }
@@ -185,7 +180,7 @@ fn read_joints(path: &Path) -> Result<Vec<(f64, [f64; 6])>> {
                 } else {
                     "an angle in degrees"
                 },
-                found: String::from_utf8_lossy(&rec[idx[k]]).into_owned(),
+                found: csv.field_text(idx[k]),
             })?;
         }
         if let Some(&(t_prev, _)) = rows.last()
@@ -200,7 +195,7 @@ fn read_joints(path: &Path) -> Result<Vec<(f64, [f64; 6])>> {
         rows.push((v[0], [v[1], v[2], v[3], v[4], v[5], v[6]].map(f64::to_radians)));
     }
     if rows.is_empty() {
-        bail!("{file}: no joint rows");
+        bail!("{}: no joint rows after the header", csv.file());
     }
     Ok(rows)
 }

@@ -239,8 +239,9 @@ fn diff_exits_0_on_agreement_and_1_with_a_report() {
     assert_eq!(out.status.code(), Some(1));
     let report = String::from_utf8_lossy(&out.stdout);
     assert!(report.contains("2 of 10 compared rows differ"), "{report}");
-    assert!(report.contains("row 3 theta1_deg"), "{report}");
-    assert!(report.contains("row 5 wrist: \"flip\" vs \"noflip\""), "{report}");
+    // Rows are named by their lines in the files (the header is line 1).
+    assert!(report.contains("line 4 theta1_deg"), "{report}");
+    assert!(report.contains("line 6 wrist: \"flip\" vs \"noflip\""), "{report}");
     // Within a looser tolerance the number agrees, the label still does not.
     let out = ulmd(
         &["diff", "-", path_str(&expected), "--tol-deg", "0.02"],

@@ -125,14 +125,18 @@ fn usage_errors_exit_2() {
 }
 
 #[test]
-fn a_column_name_in_neither_table_is_a_usage_error() {
+fn a_requested_column_missing_from_a_table_is_trouble() {
     let log = good_log();
     let dir = scratch("diffcols");
     let p = dir.join("a.csv");
     std::fs::write(&p, ok(&["run"], Some(log.as_bytes()))).unwrap();
     let out = ulmd(&["diff", path_str(&p), path_str(&p), "--columns", "theta1_dgg"], None);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("theta1_dgg in neither table"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(":1: no column theta1_dgg (asked for with --columns)"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -1,0 +1,533 @@
+//! The one CSV reading layer: count logs, joint plans and trajectory tables all come in
+//! through [`Source`] (a path, or `-` for stdin; gzip recognised by its magic bytes and
+//! decompressed) and [`CsvInput`] (records with the line each starts on, a header with
+//! positioned errors). Reading is bounded on any input: a line longer than
+//! [`MAX_LINE_BYTES`] is an error naming its line, so `/dev/zero` fails at once.
+//!
+//! Lines are counted here, not by the csv crate: its counts go wrong after blank lines,
+//! and an error must name the line a lab sees in its editor. `\n`, `\r\n` and a lone `\r`
+//! each end a line.
+
+use std::collections::VecDeque;
+use std::fs::File;
+use std::io::{self, BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+
+use crate::error::InputError;
+
+/// The longest line (or quoted field) read, bytes. Lab logs have lines of about 100
+/// bytes; anything near this is not a log.
+pub const MAX_LINE_BYTES: u64 = 1 << 20;
+
+/// Where an input comes from. `-` means stdin; this is the one place that says so.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    Stdin,
+    File(PathBuf),
+}
+
+impl Source {
+    /// `-` is stdin, anything else a path.
+    pub fn from_arg(arg: impl AsRef<Path>) -> Source {
+        let p = arg.as_ref();
+        if p.as_os_str() == "-" {
+            Source::Stdin
+        } else {
+            Source::File(p.to_path_buf())
+        }
+    }
+
+    /// The name errors give it.
+    pub fn name(&self) -> String {
+        match self {
+            Source::Stdin => "<stdin>".to_string(),
+            Source::File(p) => p.display().to_string(),
+        }
+    }
+
+    /// Opens it, decompressing gzip (recognised by its magic bytes, whatever the name).
+    pub fn open(&self) -> Result<Box<dyn Read + Send>, InputError> {
+        let name = self.name();
+        let io_err = |source| InputError::Io {
+            file: name.clone(),
+            source,
+        };
+        let mut r: BufReader<Box<dyn Read + Send>> = match self {
+            Source::Stdin => BufReader::with_capacity(1 << 16, Box::new(io::stdin())),
+            Source::File(p) => {
+                let f = File::open(p).map_err(io_err)?;
+                if f.metadata().is_ok_and(|m| m.is_dir()) {
+                    return Err(InputError::Io {
+                        file: name,
+                        source: io::Error::new(io::ErrorKind::InvalidInput, "it is a directory"),
+                    });
+                }
+                BufReader::with_capacity(1 << 16, Box::new(f))
+            }
+        };
+        let head = loop {
+            match r.fill_buf() {
+                Ok(b) => break b,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(io_err(e)),
+            }
+        };
+        if head.starts_with(&[0x1f, 0x8b]) {
+            return Ok(Box::new(Gzip {
+                inner: flate2::bufread::MultiGzDecoder::new(r),
+            }));
+        }
+        Ok(Box::new(r))
+    }
+}
+
+/// A gzip stream; its errors say that the file was read as gzip.
+struct Gzip<R: BufRead> {
+    inner: flate2::bufread::MultiGzDecoder<R>,
+}
+
+impl<R: BufRead> Read for Gzip<R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        self.inner
+            .read(buf)
+            .map_err(|e| io::Error::new(e.kind(), format!("the gzip-compressed data is corrupt: {e}")))
+    }
+}
+
+/// A line or quoted field over [`MAX_LINE_BYTES`], found while reading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("line {line} is longer than {MAX_LINE_BYTES} bytes")]
+struct TooLong {
+    line: u64,
+    quoted: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Quote {
+    /// At the start of a field.
+    FieldStart,
+    /// Inside an unquoted field.
+    Unquoted,
+    /// Inside a quoted field.
+    Quoted,
+    /// A quote inside a quoted field: the end of it, or the first of a doubled quote.
+    ClosingOrDoubled,
+}
+
+/// Counts lines and follows the quoting as the csv crate reads, remembering where each
+/// non-blank line starts until the records before it have been read.
+struct LineCounter<R> {
+    inner: R,
+    delimiter: u8,
+    offset: u64,
+    line: u64,
+    line_bytes: u64,
+    at_line_start: bool,
+    after_cr: bool,
+    quote: Quote,
+    /// The line a quoted field still open was opened on, and its length so far.
+    quote_line: u64,
+    quote_bytes: u64,
+    at_eof: bool,
+    starts: VecDeque<(u64, u64)>,
+}
+
+impl<R> LineCounter<R> {
+    fn new(inner: R, delimiter: u8) -> Self {
+        LineCounter {
+            inner,
+            delimiter,
+            offset: 0,
+            line: 1,
+            line_bytes: 0,
+            at_line_start: true,
+            after_cr: false,
+            quote: Quote::FieldStart,
+            quote_line: 0,
+            quote_bytes: 0,
+            at_eof: false,
+            starts: VecDeque::new(),
+        }
+    }
+
+    /// The line of the first non-blank line starting at or after byte `byte`; forgets the
+    /// lines before it.
+    fn line_at(&mut self, byte: u64) -> u64 {
+        while self.starts.front().is_some_and(|&(off, _)| off < byte) {
+            self.starts.pop_front();
+        }
+        self.starts.front().map_or(self.line, |&(_, line)| line)
+    }
+
+    /// At the end of the input inside a quoted field: the line it was opened on.
+    fn unclosed_quote(&self) -> Option<u64> {
+        (self.at_eof && self.quote == Quote::Quoted).then_some(self.quote_line)
+    }
+
+    fn new_line(&mut self) {
+        self.line += 1;
+        self.line_bytes = 0;
+        self.at_line_start = true;
+    }
+
+    fn scan(&mut self, bytes: &[u8]) -> Result<(), TooLong> {
+        for &b in bytes {
+            let is_cr = b == b'\r';
+            match b {
+                b'\n' if self.after_cr => {}
+                b'\n' | b'\r' => self.new_line(),
+                _ => {
+                    if self.at_line_start {
+                        self.starts.push_back((self.offset, self.line));
+                        self.at_line_start = false;
+                    }
+                    self.line_bytes += 1;
+                    if self.line_bytes > MAX_LINE_BYTES {
+                        return Err(TooLong {
+                            line: self.line,
+                            quoted: false,
+                        });
+                    }
+                }
+            }
+            self.after_cr = is_cr;
+            let end = b == b'\n' || b == b'\r';
+            self.quote = match self.quote {
+                Quote::FieldStart | Quote::Unquoted if b == self.delimiter || end => Quote::FieldStart,
+                Quote::FieldStart if b == b'"' => {
+                    self.quote_line = self.line;
+                    self.quote_bytes = 0;
+                    Quote::Quoted
+                }
+                Quote::FieldStart | Quote::Unquoted => Quote::Unquoted,
+                Quote::Quoted if b == b'"' => Quote::ClosingOrDoubled,
+                Quote::Quoted => Quote::Quoted,
+                Quote::ClosingOrDoubled if b == b'"' => Quote::Quoted,
+                Quote::ClosingOrDoubled if b == self.delimiter || end => Quote::FieldStart,
+                Quote::ClosingOrDoubled => Quote::Unquoted,
+            };
+            if self.quote == Quote::Quoted {
+                self.quote_bytes += 1;
+                if self.quote_bytes > MAX_LINE_BYTES {
+                    return Err(TooLong {
+                        line: self.quote_line,
+                        quoted: true,
+                    });
+                }
+            }
+            self.offset += 1;
+        }
+        Ok(())
+    }
+}
+
+impl<R: Read> Read for LineCounter<R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        if n == 0 {
+            self.at_eof = true;
+        }
+        self.scan(&buf[..n])
+            .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
+        Ok(n)
+    }
+}
+
+/// A CSV table being read, a record at a time.
+pub struct CsvInput<R: Read> {
+    file: String,
+    rdr: csv::Reader<LineCounter<R>>,
+    record: csv::ByteRecord,
+    line: u64,
+}
+
+/// A table's header: its column names and the line it is on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Header {
+    pub names: Vec<String>,
+    pub line: u64,
+}
+
+impl CsvInput<Box<dyn Read + Send>> {
+    /// Opens a source for reading as CSV.
+    pub fn open(source: &Source, delimiter: u8) -> Result<Self, InputError> {
+        Ok(CsvInput::new(source.open()?, source.name(), delimiter))
+    }
+}
+
+impl<R: Read> CsvInput<R> {
+    /// Reads `reader` as CSV with `delimiter`; `file` names it in errors. Fields are
+    /// trimmed; rows may have any length (the caller checks, naming line and column).
+    pub fn new(reader: R, file: String, delimiter: u8) -> CsvInput<R> {
+        let rdr = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .delimiter(delimiter)
+            .trim(csv::Trim::All)
+            .buffer_capacity(1 << 16)
+            .from_reader(LineCounter::new(reader, delimiter));
+        CsvInput {
+            file,
+            rdr,
+            record: csv::ByteRecord::new(),
+            line: 0,
+        }
+    }
+
+    /// The file's name as errors give it.
+    pub fn file(&self) -> &str {
+        &self.file
+    }
+
+    /// The record last read.
+    pub fn record(&self) -> &csv::ByteRecord {
+        &self.record
+    }
+
+    /// The line (1-based) the record last read starts on.
+    pub fn line(&self) -> u64 {
+        self.line
+    }
+
+    /// Reads the next record; false at the end. Errors name the file and line.
+    pub fn next_record(&mut self) -> Result<bool, InputError> {
+        let got = self.rdr.read_byte_record(&mut self.record).map_err(|e| {
+            let byte = e.position().map_or(0, |p| p.byte());
+            let line = self.rdr.get_mut().line_at(byte);
+            match e.into_kind() {
+                csv::ErrorKind::Io(source) => match source.get_ref().and_then(|s| s.downcast_ref::<TooLong>()) {
+                    Some(t) if t.quoted => InputError::QuotedFieldTooLong {
+                        file: self.file.clone(),
+                        line: t.line,
+                        limit: MAX_LINE_BYTES,
+                    },
+                    Some(t) => InputError::LineTooLong {
+                        file: self.file.clone(),
+                        line: t.line,
+                        limit: MAX_LINE_BYTES,
+                    },
+                    None => InputError::Io {
+                        file: self.file.clone(),
+                        source,
+                    },
+                },
+                // Byte records of any length raise no other kind; keep the message if one comes.
+                other => InputError::Io {
+                    file: format!("{}:{line}", self.file),
+                    source: io::Error::new(io::ErrorKind::InvalidData, format!("{other:?}")),
+                },
+            }
+        })?;
+        if got {
+            let byte = self.record.position().map_or(0, |p| p.byte());
+            self.line = self.rdr.get_mut().line_at(byte);
+        }
+        if let Some(line) = self.rdr.get_ref().unclosed_quote() {
+            return Err(InputError::UnclosedQuote {
+                file: self.file.clone(),
+                line,
+                column: self.record.len().max(1),
+            });
+        }
+        Ok(got)
+    }
+
+    /// Reads the header: the first non-blank line. `expected` describes the columns for
+    /// the message when the input is empty.
+    pub fn header(&mut self, expected: impl FnOnce() -> String) -> Result<Header, InputError> {
+        if !self.next_record()? {
+            return Err(InputError::Empty {
+                file: self.file.clone(),
+                expected: expected(),
+            });
+        }
+        let mut names: Vec<String> = self
+            .record
+            .iter()
+            .map(|f| String::from_utf8_lossy(f).into_owned())
+            .collect();
+        if let Some(first) = names.first_mut() {
+            // A byte-order mark from a spreadsheet export is not part of the name.
+            *first = first.trim_start_matches('\u{feff}').to_string();
+        }
+        Ok(Header { names, line: self.line })
+    }
+
+    /// A field of the current record as text, for messages.
+    pub fn field_text(&self, col: usize) -> String {
+        String::from_utf8_lossy(self.record.get(col).unwrap_or_default()).into_owned()
+    }
+}
+
+impl Header {
+    /// The column named `want`; an error when it appears twice.
+    pub fn find(&self, file: &str, want: &str) -> Result<Option<usize>, InputError> {
+        let mut hits = self
+            .names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| *n == want)
+            .map(|(k, _)| k);
+        let first = hits.next();
+        if let (Some(a), Some(b)) = (first, hits.next()) {
+            return Err(InputError::DuplicateColumn {
+                file: file.to_string(),
+                line: self.line,
+                name: want.to_string(),
+                first: a + 1,
+                second: b + 1,
+            });
+        }
+        Ok(first)
+    }
+
+    /// No column name appears twice.
+    pub fn unique(&self, file: &str) -> Result<(), InputError> {
+        for name in &self.names {
+            self.find(file, name)?;
+        }
+        Ok(())
+    }
+
+    /// The columns named `wants`, in order; an error naming every missing one (with a hint
+    /// when the header looks split by another delimiter).
+    pub fn require(&self, file: &str, wants: &[&str], delimiter: u8) -> Result<Vec<usize>, InputError> {
+        let mut found = Vec::with_capacity(wants.len());
+        let mut missing = Vec::new();
+        for w in wants {
+            match self.find(file, w)? {
+                Some(i) => found.push(i),
+                None => missing.push(w.to_string()),
+            }
+        }
+        if missing.is_empty() {
+            return Ok(found);
+        }
+        Err(InputError::MissingColumns {
+            file: file.to_string(),
+            line: self.line,
+            columns: missing,
+            hint: self.delimiter_hint(delimiter),
+        })
+    }
+
+    /// A header read as one column that holds another likely delimiter.
+    fn delimiter_hint(&self, delimiter: u8) -> String {
+        let [only] = self.names.as_slice() else {
+            return String::new();
+        };
+        for (d, name) in [(b';', "';'"), (b'\t', "a tab"), (b',', "','"), (b'|', "'|'")] {
+            if d != delimiter && only.as_bytes().contains(&d) {
+                return format!(
+                    " (the header is one column holding {name}: the file seems {name}-separated, not {:?}; set the delimiter)",
+                    char::from(delimiter)
+                );
+            }
+        }
+        String::new()
+    }
+}
+
+/// A finite decimal number (no NaN, no infinity).
+pub fn parse_finite(field: &[u8]) -> Option<f64> {
+    let s = std::str::from_utf8(field).ok()?;
+    // Rust's parser accepts "nan", "inf" and "infinity": never data here.
+    let x: f64 = s.parse().ok()?;
+    x.is_finite().then_some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lines(text: &[u8]) -> Result<Vec<(u64, Vec<String>)>, InputError> {
+        let mut c = CsvInput::new(text, "t.csv".into(), b',');
+        let mut out = Vec::new();
+        while c.next_record()? {
+            out.push((
+                c.line(),
+                c.record().iter().map(|f| String::from_utf8_lossy(f).into()).collect(),
+            ));
+        }
+        Ok(out)
+    }
+
+    #[test]
+    fn every_line_ending_ends_a_line_and_blank_lines_count() {
+        for (text, want) in [
+            (&b"a\nb\n\nc\n"[..], vec![1, 2, 4]),
+            (b"a\r\nb\r\n\r\nc", vec![1, 2, 4]),
+            (b"a\rb\r\rc\r", vec![1, 2, 4]),
+            (b"\n\na\rb", vec![3, 4]),
+        ] {
+            let got: Vec<u64> = lines(text).unwrap().iter().map(|(l, _)| *l).collect();
+            assert_eq!(got, want, "{:?}", String::from_utf8_lossy(text));
+        }
+    }
+
+    #[test]
+    fn a_line_past_the_limit_is_an_error_naming_it() {
+        let mut text = b"a,b\nc,d\n".to_vec();
+        text.extend(std::iter::repeat_n(b'x', MAX_LINE_BYTES as usize + 10));
+        let e = lines(&text).unwrap_err();
+        assert!(matches!(e, InputError::LineTooLong { line: 3, .. }), "{e}");
+        // A NUL-filled stream, like /dev/zero, stops within the limit too.
+        let zeros = io::repeat(0).take(64 * MAX_LINE_BYTES);
+        let mut c = CsvInput::new(zeros, "z".into(), b',');
+        assert!(matches!(c.next_record(), Err(InputError::LineTooLong { line: 1, .. })));
+    }
+
+    #[test]
+    fn an_unclosed_quote_is_an_error_at_the_end_and_past_the_limit() {
+        let e = lines(b"a,b\n1,\"2\n3,4\n").unwrap_err();
+        assert!(matches!(e, InputError::UnclosedQuote { line: 2, column: 2, .. }), "{e}");
+        let e = lines(b"a,b\n1,\"2").unwrap_err();
+        assert!(matches!(e, InputError::UnclosedQuote { line: 2, .. }), "{e}");
+        // Quoted fields that close, and doubled quotes inside them, are fine.
+        assert_eq!(lines(b"\"a\"\"b\",c\n").unwrap()[0].1, vec!["a\"b", "c"]);
+        let mut text = b"a\n\"".to_vec();
+        text.extend(std::iter::repeat_n(b'\n', MAX_LINE_BYTES as usize + 10));
+        assert!(matches!(
+            lines(&text).unwrap_err(),
+            InputError::QuotedFieldTooLong { line: 2, .. }
+        ));
+    }
+
+    #[test]
+    fn headers_are_named_on_their_line_and_hint_at_the_delimiter() {
+        let mut c = CsvInput::new(&b"\n\nx;y;z\n1;2;3\n"[..], "t.csv".into(), b',');
+        let h = c.header(String::new).unwrap();
+        assert_eq!(h.line, 3);
+        let e = h.require("t.csv", &["x", "y"], b',').unwrap_err().to_string();
+        assert!(e.starts_with("t.csv:3: missing required columns: x, y"), "{e}");
+        assert!(e.contains("';'-separated"), "{e}");
+        let mut c = CsvInput::new(&b"a,b,a\n"[..], "t.csv".into(), b',');
+        let h = c.header(String::new).unwrap();
+        assert!(h.unique("t.csv").unwrap_err().to_string().contains("appears twice"));
+    }
+
+    #[test]
+    fn gzip_is_recognised_by_its_bytes() {
+        use std::io::Write;
+        let dir = std::env::temp_dir().join(format!("ulmd-input-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("plain-name.csv");
+        let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        gz.write_all(b"a,b\n1,2\n").unwrap();
+        std::fs::write(&path, gz.finish().unwrap()).unwrap();
+        let mut c = CsvInput::open(&Source::from_arg(&path), b',').unwrap();
+        assert_eq!(c.header(String::new).unwrap().names, vec!["a", "b"]);
+        assert!(c.next_record().unwrap());
+        assert_eq!(&c.record()[1], b"2");
+        std::fs::write(&path, [0x1f, 0x8b, 8, 0, 1, 2, 3]).unwrap();
+        let mut c = CsvInput::open(&Source::from_arg(&path), b',').unwrap();
+        let e = c.next_record().unwrap_err();
+        let chain = format!(
+            "{e}: {}",
+            std::error::Error::source(&e).map_or(String::new(), |s| s.to_string())
+        );
+        assert!(chain.contains("gzip"), "{chain}");
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(Source::from_arg("-"), Source::Stdin);
+    }
+}
