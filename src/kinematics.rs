@@ -1,4 +1,4 @@
-//! Forward kinematics of the PUMA-like arm (eqns 9–33) in the convention of ERRATA §1:
+//! Forward kinematics of the PUMA-like arm (eqns 9–33) in the convention of docs/equations.md §1:
 //! the matrices of eqns 11–16 as printed, with d3 = −0.1505 m. Used by the tests (every
 //! inverse formula round-trips through here), by `ulmd simulate` and by `ulmd fk`.
 
@@ -12,21 +12,21 @@ use crate::rig::Robot;
 /// Joint angles θ1…θ6, radians.
 pub type Joints = [f64; 6];
 
-/// Shoulder configuration (ERRATA §2: right ⇔ k2 = C1·px + S1·py > 0).
+/// Shoulder configuration (docs/equations.md §2: right ⇔ k2 = C1·px + S1·py > 0).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Shoulder {
     Right,
     Left,
 }
 
-/// Elbow configuration (ERRATA §2: above ⇔ k2·k6 < 0).
+/// Elbow configuration (docs/equations.md §2: above ⇔ k2·k6 < 0).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Elbow {
     Above,
     Below,
 }
 
-/// Wrist configuration (ERRATA §3: noflip ⇔ S5 < 0, eqn 59; flip ⇔ S5 > 0, eqn 63).
+/// Wrist configuration (docs/equations.md §3: noflip ⇔ S5 < 0, eqn 59; flip ⇔ S5 > 0, eqn 63).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Wrist {
     NoFlip,
@@ -192,7 +192,7 @@ pub fn forward(robot: &Robot, tool_length_m: f64, theta: &Joints) -> Pose {
 /// and ψ is set to 0.
 pub const EULER_DEGENERATE_SIN: f64 = 1e-9;
 
-/// The Z–X–Z Euler angles (φ, γ, ψ) of eqn 32/33 (with the ERRATA §2 correction of the
+/// The Z–X–Z Euler angles (φ, γ, ψ) of eqn 32/33 (with the docs/equations.md §2 correction of the
 /// (1,2) entry): R = Rz(φ)·Rx(γ)·Rz(ψ), γ ∈ [0, π].
 pub fn euler_zxz(r: &Matrix3<f64>) -> [f64; 3] {
     let (ax, ay, az) = (r[(0, 2)], r[(1, 2)], r[(2, 2)]);
@@ -227,7 +227,7 @@ pub fn k6_of(robot: &Robot, theta: &Joints) -> f64 {
     robot.a3_m * theta[2].sin() + robot.d4_m * theta[2].cos()
 }
 
-/// The configuration labels of a joint vector, by the definitions of ERRATA §2–3. At the
+/// The configuration labels of a joint vector, by the definitions of docs/equations.md §2–3. At the
 /// boundaries (k2 = 0, k6 = 0, S5 = 0) the label is that of the branch the inverse
 /// formulas reach there: right (eqn 48), the eqn 51 branch, noflip (eqn 59).
 pub fn configuration_of(robot: &Robot, theta: &Joints) -> Configuration {

@@ -10,7 +10,7 @@
 //! MU ([`stages::measure`]) → AU ([`stages::average`]) → IJU ([`stages::arm`]) →
 //! RU ([`stages::rotation`]) → FJU ([`stages::wrist`]), then the one sequential step,
 //! [`select`]. [`kinematics`] is the forward model every inverse formula is tested against.
-//! Equations follow `ERRATA.md` where the printed paper is wrong.
+//! Equations follow `docs/equations.md` where the printed paper is wrong.
 //!
 //! ```
 //! use ulmd::kinematics::forward;

@@ -1,4 +1,4 @@
-//! Reading count logs (DESIGN §2): CSV with a header, columns matched by name in any
+//! Reading count logs (docs/design.md §2): CSV with a header, columns matched by name in any
 //! order (the rig's `[log]` table renames them), unknown columns ignored; or `--no-header`,
 //! positional. Records are reused and fields parsed from bytes; every error names the
 //! file, line and column and what was expected.
@@ -57,7 +57,7 @@ impl<R: Read> std::fmt::Debug for LogReader<R> {
     }
 }
 
-/// The columns of a header-less log, in order (DESIGN §2's table).
+/// The columns of a header-less log, in order (the table of docs/design.md §2).
 pub fn positional_names() -> Vec<String> {
     let mut v = vec!["time_s".to_string(), "temp_c".to_string()];
     v.extend((1..=RECEIVERS).map(|k| format!("wrist{k}")));

@@ -1,4 +1,4 @@
-//! The rig: receiver positions, base origin, sensor, tool, arm and thresholds (DESIGN §1).
+//! The rig: receiver positions, base origin, sensor, tool, arm and thresholds (docs/design.md §1).
 //!
 //! A rig file is TOML; it may give any subset of the keys of the built-in default
 //! ([`DEFAULT_RIG_TOML`], printed by `ulmd rig`). Unknown keys and impossible rigs are
@@ -29,7 +29,7 @@ pub enum SoundSpeed {
     Fixed(f64),
 }
 
-/// Counter and speed-of-sound model (DESIGN §1 `[sensor]`).
+/// Counter and speed-of-sound model (docs/design.md §1 `[sensor]`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sensor {
     pub clock_hz: f64,
@@ -39,7 +39,7 @@ pub struct Sensor {
     pub temperature_c: f64,
 }
 
-/// The PUMA-like arm in the convention of ERRATA §1 (eqns 11–31 as printed).
+/// The PUMA-like arm in the convention of docs/equations.md §1 (eqns 11–31 as printed).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Robot {
     pub a2_m: f64,
@@ -50,7 +50,7 @@ pub struct Robot {
     pub limits_rad: [[f64; 2]; 6],
 }
 
-/// Singularity and consistency thresholds (ERRATA §5).
+/// Singularity and consistency thresholds (docs/equations.md §5).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Thresholds {
     /// |k2| below this: shoulder singular.
@@ -641,7 +641,7 @@ mod tests {
         assert_eq!(rig.robot.d3_m, -0.1505);
         assert_eq!(rig.tool_length_m, 0.10);
         assert_eq!(rig.log.wrist[2], "wrist3");
-        // Receiver 1 at (0,0,0): neighbours 2 (x), 4 (y), 5 (z), in DESIGN's numbering.
+        // Receiver 1 at (0,0,0): neighbours 2 (x), 4 (y), 5 (z), in the numbering of docs/design.md §1.
         assert_eq!(rig.geometry.neighbours[0], [1, 3, 4]);
         assert_eq!(rig.geometry.neighbours[6], [7, 5, 2]);
     }

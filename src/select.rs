@@ -1,4 +1,4 @@
-//! Selection, the one sequential step (DESIGN §3): among the up to eight candidates of a
+//! Selection, the one sequential step (docs/design.md §3): among the up to eight candidates of a
 //! sample, each joint moved by ±360° into its limits where possible, the first solved
 //! sample takes the start configuration (or the candidate nearest the start joints), every
 //! later one the feasible candidate nearest the previous selection. Inside the wrist
@@ -41,7 +41,7 @@ pub const BRANCH_JUMP_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
 pub const ELBOW_BRANCH_CHANGE_RAD: f64 = 6.0 * std::f64::consts::PI / 180.0;
 
 /// The elbow's IK branch: true for eqn 51 (+k4, k6 ≤ 0), which is "above" for a right
-/// shoulder and "below" for a left one (ERRATA §2).
+/// shoulder and "below" for a left one (docs/equations.md §2).
 fn elbow_branch(shoulder: Shoulder, elbow: Elbow) -> bool {
     (shoulder == Shoulder::Right) == (elbow == Elbow::Above)
 }
@@ -85,7 +85,7 @@ pub struct Chosen {
     pub wrist_singular: bool,
     /// θ4 held at its previous value.
     pub theta4_held: bool,
-    /// θ6 = −θ4 (ERRATA §4) because no encoder gave it.
+    /// θ6 = −θ4 (docs/equations.md §4) because no encoder gave it.
     pub theta6_assumed: bool,
 }
 

@@ -1,4 +1,4 @@
-//! The forward model (DESIGN §5): a joint trajectory → forward kinematics → exact ranges
+//! The forward model (docs/design.md §5): a joint trajectory → forward kinematics → exact ranges
 //! from both arrays to the eight receivers → counts, with temperature drift, Gaussian count
 //! noise and blocked receivers. It uses only [`crate::kinematics`] and the sensor model,
 //! never the inverse stages, so comparing `run` with it tests the solver.

@@ -1,4 +1,4 @@
-//! Output rows (DESIGN §4): one per input sample, with the Cartesian trajectory (Q, P1,
+//! Output rows (docs/design.md §4): one per input sample, with the Cartesian trajectory (Q, P1,
 //! orientation), the joint trajectory, labels, triple counts, spreads, status and flags.
 
 use std::fmt;
@@ -61,7 +61,7 @@ pub enum Table {
     Joints,
 }
 
-/// `status` (DESIGN §4).
+/// `status` (docs/design.md §4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Status {
     Ok,

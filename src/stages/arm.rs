@@ -1,5 +1,5 @@
 //! Stage 3, the Initial Joint calculations Unit (IJU, paper §6.3.1 and §9.2): θ1–θ3 from
-//! the wrist centre Q for the four arm configurations (eqns 48–58, with the ERRATA §2
+//! the wrist centre Q for the four arm configurations (eqns 48–58, with the docs/equations.md §2
 //! corrections: k6 = C2·pz − S2·k2, labels by the signs of k2 and k2·k6).
 
 use std::f64::consts::PI;
@@ -20,7 +20,7 @@ pub struct ArmSolution {
 }
 
 /// The IJU's output: the four arm configurations and how close Q is to the arm's
-/// singularities (ERRATA §5).
+/// singularities (docs/equations.md §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmSolutions {
     /// In the order right-above, right-below, left-above, left-below.
@@ -117,7 +117,7 @@ pub fn solve_arm(robot: &Robot, thresholds: &Thresholds, q_m: &Vector3<f64>) -> 
         let k2 = c1 * px + s1 * py; // eqn 52
         let shoulder = if s == 0 { Shoulder::Right } else { Shoulder::Left };
         // Eqn 51 (+k4) and eqn 55 (−k4). Eqn 51 gives k6 ≤ 0: "above" for a right
-        // shoulder, "below" for a left one (ERRATA §2).
+        // shoulder, "below" for a left one (docs/equations.md §2).
         for (e, sign) in [1.0, -1.0].into_iter().enumerate() {
             let t2 = pz.atan2(k2) + sign * k4;
             let (s2, c2) = t2.sin_cos();

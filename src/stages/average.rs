@@ -1,5 +1,5 @@
 //! Stage 2, the Averaging Unit (AU, paper §9.2): combines the eight MUs' local sums into
-//! the two measured points (eqn 7, over the valid triples only — ERRATA §2), their spread,
+//! the two measured points (eqn 7, over the valid triples only — docs/equations.md §2), their spread,
 //! and moves them into the robot base frame (eqn 6 corrected: P_R = P_E − origin).
 
 use nalgebra::Vector3;

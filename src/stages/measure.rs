@@ -46,7 +46,7 @@ pub enum Trilateration {
 }
 
 /// Closed-form intersection of three spheres centred on the triple's receivers (eqns 3–5
-/// generalised to any triangle; ERRATA §2 eqn 5: z = +√(r1² − x² − y²) on the inner side).
+/// generalised to any triangle; docs/equations.md §2 eqn 5: z = +√(r1² − x² − y²) on the inner side).
 /// A radicand that is negative by less than `tolerance_m` of range disagreement is clamped
 /// to 0; beyond it the triple is inconsistent.
 pub fn trilaterate(t: &Triple, r: [f64; 3], tolerance_m: f64) -> Trilateration {

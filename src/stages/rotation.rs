@@ -1,4 +1,4 @@
-//! Stage 4, the Rotational Unit (RU, paper §7 and §9.2), as corrected by ERRATA §2: the
+//! Stage 4, the Rotational Unit (RU, paper §7 and §9.2), as corrected by docs/equations.md §2: the
 //! frozen-wrist point P2 (eqn 83), the rotation R(r, γ) taking P̄2 onto P̄1 (eqns 79, 84–91
 //! with r = P̄2 × P̄1 and γ = atan2(|P̄1 × P̄2|, P̄1 · P̄2)), and R_T6 = R(r, γ) · R_T3 (eqn 92
 //! corrected). The FJU needs only its s and a columns; the whole matrix is kept.

@@ -1,4 +1,4 @@
-//! Round trips of the inverse formulas through forward kinematics (ERRATA: verify, do not
+//! Round trips of the inverse formulas through forward kinematics (docs/equations.md: verify, do not
 //! trust). Tolerances: 1e-9 m and 1e-9 rad, far above f64 round-off for arm-sized numbers
 //! and far below anything count rounding could produce.
 
@@ -51,7 +51,7 @@ proptest! {
             let [t1, t2, t3] = a.theta_rad;
             let back = forward(&rig.robot, rig.tool_length_m, &[t1, t2, t3, 0.0, 0.0, 0.0]).wrist_m;
             prop_assert!((back - pose.wrist_m).norm() < TOL, "{a:?}");
-            // The labels mean what ERRATA §2 says of the joints.
+            // The labels mean what docs/equations.md §2 says of the joints.
             let c = configuration_of(&rig.robot, &[t1, t2, t3, 0.0, -0.5, 0.0]);
             prop_assert_eq!((c.shoulder, c.elbow), (a.shoulder, a.elbow));
             if same_angle(t1, th[0]) && same_angle(t2, th[1]) && same_angle(t3, th[2]) {
@@ -97,7 +97,7 @@ proptest! {
     }
 
     /// The RU (section 7, corrected) from Q and P1 alone: every candidate puts the tool point
-    /// on P1; θ4 and θ5 are the input's for the input's labels; θ6 = −θ4 (ERRATA §4).
+    /// on P1; θ4 and θ5 are the input's for the input's labels; θ6 = −θ4 (docs/equations.md §4).
     #[test]
     fn ru_recovers_the_approach_vector_and_theta6_is_minus_theta4(th in joints_strategy()) {
         prop_assume!(away_from_singularities(&th));

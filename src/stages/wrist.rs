@@ -75,7 +75,7 @@ pub fn solve_wrist(arm: &ArmSolution, rotation: &Matrix3<f64>) -> [WristSolution
     ]
 }
 
-/// The FJU with θ4 held (inside the wrist threshold, DESIGN §3): θ5 and θ6 from eqns
+/// The FJU with θ4 held (inside the wrist threshold, docs/design.md §3): θ5 and θ6 from eqns
 /// 64–74 with the given θ4, and its flip (θ4 + 180°). Labels follow the sign of S5; at
 /// S5 = 0 the held value is labelled noflip.
 pub fn solve_wrist_held(arm: &ArmSolution, rotation: &Matrix3<f64>, theta4_rad: f64) -> [WristSolution; 2] {

@@ -171,7 +171,7 @@ fn ik_inverts_fk_through_the_command_line() {
         ["right", "above", "noflip"]
     );
     assert_eq!(out.text(i, "feasible"), "true");
-    // θ6 is not observable from two points: −θ4 (ERRATA §4).
+    // θ6 is not observable from two points: −θ4 (docs/equations.md §4).
     assert!(angle_diff_deg(out.num(i, "theta6_deg").unwrap(), -joints[3]) < 0.01);
 }
 

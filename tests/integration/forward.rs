@@ -1,5 +1,5 @@
 //! End to end against a forward model written here, from the paper alone (eqns 26–31,
-//! eqn 2, the default rig of DESIGN §1), not from the crate: joints → Q and P1 → exact
+//! eqn 2, the default rig of docs/design.md §1), not from the crate: joints → Q and P1 → exact
 //! ranges → counts → `ulmd run` → joints.
 //!
 //! Error bounds. Rounding a count moves a range by at most 0.5 count · c / clock =
@@ -18,7 +18,7 @@ const D3: f64 = -0.1505;
 const D4: f64 = 0.4331;
 const TOOL: f64 = 0.10;
 
-/// Eqns 29–31 and 26–28 with d3 = −0.1505 m (ERRATA §1): Q and the approach vector a.
+/// Eqns 29–31 and 26–28 with d3 = −0.1505 m (docs/equations.md §1): Q and the approach vector a.
 fn wrist_and_approach(th: [f64; 6]) -> ([f64; 3], [f64; 3]) {
     let [t1, t2, t3, t4, t5, _] = th.map(f64::to_radians);
     let (s1, c1) = t1.sin_cos();
@@ -138,7 +138,7 @@ fn check(out: &Table, traj: &[[f64; 6]], theta6_from_encoder: bool) {
             );
             assert!(!out.text(i, "flags").contains("theta6_assumed"));
         } else {
-            // ERRATA §4: θ6 is unobservable from the two arrays; θ6 = −θ4, flagged.
+            // docs/equations.md §4: θ6 is unobservable from the two arrays; θ6 = −θ4, flagged.
             assert!(angle_diff_deg(t6, -t4) < 1e-3, "row {i}: θ6 {t6} vs −θ4 {t4}");
             assert!(out.text(i, "flags").contains("theta6_assumed"));
         }
