@@ -97,6 +97,9 @@ pub enum Command {
     Fk(FkArgs),
     /// Inverse kinematics: wrist and tool points (base frame, metres) → all eight candidates.
     ///
+    /// `feasible` is true when every joint is inside its limits and the two points are the
+    /// rig's tool length apart (else the row is flagged inconsistent_ranges).
+    ///
     /// Example:
     ///   ulmd ik --wrist 0.2,0.3,0.4 --tool 0.25,0.3,0.48
     #[command(verbatim_doc_comment)]
@@ -207,14 +210,15 @@ pub struct SimulateArgs {
     /// A joint trajectory CSV: time_s, theta1_deg … theta6_deg; one sample per row.
     #[arg(long, value_name = "FILE")]
     pub joints_csv: Option<PathBuf>,
-    /// Sample rate, Hz, of the demos; with --joints-csv, --resample uses it too.
-    #[arg(long, value_name = "HZ", default_value_t = 20.0)]
-    pub rate_hz: f64,
+    /// Sample rate, Hz, of the demos (default 20); with --joints-csv only together with
+    /// --resample.
+    #[arg(long, value_name = "HZ")]
+    pub rate_hz: Option<f64>,
     /// Resample a --joints-csv at --rate-hz (linear interpolation) instead of one sample per row.
     #[arg(long, requires = "joints_csv")]
     pub resample: bool,
-    /// Duration, seconds (demos; a joints CSV runs its own length).
-    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    /// Duration of a demo, seconds (a joints CSV runs its own length).
+    #[arg(long, value_name = "S", default_value_t = 5.0, conflicts_with = "joints_csv")]
     pub duration_s: f64,
     /// Air temperature at the start, °C (default: the rig's).
     #[arg(long, value_name = "C", allow_hyphen_values = true)]
@@ -225,8 +229,9 @@ pub struct SimulateArgs {
     /// Gaussian noise on every count, standard deviation in counts (0: exact rounding only).
     #[arg(long, value_name = "SIGMA", default_value_t = 0.0)]
     pub noise_counts: f64,
-    /// Receivers blocked over a time window: R1,R2,…@T0-T1 (seconds; repeatable), e.g.
-    /// 3,6,7@1.0-2.5 for the arm shadowing receivers 3, 6 and 7 (Figure 19). Both arrays.
+    /// Receivers blocked for both arrays over a time window: R1,R2,…@T0-T1, receivers 1-8,
+    /// times in seconds, repeatable; e.g. 3,6,7@1.0-2.5 is the arm shadowing receivers 3, 6
+    /// and 7 from 1 s to 2.5 s (the paper's Figure 19)
     #[arg(long = "block", value_name = "RCVRS@T0-T1")]
     pub blocks: Vec<String>,
     /// Write the encoder column theta6_deg into the log.

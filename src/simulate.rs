@@ -59,8 +59,13 @@ impl std::str::FromStr for Blockage {
         let (a, b) = window.split_once('-').ok_or_else(err)?;
         let from_s: f64 = a.trim().parse().map_err(|_| err())?;
         let to_s: f64 = b.trim().parse().map_err(|_| err())?;
-        if !(from_s.is_finite() && to_s.is_finite() && from_s <= to_s) {
+        if !(from_s.is_finite() && to_s.is_finite()) {
             return Err(err());
+        }
+        if from_s > to_s {
+            return Err(format!(
+                "the window of {s:?} ends ({to_s} s) before it starts ({from_s} s)"
+            ));
         }
         let receivers = rs
             .split(',')

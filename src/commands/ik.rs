@@ -20,6 +20,17 @@ pub fn run(args: &IkArgs) -> Result<()> {
     };
     // IJU → RU → FJU on the given points, as `run` does after the AU.
     let (orientations, wrists) = stages::orient_and_solve_wrists(&rig, &arms, &q, &p1);
+    // The two points must be a tool length apart; otherwise no pose has them both and the
+    // candidates only point the tool towards P1.
+    let offset_m = (p1 - q).norm();
+    let consistent = (offset_m - rig.tool_length_m).abs() <= rig.thresholds.range_tolerance_m;
+    if !consistent {
+        super::say(&format!(
+            "ulmd: warning: the tool point is {offset_m:.4} m from the wrist, the rig's tool is {:.4} m: \
+             no pose has both points (flagged inconsistent_ranges)\n",
+            rig.tool_length_m
+        ));
+    }
     let mut out = Vec::new();
     out.extend_from_slice(
         b"shoulder,elbow,wrist,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg,feasible,flags\n",
@@ -47,7 +58,8 @@ pub fn run(args: &IkArgs) -> Result<()> {
         f.set(Flags::JOINT_LIMIT, !c.feasible);
         f.set(Flags::TOOL_NO_FIX, c.wrist.is_none());
         f.set(Flags::THETA6_ASSUMED, c.wrist.is_some());
-        let _ = writeln!(out, ",{},{f}", c.feasible);
+        f.set(Flags::INCONSISTENT_RANGES, !consistent);
+        let _ = writeln!(out, ",{},{f}", c.feasible && consistent);
     }
     super::print(&out)?;
     Ok(())

@@ -9,14 +9,44 @@ use anyhow::Result;
 use super::usage;
 
 use crate::cli::SampleArgs;
-use crate::rig::RECEIVERS;
+use crate::rig::{RECEIVERS, Rig};
 use crate::select::{Outcome, Start, Tracker};
+use crate::sensor::Ranges;
 use crate::sensor::{Counts, TEMPERATURE_RANGE_C};
+use crate::stages::average::ArrayFix;
 use crate::stages::{Sample, solve};
 use crate::trajectory::Row;
 
 fn mm(v: Option<f64>) -> String {
     v.map_or_else(|| "-".to_string(), |x| format!("{:.1}", x * 1000.0))
+}
+
+/// Why an array has no fix, in words: which receivers were blocked, or that the ranges of
+/// every usable triple disagree. Empty when it has one.
+fn why_no_fix(rig: &Rig, ranges: &Ranges, fix: &ArrayFix) -> String {
+    if fix.fix.is_some() {
+        return String::new();
+    }
+    let blocked: Vec<String> = (0..RECEIVERS)
+        .filter(|&k| ranges.0[k].is_none())
+        .map(|k| (k + 1).to_string())
+        .collect();
+    if blocked.len() == RECEIVERS {
+        return ": every receiver is blocked (no echo)".to_string();
+    }
+    let usable = rig
+        .geometry
+        .all_triples()
+        .filter(|t| t.receivers.iter().all(|&k| ranges.0[k].is_some()))
+        .count();
+    if usable == 0 {
+        format!(
+            ": receivers {} are blocked; no corner has two of its neighbours left",
+            blocked.join(", ")
+        )
+    } else {
+        format!(": the ranges of all {usable} usable triples disagree beyond the tolerance")
+    }
 }
 
 pub fn run(args: &SampleArgs) -> Result<()> {
@@ -93,17 +123,19 @@ pub fn run(args: &SampleArgs) -> Result<()> {
     };
     let _ = writeln!(
         s,
-        "Wrist Q   {}   ({} triples, spread {} mm)",
+        "Wrist Q   {}   ({} triples, spread {} mm){}",
         v(row.wrist_m),
         row.wrist_triples,
-        mm(row.wrist_spread_m)
+        mm(row.wrist_spread_m),
+        why_no_fix(&rig, &solved.wrist_ranges, &solved.averaged.wrist)
     );
     let _ = writeln!(
         s,
-        "Tool  P1  {}   ({} triples, spread {} mm)",
+        "Tool  P1  {}   ({} triples, spread {} mm){}",
         v(row.tool_m),
         row.tool_triples,
-        mm(row.tool_spread_m)
+        mm(row.tool_spread_m),
+        why_no_fix(&rig, &solved.tool_ranges, &solved.averaged.tool)
     );
     let _ = writeln!(s, "\n{rule}\n Joint Positions (degs)\n{rule}");
     for (k, t) in row.theta_rad.iter().enumerate() {

@@ -12,6 +12,9 @@ use crate::input::{CsvInput, Source, parse_finite};
 use crate::output::Output;
 use crate::simulate::{self, Blockage, CountModel, Settings, TruthSample};
 
+/// The demos' sample rate when --rate-hz is not given, Hz.
+const DEFAULT_RATE_HZ: f64 = 20.0;
+
 /// More samples than any lab log: a guard against arguments that would never finish.
 const MAX_SAMPLES: f64 = 1e9;
 
@@ -27,13 +30,17 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         guard.output(t);
     }
     guard.check()?;
-    if !(args.rate_hz.is_finite() && args.rate_hz > 0.0) {
-        usage!("--rate-hz must be positive, found {}", args.rate_hz);
+    if args.rate_hz.is_some() && args.joints_csv.is_some() && !args.resample {
+        usage!("--rate-hz with --joints-csv needs --resample (otherwise each row is one sample)");
+    }
+    let rate_hz = args.rate_hz.unwrap_or(DEFAULT_RATE_HZ);
+    if !(rate_hz.is_finite() && rate_hz > 0.0) {
+        usage!("--rate-hz must be positive, found {rate_hz}");
     }
     if !(args.duration_s.is_finite() && args.duration_s > 0.0) {
         usage!("--duration-s must be positive, found {}", args.duration_s);
     }
-    if args.rate_hz * args.duration_s > MAX_SAMPLES {
+    if rate_hz * args.duration_s > MAX_SAMPLES {
         usage!("--rate-hz × --duration-s asks for more than {MAX_SAMPLES:e} samples");
     }
     if !(args.noise_counts.is_finite() && args.noise_counts >= 0.0) {
@@ -79,14 +86,14 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let samples: Box<dyn Iterator<Item = TruthSample> + '_> = match &plan {
         Some(rows) if args.resample => {
             let rig = &rig;
-            Box::new(resample(rows, args.rate_hz).map(move |(t, j)| TruthSample::from_joints(rig, t, j)))
+            Box::new(resample(rows, rate_hz).map(move |(t, j)| TruthSample::from_joints(rig, t, j)))
         }
         Some(rows) => Box::new(rows.iter().map(|(t, j)| TruthSample::from_joints(&rig, *t, *j))),
         None => {
             let d = args.duration_s;
             let demo = args.demo.unwrap_or(Demo::Sweep);
             let rig = &rig;
-            Box::new(simulate::times(args.rate_hz, d).map(move |t| match demo {
+            Box::new(simulate::times(rate_hz, d).map(move |t| match demo {
                 Demo::Sweep => TruthSample::from_joints(rig, t, simulate::sweep(t, d)),
                 Demo::WristCrossing => TruthSample::from_joints(rig, t, simulate::wrist_crossing(t, d)),
                 Demo::Reach => simulate::reach(rig, t, d),

@@ -9,3 +9,4 @@ mod fixtures;
 mod forward;
 mod paper;
 mod robustness;
+mod safety;
