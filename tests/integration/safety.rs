@@ -198,7 +198,7 @@ fn a_closed_or_full_stdout_and_a_full_stderr_are_reported() {
     for (script, code) in [
         (format!("\"$ULMD\" run {l} >&-"), 1),
         (format!("\"$ULMD\" run {l} >/dev/full"), 1),
-        (format!("\"$ULMD\" fk 10,20,30,0,45,0 >&-"), 1),
+        ("\"$ULMD\" fk 10,20,30,0,45,0 >&-".to_string(), 1),
         ("\"$ULMD\" run /nonexistent/log.csv 2>/dev/full".to_string(), 1),
         ("\"$ULMD\" help run >/dev/full".to_string(), 1),
         ("\"$ULMD\" --version >/dev/full".to_string(), 1),
