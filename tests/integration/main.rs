@@ -7,6 +7,7 @@ mod end_to_end;
 mod errors;
 mod fixtures;
 mod forward;
+mod fuzz;
 mod paper;
 mod robustness;
 mod safety;
