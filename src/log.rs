@@ -52,7 +52,7 @@ impl<R: Read> std::fmt::Debug for LogReader<R> {
 }
 
 /// The columns of a header-less log, in order (the table of docs/design.md §2).
-pub fn positional_names() -> Vec<String> {
+fn positional_names() -> Vec<String> {
     let mut v = vec!["time_s".to_string(), "temp_c".to_string()];
     v.extend((1..=RECEIVERS).map(|k| format!("wrist{k}")));
     v.extend((1..=RECEIVERS).map(|k| format!("tool{k}")));

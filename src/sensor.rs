@@ -25,13 +25,13 @@ pub fn speed_of_sound_m_per_s(model: SoundSpeed, temp_c: f64) -> f64 {
 }
 
 /// Whether a count is an echo: not 0, below `max_count`, and after the latency.
-pub fn is_echo(sensor: &Sensor, count: u32) -> bool {
+fn is_echo(sensor: &Sensor, count: u32) -> bool {
     count != 0 && count < sensor.max_count && f64::from(count) > sensor.latency_counts
 }
 
 /// Distance for one count (eqn 1: l = c · t, t = (count − latency) / clock), or `None`
 /// for a blocked receiver.
-pub fn range_m(sensor: &Sensor, speed_m_per_s: f64, count: u32) -> Option<f64> {
+fn range_m(sensor: &Sensor, speed_m_per_s: f64, count: u32) -> Option<f64> {
     is_echo(sensor, count).then(|| speed_m_per_s * (f64::from(count) - sensor.latency_counts) / sensor.clock_hz)
 }
 
