@@ -117,6 +117,33 @@ pub enum Command {
     Diff(DiffArgs),
     /// Prints the built-in rig file (every key a rig file may set, with its default).
     Rig,
+    /// Prints a shell completion script.
+    ///
+    /// Examples:
+    ///   ulmd completions bash > ~/.local/share/bash-completion/completions/ulmd
+    ///   ulmd completions zsh > ~/.zfunc/_ulmd
+    ///   ulmd completions fish > ~/.config/fish/completions/ulmd.fish
+    #[command(verbatim_doc_comment)]
+    Completions(CompletionsArgs),
+    /// Prints the manual page (roff), e.g. `ulmd man > ulmd.1; man ./ulmd.1`.
+    Man,
+}
+
+/// Shells `ulmd completions` writes for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Shell {
+    Bash,
+    Zsh,
+    Fish,
+    Powershell,
+    Elvish,
+}
+
+#[derive(Debug, Args)]
+pub struct CompletionsArgs {
+    /// The shell.
+    #[arg(value_enum)]
+    pub shell: Shell,
 }
 
 /// The rig file option, shared by the commands that use a rig.
@@ -181,8 +208,12 @@ pub struct RunArgs {
     #[command(flatten)]
     pub units: UnitArgs,
     /// The logs have no header: columns are time_s, temp_c, wrist1..8, tool1..8 [, theta6_deg].
-    #[arg(long)]
+    #[arg(long, visible_alias = "no-headers")]
     pub no_header: bool,
+    /// Field delimiter of the logs (one ASCII character; `\t` for a tab), instead of the
+    /// rig file's `[log] delimiter`.
+    #[arg(short, long, value_name = "CHAR", value_parser = parse_delimiter)]
+    pub delimiter: Option<u8>,
     /// Worker threads; 1 runs the sequential reference path. Default: all cores.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     pub threads: Option<u16>,
@@ -349,6 +380,16 @@ fn parse_counts(s: &str) -> Result<[u32; 8], String> {
         .collect::<Result<_, _>>()?;
     v.try_into()
         .map_err(|v: Vec<u32>| format!("expected 8 comma-separated counts, found {}", v.len()))
+}
+
+fn parse_delimiter(s: &str) -> Result<u8, String> {
+    match s.as_bytes() {
+        b"\\t" | b"tab" => Ok(b'\t'),
+        [b] if b.is_ascii() && !matches!(b, b'"' | b'\n' | b'\r') => Ok(*b),
+        _ => Err(format!(
+            "expected one ASCII character other than a quote or newline (or \\t), found {s:?}"
+        )),
+    }
 }
 
 fn parse_block(s: &str) -> Result<usize, String> {

@@ -138,6 +138,25 @@ pub fn dispatch(command: Command) -> Result<Done> {
         Command::Ik(a) => ik::run(&a).map(|()| Done::Success),
         Command::Diff(a) => diff::run(&a),
         Command::Rig => rig::run().map(|()| Done::Success),
+        Command::Completions(a) => {
+            let mut out = Vec::new();
+            let mut cmd = <Cli as clap::CommandFactory>::command();
+            use clap_complete::Shell as S;
+            let shell = match a.shell {
+                crate::cli::Shell::Bash => S::Bash,
+                crate::cli::Shell::Zsh => S::Zsh,
+                crate::cli::Shell::Fish => S::Fish,
+                crate::cli::Shell::Powershell => S::PowerShell,
+                crate::cli::Shell::Elvish => S::Elvish,
+            };
+            clap_complete::generate(shell, &mut cmd, "ulmd", &mut out);
+            print(&out).map(|()| Done::Success)
+        }
+        Command::Man => {
+            let mut out = Vec::new();
+            clap_mangen::Man::new(<Cli as clap::CommandFactory>::command()).render(&mut out)?;
+            print(&out).map(|()| Done::Success)
+        }
     }
 }
 

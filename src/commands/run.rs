@@ -16,7 +16,10 @@ use crate::stages::Sample;
 use crate::trajectory::{Table, header};
 
 pub fn run(args: &RunArgs) -> Result<()> {
-    let rig = super::load_rig(&args.rig)?;
+    let mut rig = super::load_rig(&args.rig)?;
+    if let Some(d) = args.delimiter {
+        rig.log.delimiter = d;
+    }
     let start = match args.start_joints {
         Some(j) => Start::Joints(j.map(f64::to_radians)),
         None => Start::Configuration(args.start),

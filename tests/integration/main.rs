@@ -11,3 +11,4 @@ mod fuzz;
 mod paper;
 mod robustness;
 mod safety;
+mod shell;
