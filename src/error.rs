@@ -11,12 +11,17 @@ pub enum RigError {
         #[source]
         source: std::io::Error,
     },
-    #[error("rig file {origin}: {message}")]
-    Parse { origin: String, message: String },
-    #[error("rig file {origin}: {key}: {message}")]
+    /// A value that cannot be used, at its 1-based line and column in the file (when it
+    /// is in the file) and with its dotted key (when known); or TOML that does not parse.
+    #[error(
+        "rig file {origin}{}: {}{message}",
+        at.map(|(l, c)| format!(":{l}:{c}")).unwrap_or_default(),
+        key.as_ref().map(|k| format!("{k}: ")).unwrap_or_default()
+    )]
     Invalid {
         origin: String,
-        key: String,
+        at: Option<(usize, usize)>,
+        key: Option<String>,
         message: String,
     },
 }

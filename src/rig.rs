@@ -8,7 +8,10 @@
 use std::path::Path;
 
 use nalgebra::Vector3;
-use serde::Deserialize;
+use serde::de::Error as _;
+use serde::{Deserialize, Deserializer};
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
 
 use crate::error::RigError;
 
@@ -131,145 +134,361 @@ impl Default for Rig {
     }
 }
 
-// The file schema: every key optional, unknown keys refused. What a file leaves out is
-// taken from the built-in default, parsed through the same schema.
-#[derive(Debug, Default, Deserialize)]
+// The file schema. The user's file is merged over the built-in one as TOML tables
+// (`merge`), so every key is present, then deserialised once into these types; each field
+// validates itself, so a bad value is refused at its own line and column.
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RigFile {
-    receivers: Option<ReceiversFile>,
-    base: Option<BaseFile>,
-    sensor: Option<SensorFile>,
-    tool: Option<ToolFile>,
-    robot: Option<RobotFile>,
-    thresholds: Option<ThresholdsFile>,
-    log: Option<LogFile>,
+struct RigDoc {
+    receivers: ReceiversDoc,
+    base: BaseDoc,
+    sensor: SensorDoc,
+    tool: ToolDoc,
+    robot: RobotDoc,
+    thresholds: ThresholdsDoc,
+    log: LogDoc,
 }
 
-#[derive(Debug, Default, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct ReceiversFile {
-    positions_m: Option<Vec<[f64; 3]>>,
+struct ReceiversDoc {
+    #[serde(deserialize_with = "receiver_positions")]
+    positions_m: [[f64; 3]; RECEIVERS],
 }
 
-#[derive(Debug, Default, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct BaseFile {
-    origin_m: Option<[f64; 3]>,
+struct BaseDoc {
+    #[serde(deserialize_with = "point_m")]
+    origin_m: [f64; 3],
 }
 
-#[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
-enum SoundSpeedFile {
-    Name(String),
-    Fixed(f64),
-}
-
-#[derive(Debug, Default, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct SensorFile {
-    clock_hz: Option<f64>,
-    latency_counts: Option<f64>,
-    max_count: Option<i64>,
-    sound_speed: Option<SoundSpeedFile>,
-    temperature_c: Option<f64>,
+struct SensorDoc {
+    #[serde(deserialize_with = "clock_hz")]
+    clock_hz: f64,
+    #[serde(deserialize_with = "non_negative")]
+    latency_counts: f64,
+    #[serde(deserialize_with = "max_count")]
+    max_count: u32,
+    sound_speed: SoundSpeed,
+    #[serde(deserialize_with = "temperature_c")]
+    temperature_c: f64,
 }
 
-#[derive(Debug, Default, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct ToolFile {
-    length_m: Option<f64>,
+struct ToolDoc {
+    #[serde(deserialize_with = "length_m")]
+    length_m: f64,
 }
 
-#[derive(Debug, Default, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RobotFile {
-    a2_m: Option<f64>,
-    a3_m: Option<f64>,
-    d3_m: Option<f64>,
-    d4_m: Option<f64>,
-    limits_deg: Option<Vec<[f64; 2]>>,
+struct RobotDoc {
+    #[serde(deserialize_with = "length_m")]
+    a2_m: f64,
+    #[serde(deserialize_with = "coordinate_m")]
+    a3_m: f64,
+    #[serde(deserialize_with = "coordinate_m")]
+    d3_m: f64,
+    #[serde(deserialize_with = "length_m")]
+    d4_m: f64,
+    #[serde(deserialize_with = "joint_limits")]
+    limits_deg: [[f64; 2]; 6],
 }
 
-#[derive(Debug, Default, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct ThresholdsFile {
-    shoulder_m: Option<f64>,
-    elbow_m: Option<f64>,
-    wrist_sin: Option<f64>,
-    range_tolerance_m: Option<f64>,
+struct ThresholdsDoc {
+    #[serde(deserialize_with = "threshold_m")]
+    shoulder_m: f64,
+    #[serde(deserialize_with = "threshold_m")]
+    elbow_m: f64,
+    #[serde(deserialize_with = "wrist_sin")]
+    wrist_sin: f64,
+    #[serde(deserialize_with = "threshold_m")]
+    range_tolerance_m: f64,
 }
 
-#[derive(Debug, Default, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct LogFile {
-    wrist: Option<Vec<String>>,
-    tool: Option<Vec<String>>,
-    time_s: Option<String>,
-    temp_c: Option<String>,
-    theta6_deg: Option<String>,
-    delimiter: Option<String>,
-}
-
-fn invalid(key: &str, message: impl Into<String>) -> RigError {
-    RigError::Invalid {
-        origin: String::new(),
-        key: key.to_string(),
-        message: message.into(),
-    }
-}
-
-fn finite(key: &str, v: f64) -> Result<f64, RigError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(invalid(key, format!("must be a finite number, found {v}")))
-    }
-}
-
-fn positive(key: &str, v: f64) -> Result<f64, RigError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(invalid(key, format!("must be positive, found {v}")))
-    }
-}
-
-/// A value within a plausible range for a lab rig: beyond it the arithmetic, not the
-/// physics, would decide the result.
-fn within(key: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, RigError> {
-    if v.is_finite() && v >= lo && v <= hi {
-        Ok(v)
-    } else {
-        Err(invalid(key, format!("must be from {lo:e} to {hi:e} {unit}, found {v}")))
-    }
+struct LogDoc {
+    #[serde(deserialize_with = "eight_names")]
+    wrist: [String; RECEIVERS],
+    #[serde(deserialize_with = "eight_names")]
+    tool: [String; RECEIVERS],
+    #[serde(deserialize_with = "column_name")]
+    time_s: String,
+    #[serde(deserialize_with = "column_name")]
+    temp_c: String,
+    #[serde(deserialize_with = "column_name")]
+    theta6_deg: String,
+    #[serde(deserialize_with = "delimiter")]
+    delimiter: u8,
 }
 
 /// Largest coordinate or length a rig may use, metres.
 const MAX_SIZE_M: f64 = 1000.0;
 
-fn non_negative(key: &str, v: f64) -> Result<f64, RigError> {
-    if v.is_finite() && v >= 0.0 {
+/// A value within a plausible range for a lab rig: beyond it the arithmetic, not the
+/// physics, would decide the result.
+fn check_within(v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, String> {
+    if v.is_finite() && v >= lo && v <= hi {
         Ok(v)
     } else {
-        Err(invalid(key, format!("must be zero or positive, found {v}")))
+        Err(format!("must be from {lo:e} to {hi:e} {unit}, found {v}"))
     }
 }
 
-// Overlay: the file's value where it has one, else the default's.
-macro_rules! pick {
-    ($file:expr, $default:expr, $section:ident . $key:ident) => {
-        $file
-            .$section
-            .as_ref()
-            .and_then(|s| s.$key.clone())
-            .or_else(|| $default.$section.as_ref().and_then(|s| s.$key.clone()))
-            .ok_or_else(|| {
-                invalid(
-                    concat!(stringify!($section), ".", stringify!($key)),
-                    "missing from the built-in default",
-                )
-            })?
+/// Exactly `N` elements: a longer or shorter array is refused, not cut or padded.
+fn exactly<const N: usize, T>(v: Vec<T>, what: &str) -> Result<[T; N], String> {
+    let n = v.len();
+    v.try_into().map_err(|_| format!("needs exactly {N} {what}, found {n}"))
+}
+
+// One deserialiser per kind of field; serde attaches the value's span to the error.
+macro_rules! number_within {
+    ($name:ident, $lo:expr, $hi:expr, $unit:expr) => {
+        fn $name<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+            check_within(f64::deserialize(d)?, $lo, $hi, $unit).map_err(D::Error::custom)
+        }
     };
+}
+number_within!(clock_hz, 1e3, 1e12, "Hz");
+number_within!(length_m, 1e-3, MAX_SIZE_M, "m");
+number_within!(coordinate_m, -MAX_SIZE_M, MAX_SIZE_M, "m");
+number_within!(threshold_m, 0.0, MAX_SIZE_M, "m");
+
+fn non_negative<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    let v = f64::deserialize(d)?;
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(D::Error::custom(format!("must be zero or positive, found {v}")))
+    }
+}
+
+fn temperature_c<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    let v = f64::deserialize(d)?;
+    let range = crate::sensor::TEMPERATURE_RANGE_C;
+    if range.contains(&v) {
+        Ok(v)
+    } else {
+        Err(D::Error::custom(format!(
+            "must be within {} to {} °C, found {v}",
+            range.start(),
+            range.end()
+        )))
+    }
+}
+
+fn wrist_sin<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    let v = f64::deserialize(d)?;
+    if v.is_finite() && (0.0..1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(D::Error::custom(format!("must be zero or more and below 1, found {v}")))
+    }
+}
+
+fn max_count<'de, D: Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
+    let v = i64::deserialize(d)?;
+    u32::try_from(v)
+        .ok()
+        .filter(|&m| m >= 2)
+        .ok_or_else(|| D::Error::custom(format!("must be an integer from 2 to {}, found {v}", u32::MAX)))
+}
+
+fn point<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    let p: [f64; 3] = exactly(Vec::<f64>::deserialize(d)?, "coordinates (x, y, z)").map_err(D::Error::custom)?;
+    for c in p {
+        check_within(c, -MAX_SIZE_M, MAX_SIZE_M, "m").map_err(D::Error::custom)?;
+    }
+    Ok(p)
+}
+
+fn point_m<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    point(d)
+}
+
+fn receiver_positions<'de, D: Deserializer<'de>>(d: D) -> Result<[[f64; 3]; RECEIVERS], D::Error> {
+    #[derive(Deserialize)]
+    struct P(#[serde(deserialize_with = "point")] [f64; 3]);
+    let v: Vec<P> = Vec::deserialize(d)?;
+    let v: [P; RECEIVERS] = exactly(v, "positions, one per receiver").map_err(D::Error::custom)?;
+    Ok(v.map(|p| p.0))
+}
+
+fn joint_limits<'de, D: Deserializer<'de>>(d: D) -> Result<[[f64; 2]; 6], D::Error> {
+    let v: Vec<Vec<f64>> = Vec::deserialize(d)?;
+    let pairs: [Vec<f64>; 6] = exactly(v, "[low, high] pairs, one per joint").map_err(D::Error::custom)?;
+    let mut out = [[0.0; 2]; 6];
+    for (k, p) in pairs.into_iter().enumerate() {
+        let [lo, hi]: [f64; 2] =
+            exactly(p, "numbers [low, high]").map_err(|m| D::Error::custom(format!("joint {}: {m}", k + 1)))?;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi && hi - lo <= 720.0) {
+            return Err(D::Error::custom(format!(
+                "joint {}: needs finite low < high spanning at most 720 degrees, found [{lo}, {hi}]",
+                k + 1
+            )));
+        }
+        out[k] = [lo, hi];
+    }
+    Ok(out)
+}
+
+/// A column name the log reader can match: it trims fields, so a name must be non-empty
+/// and without surrounding whitespace.
+fn check_name(name: String) -> Result<String, String> {
+    if name.is_empty() || name.trim() != name {
+        Err(format!(
+            "a column name must be non-empty without surrounding spaces, found {name:?}"
+        ))
+    } else {
+        Ok(name)
+    }
+}
+
+fn column_name<'de, D: Deserializer<'de>>(d: D) -> Result<String, D::Error> {
+    check_name(String::deserialize(d)?).map_err(D::Error::custom)
+}
+
+fn eight_names<'de, D: Deserializer<'de>>(d: D) -> Result<[String; RECEIVERS], D::Error> {
+    let v: Vec<String> = Vec::deserialize(d)?;
+    let names: [String; RECEIVERS] = exactly(v, "column names, one per receiver").map_err(D::Error::custom)?;
+    for n in &names {
+        check_name(n.clone()).map_err(D::Error::custom)?;
+    }
+    Ok(names)
+}
+
+fn delimiter<'de, D: Deserializer<'de>>(d: D) -> Result<u8, D::Error> {
+    let s = String::deserialize(d)?;
+    match s.as_bytes() {
+        // A digit, sign, point or letter would split the numbers themselves.
+        [b] if b.is_ascii() && !b.is_ascii_alphanumeric() && !b"\"\n\r.+-_".contains(b) => Ok(*b),
+        _ => Err(D::Error::custom(format!(
+            "must be one ASCII character other than a letter, digit, quote, newline, '.', '+', '-' or '_', found {s:?}"
+        ))),
+    }
+}
+
+impl<'de> Deserialize<'de> for SoundSpeed {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<SoundSpeed, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = SoundSpeed;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("\"paper\" or a speed in m/s")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<SoundSpeed, E> {
+                match s {
+                    "paper" => Ok(SoundSpeed::Paper),
+                    _ => Err(E::custom(format!("must be \"paper\" or a speed in m/s, found {s:?}"))),
+                }
+            }
+            fn visit_f64<E: serde::de::Error>(self, c: f64) -> Result<SoundSpeed, E> {
+                check_within(c, 1.0, 1e4, "m/s")
+                    .map(SoundSpeed::Fixed)
+                    .map_err(E::custom)
+            }
+            fn visit_i64<E: serde::de::Error>(self, c: i64) -> Result<SoundSpeed, E> {
+                self.visit_f64(c as f64)
+            }
+            fn visit_u64<E: serde::de::Error>(self, c: u64) -> Result<SoundSpeed, E> {
+                self.visit_f64(c as f64)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// 1-based line and column of byte `offset` in `text`.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let mut end = offset.min(text.len());
+    // Spans are byte offsets at token starts; step back to a character boundary anyway.
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    let before = &text[..end];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+/// Moves every span of a parsed value by `by` bytes, so that spans of the built-in rig
+/// never coincide with spans of the user's file in the merged document.
+fn shift_spans<'a>(v: Spanned<DeValue<'a>>, by: usize) -> Spanned<DeValue<'a>> {
+    let span = v.span();
+    let value = match v.into_inner() {
+        DeValue::Array(mut a) => {
+            for item in a.iter_mut() {
+                let taken = std::mem::replace(item, Spanned::new(0..0, DeValue::Boolean(false)));
+                *item = shift_spans(taken, by);
+            }
+            DeValue::Array(a)
+        }
+        DeValue::Table(t) => DeValue::Table(shift_table(t, by)),
+        other => other,
+    };
+    Spanned::new(span.start + by..span.end + by, value)
+}
+
+fn shift_table(t: DeTable<'_>, by: usize) -> DeTable<'_> {
+    t.into_iter()
+        .map(|(k, v)| {
+            let ks = k.span();
+            (
+                Spanned::new(ks.start + by..ks.end + by, k.into_inner()),
+                shift_spans(v, by),
+            )
+        })
+        .collect()
+}
+
+/// The user's tables over the built-in ones: a key the user gives replaces the default's;
+/// a table the user gives is merged key by key with the default's.
+fn merge<'a>(user: &mut DeTable<'a>, default: DeTable<'a>) {
+    for (k, dv) in default {
+        match user.get_mut(k.get_ref().as_ref()) {
+            None => {
+                user.insert(k, dv);
+            }
+            Some(uv) => {
+                if let (DeValue::Table(ut), DeValue::Table(_)) = (uv.get_mut(), dv.get_ref())
+                    && let DeValue::Table(dt) = dv.into_inner()
+                {
+                    merge(ut, dt);
+                }
+            }
+        }
+    }
+}
+
+/// The dotted key whose key or value span holds byte `pos`: the deepest match.
+fn key_at(table: &DeTable<'_>, pos: usize) -> Option<String> {
+    let mut best: Option<(usize, String)> = None;
+    fn walk(t: &DeTable<'_>, pos: usize, prefix: &str, depth: usize, best: &mut Option<(usize, String)>) {
+        for (k, v) in t {
+            let name = if prefix.is_empty() {
+                k.get_ref().to_string()
+            } else {
+                format!("{prefix}.{}", k.get_ref())
+            };
+            let (ks, vs) = (k.span(), v.span());
+            let hit = ks.contains(&pos) || vs.contains(&pos) || (vs.is_empty() && vs.start == pos);
+            if hit && best.as_ref().is_none_or(|(d, _)| depth >= *d) {
+                *best = Some((depth, name.clone()));
+            }
+            if let DeValue::Table(inner) = v.get_ref() {
+                walk(inner, pos, &name, depth + 1, best);
+            }
+        }
+    }
+    walk(table, pos, "", 0, &mut best);
+    best.map(|(_, k)| k)
 }
 
 impl Rig {
@@ -282,201 +501,133 @@ impl Rig {
         Rig::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// Parses and validates rig TOML text; `origin` names it in errors.
+    /// Parses and validates rig TOML text; `origin` names it in errors, with the line and
+    /// column of the offending value and its dotted key.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Rig, RigError> {
-        let file: RigFile = toml::from_str(text).map_err(|e| RigError::Parse {
+        let error = |at: Option<(usize, usize)>, key: Option<String>, message: String| RigError::Invalid {
             origin: origin.to_string(),
-            message: e.to_string(),
-        })?;
-        let default: RigFile = toml::from_str(DEFAULT_RIG_TOML).map_err(|e| RigError::Parse {
-            origin: "built-in rig".to_string(),
-            message: e.to_string(),
-        })?;
-        Rig::overlay(&file, &default).map_err(|e| match e {
-            RigError::Invalid { key, message, .. } => RigError::Invalid {
-                origin: origin.to_string(),
-                key,
-                message,
-            },
-            other => other,
-        })
-    }
-
-    fn overlay(f: &RigFile, d: &RigFile) -> Result<Rig, RigError> {
-        let positions: Vec<[f64; 3]> = pick!(f, d, receivers.positions_m);
-        if positions.len() != RECEIVERS {
-            return Err(invalid(
-                "receivers.positions_m",
-                format!("needs {RECEIVERS} positions, found {}", positions.len()),
-            ));
-        }
-        let mut positions_m = [Vector3::zeros(); RECEIVERS];
-        for (k, p) in positions.iter().enumerate() {
-            for &c in p {
-                within("receivers.positions_m", c, -MAX_SIZE_M, MAX_SIZE_M, "m")?;
-            }
-            positions_m[k] = Vector3::new(p[0], p[1], p[2]);
-        }
-        let geometry = Geometry::from_positions(positions_m)?;
-
-        let origin: [f64; 3] = pick!(f, d, base.origin_m);
-        for &c in &origin {
-            within("base.origin_m", c, -MAX_SIZE_M, MAX_SIZE_M, "m")?;
-        }
-
-        let clock_hz = within("sensor.clock_hz", pick!(f, d, sensor.clock_hz), 1e3, 1e12, "Hz")?;
-        let latency_counts = non_negative("sensor.latency_counts", pick!(f, d, sensor.latency_counts))?;
-        let max_count_raw: i64 = pick!(f, d, sensor.max_count);
-        let max_count = u32::try_from(max_count_raw).ok().filter(|&m| m >= 2).ok_or_else(|| {
-            invalid(
-                "sensor.max_count",
-                format!("must be an integer from 2 to {}, found {max_count_raw}", u32::MAX),
+            at,
+            key,
+            message,
+        };
+        let mut user = DeTable::parse(text).map_err(|e| {
+            error(
+                e.span().map(|s| line_column(text, s.start)),
+                None,
+                e.message().trim_end().to_string(),
             )
         })?;
-        if latency_counts >= f64::from(max_count) {
-            return Err(invalid(
-                "sensor.latency_counts",
-                format!("must be below sensor.max_count ({max_count}), found {latency_counts}"),
-            ));
-        }
-        let sound_speed = match pick!(f, d, sensor.sound_speed) {
-            SoundSpeedFile::Name(name) if name == "paper" => SoundSpeed::Paper,
-            SoundSpeedFile::Name(name) => {
-                return Err(invalid(
-                    "sensor.sound_speed",
-                    format!("must be \"paper\" or a speed in m/s, found \"{name}\""),
-                ));
-            }
-            SoundSpeedFile::Fixed(c) => SoundSpeed::Fixed(within("sensor.sound_speed", c, 1.0, 1e4, "m/s")?),
+        // The built-in text always parses (a unit test says so); its spans are moved past
+        // the user's text, so a position tells which of the two a value came from.
+        let default = DeTable::parse(DEFAULT_RIG_TOML).map_err(|e| error(None, None, e.to_string()))?;
+        let default = shift_table(default.into_inner(), text.len() + 1);
+        merge(user.get_mut(), default);
+        let merged = user.clone();
+        let position = |pos: usize| -> Option<(usize, usize)> {
+            // A position in the built-in rig is no place in the user's file.
+            (pos <= text.len()).then(|| line_column(text, pos))
         };
-        let temperature_c = finite("sensor.temperature_c", pick!(f, d, sensor.temperature_c))?;
-        if !crate::sensor::TEMPERATURE_RANGE_C.contains(&temperature_c) {
-            return Err(invalid(
-                "sensor.temperature_c",
+        let span_of = |key: &str| -> Option<(usize, usize)> {
+            let mut t = merged.get_ref();
+            let mut parts = key.split('.').peekable();
+            while let Some(p) = parts.next() {
+                let v = t.get(p)?;
+                if parts.peek().is_none() {
+                    return position(v.span().start);
+                }
+                match v.get_ref() {
+                    DeValue::Table(inner) => t = inner,
+                    _ => return None,
+                }
+            }
+            None
+        };
+        let doc = RigDoc::deserialize(toml::de::Deserializer::from(user)).map_err(|e| {
+            let pos = e.span().map(|s| s.start);
+            error(
+                pos.and_then(position),
+                pos.and_then(|p| key_at(merged.get_ref(), p)),
+                e.message().trim_end().to_string(),
+            )
+        })?;
+        Rig::from_doc(doc).map_err(|(key, message)| error(span_of(key), Some(key.to_string()), message))
+    }
+
+    /// The checks that involve more than one key.
+    fn from_doc(doc: RigDoc) -> Result<Rig, (&'static str, String)> {
+        let geometry = Geometry::from_positions(doc.receivers.positions_m.map(|p| Vector3::new(p[0], p[1], p[2])))
+            .map_err(|e| match e {
+                RigError::Invalid { message, .. } => ("receivers.positions_m", message),
+                other => ("receivers.positions_m", other.to_string()),
+            })?;
+        let s = doc.sensor;
+        if s.latency_counts >= f64::from(s.max_count) {
+            return Err((
+                "sensor.latency_counts",
                 format!(
-                    "must be within {:?} °C, found {temperature_c}",
-                    crate::sensor::TEMPERATURE_RANGE_C
+                    "must be below sensor.max_count ({}), found {}",
+                    s.max_count, s.latency_counts
                 ),
             ));
         }
-
-        let tool_length_m = positive("tool.length_m", pick!(f, d, tool.length_m))?;
-        within("tool.length_m", tool_length_m, 1e-3, MAX_SIZE_M, "m")?;
-
-        let a2_m = positive("robot.a2_m", pick!(f, d, robot.a2_m))?;
-        within("robot.a2_m", a2_m, 1e-3, MAX_SIZE_M, "m")?;
-        let a3_m = within("robot.a3_m", pick!(f, d, robot.a3_m), -MAX_SIZE_M, MAX_SIZE_M, "m")?;
-        let d3_m = within("robot.d3_m", pick!(f, d, robot.d3_m), -MAX_SIZE_M, MAX_SIZE_M, "m")?;
-        let d4_m = positive("robot.d4_m", pick!(f, d, robot.d4_m))?;
-        within("robot.d4_m", d4_m, 1e-3, MAX_SIZE_M, "m")?;
-        let limits: Vec<[f64; 2]> = pick!(f, d, robot.limits_deg);
-        if limits.len() != 6 {
-            return Err(invalid(
-                "robot.limits_deg",
-                format!("needs 6 [low, high] pairs, found {}", limits.len()),
-            ));
-        }
-        let mut limits_rad = [[0.0; 2]; 6];
-        for (k, [lo, hi]) in limits.iter().copied().enumerate() {
-            if !(lo.is_finite() && hi.is_finite() && lo < hi && hi - lo <= 720.0) {
-                return Err(invalid(
-                    "robot.limits_deg",
-                    format!(
-                        "joint {}: needs finite low < high spanning at most 720 degrees, found [{lo}, {hi}]",
-                        k + 1
-                    ),
-                ));
-            }
-            limits_rad[k] = [lo.to_radians(), hi.to_radians()];
-        }
-
-        let thresholds = Thresholds {
-            shoulder_m: within(
-                "thresholds.shoulder_m",
-                pick!(f, d, thresholds.shoulder_m),
-                0.0,
-                MAX_SIZE_M,
-                "m",
-            )?,
-            elbow_m: within(
-                "thresholds.elbow_m",
-                pick!(f, d, thresholds.elbow_m),
-                0.0,
-                MAX_SIZE_M,
-                "m",
-            )?,
-            wrist_sin: {
-                let w = non_negative("thresholds.wrist_sin", pick!(f, d, thresholds.wrist_sin))?;
-                if w >= 1.0 {
-                    return Err(invalid("thresholds.wrist_sin", format!("must be below 1, found {w}")));
-                }
-                w
-            },
-            range_tolerance_m: within(
-                "thresholds.range_tolerance_m",
-                pick!(f, d, thresholds.range_tolerance_m),
-                0.0,
-                MAX_SIZE_M,
-                "m",
-            )?,
-        };
-
         let log = LogColumns {
-            wrist: eight_names("log.wrist", pick!(f, d, log.wrist))?,
-            tool: eight_names("log.tool", pick!(f, d, log.tool))?,
-            time_s: pick!(f, d, log.time_s),
-            temp_c: pick!(f, d, log.temp_c),
-            theta6_deg: pick!(f, d, log.theta6_deg),
-            delimiter: {
-                let s: String = pick!(f, d, log.delimiter);
-                match s.as_bytes() {
-                    [b] if b.is_ascii() && *b != b'"' && *b != b'\n' && *b != b'\r' => *b,
-                    _ => {
-                        return Err(invalid(
-                            "log.delimiter",
-                            format!("must be one ASCII character (not a quote or newline), found {s:?}"),
-                        ));
-                    }
-                }
-            },
+            wrist: doc.log.wrist,
+            tool: doc.log.tool,
+            time_s: doc.log.time_s,
+            temp_c: doc.log.temp_c,
+            theta6_deg: doc.log.theta6_deg,
+            delimiter: doc.log.delimiter,
         };
-        let mut names: Vec<&str> = log.wrist.iter().chain(log.tool.iter()).map(String::as_str).collect();
-        names.extend([log.time_s.as_str(), log.temp_c.as_str(), log.theta6_deg.as_str()]);
-        for (k, a) in names.iter().enumerate() {
-            if names[..k].contains(a) {
-                return Err(invalid("log", format!("column name {a:?} is given twice")));
+        let mut names: Vec<(&'static str, &str)> = log.wrist.iter().map(|n| ("log.wrist", n.as_str())).collect();
+        names.extend(log.tool.iter().map(|n| ("log.tool", n.as_str())));
+        names.extend([
+            ("log.time_s", log.time_s.as_str()),
+            ("log.temp_c", log.temp_c.as_str()),
+            ("log.theta6_deg", log.theta6_deg.as_str()),
+        ]);
+        for (k, (key, a)) in names.iter().enumerate() {
+            if let Some((first, _)) = names[..k].iter().find(|(_, b)| b == a) {
+                return Err((key, format!("column name {a:?} is given twice (also in {first})")));
             }
         }
-
+        let o = doc.base.origin_m;
+        let r = doc.robot;
         Ok(Rig {
             geometry,
-            base_origin_m: Vector3::new(origin[0], origin[1], origin[2]),
+            base_origin_m: Vector3::new(o[0], o[1], o[2]),
             sensor: Sensor {
-                clock_hz,
-                latency_counts,
-                max_count,
-                sound_speed,
-                temperature_c,
+                clock_hz: s.clock_hz,
+                latency_counts: s.latency_counts,
+                max_count: s.max_count,
+                sound_speed: s.sound_speed,
+                temperature_c: s.temperature_c,
             },
-            tool_length_m,
+            tool_length_m: doc.tool.length_m,
             robot: Robot {
-                a2_m,
-                a3_m,
-                d3_m,
-                d4_m,
-                limits_rad,
+                a2_m: r.a2_m,
+                a3_m: r.a3_m,
+                d3_m: r.d3_m,
+                d4_m: r.d4_m,
+                limits_rad: r.limits_deg.map(|[lo, hi]| [lo.to_radians(), hi.to_radians()]),
             },
-            thresholds,
+            thresholds: Thresholds {
+                shoulder_m: doc.thresholds.shoulder_m,
+                elbow_m: doc.thresholds.elbow_m,
+                wrist_sin: doc.thresholds.wrist_sin,
+                range_tolerance_m: doc.thresholds.range_tolerance_m,
+            },
             log,
         })
     }
 }
 
-fn eight_names(key: &str, names: Vec<String>) -> Result<[String; RECEIVERS], RigError> {
-    let n = names.len();
-    names
-        .try_into()
-        .map_err(|_| invalid(key, format!("needs {RECEIVERS} column names, found {n}")))
+fn invalid(key: &str, message: impl Into<String>) -> RigError {
+    RigError::Invalid {
+        origin: String::new(),
+        at: None,
+        key: Some(key.to_string()),
+        message: message.into(),
+    }
 }
 
 /// How far (as a fraction of the shortest box edge) a receiver may sit from the corner of
@@ -692,7 +843,7 @@ mod tests {
         assert!(refused("[sensor]\nclock_hz = 0\n").contains("sensor.clock_hz"));
         assert!(refused("[sensor]\nclock_hz = 1e-300\n").contains("sensor.clock_hz"));
         assert!(refused("[base]\norigin_m = [1e300, 0, 0]\n").contains("base.origin_m"));
-        assert!(refused("[sensor]\nclock_hz = 0\n").starts_with("rig file t.toml: sensor.clock_hz"));
+        assert!(refused("[sensor]\nclock_hz = 0\n").starts_with("rig file t.toml:2:12: sensor.clock_hz"));
         assert!(refused("[tool]\nlength_m = -0.1\n").contains("tool.length_m"));
         assert!(refused("[sensor]\nbogus = 1\n").contains("bogus"));
         assert!(refused("[nonsense]\n").contains("nonsense"));
@@ -711,6 +862,87 @@ mod tests {
         assert!(
             refused("[robot]\nlimits_deg = [[10, -10],[0,1],[0,1],[0,1],[0,1],[0,1]]\n").contains("robot.limits_deg")
         );
+    }
+
+    #[test]
+    fn arrays_of_the_wrong_length_are_refused_with_the_key_and_position() {
+        // Today's serde arrays ignored extra elements; the file must say what it means.
+        assert_eq!(
+            refused("[base]\norigin_m = [1,1,1,999]\n"),
+            "rig file t.toml:2:12: base.origin_m: needs exactly 3 coordinates (x, y, z), found 4"
+        );
+        let third = "[robot]\nlimits_deg = [[-160,160],[-45,225,9],[-225,45],[-110,170],[-100,100],[-266,266]]\n";
+        assert_eq!(
+            refused(third),
+            "rig file t.toml:2:14: robot.limits_deg: joint 2: needs exactly 2 numbers [low, high], found 3"
+        );
+        let seven = "[robot]\nlimits_deg = [[-160,160],[-45,225],[-225,45],[-110,170],[-100,100],[-266,266],[0,1]]\n";
+        assert!(
+            refused(seven).contains("robot.limits_deg: needs exactly 6"),
+            "{}",
+            refused(seven)
+        );
+        let four_d = "[receivers]\npositions_m = [[0,0,0],[2,0,0],[2,2,0],[0,2,0],[0,0,2],[2,0,2],[2,2,2],[0,2,2,1]]\n";
+        assert!(refused(four_d).starts_with("rig file t.toml:2:"), "{}", refused(four_d));
+        assert!(refused(four_d).contains("receivers.positions_m: needs exactly 3 coordinates"));
+        assert!(
+            refused("[log]\ntool = [\"a\",\"b\",\"c\",\"d\",\"e\",\"f\",\"g\",\"h\",\"i\"]\n")
+                .contains("log.tool: needs exactly 8")
+        );
+    }
+
+    #[test]
+    fn errors_carry_the_line_and_column_of_the_value_and_unknown_keys_are_named() {
+        let text = "# lab rig\n[tool]\nlength_m = 0.1\n\n[sensor]\nmax_count = 65535\nclock_hz = -5\n";
+        assert_eq!(
+            refused(text),
+            "rig file t.toml:7:12: sensor.clock_hz: must be from 1e3 to 1e12 Hz, found -5"
+        );
+        let e = refused("[sensor]\nclock_hz = 1e6\nclok_hz = 1e6\n");
+        assert!(
+            e.starts_with("rig file t.toml:3:1: sensor.clok_hz: unknown field `clok_hz`"),
+            "{e}"
+        );
+        let e = refused("[sensor]\nclock_hz = \"fast\"\n");
+        assert!(
+            e.starts_with("rig file t.toml:2:12: sensor.clock_hz: invalid type"),
+            "{e}"
+        );
+        // A cross-key check points at the key it names.
+        let e = refused("[sensor]\nmax_count = 100\nlatency_counts = 100\n");
+        assert!(
+            e.starts_with("rig file t.toml:3:18: sensor.latency_counts: must be below"),
+            "{e}"
+        );
+        let e = refused("[log]\ntemp_c = \"wrist3\"\n");
+        assert!(
+            e.starts_with("rig file t.toml:2:10: log.temp_c: column name \"wrist3\" is given twice"),
+            "{e}"
+        );
+        // TOML that does not parse is positioned too.
+        assert!(
+            refused("[sensor\n").starts_with("rig file t.toml:1:"),
+            "{}",
+            refused("[sensor\n")
+        );
+    }
+
+    #[test]
+    fn column_names_and_delimiters_the_reader_could_not_use_are_refused() {
+        assert!(refused("[log]\ntime_s = \" t\"\n").contains("log.time_s"));
+        assert!(refused("[log]\ntime_s = \"\"\n").contains("log.time_s"));
+        for d in [".", "-", "7", "a", "\\\"", ";;"] {
+            assert!(
+                refused(&format!("[log]\ndelimiter = \"{d}\"\n")).contains("log.delimiter"),
+                "{d}"
+            );
+        }
+        for d in [";", "\\t", "|", " "] {
+            assert!(
+                Rig::from_toml_str(&format!("[log]\ndelimiter = \"{d}\"\n"), "t").is_ok(),
+                "{d}"
+            );
+        }
     }
 
     #[test]

@@ -152,7 +152,9 @@ fn a_bad_rig_file_names_the_key_and_exits_1() {
     std::fs::write(&rig, "[sensor]\nclock_hz = 0\n").unwrap();
     let out = ulmd(&["run", "--rig", path_str(&rig)], Some(b""));
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains(&format!("rig file {}: sensor.clock_hz", path_str(&rig))));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains(&format!("rig file {}:2:12: sensor.clock_hz", path_str(&rig)))
+    );
     // Values the arithmetic rather than the physics would decide are refused too.
     std::fs::write(&rig, "[sensor]\nclock_hz = 1e-300\n").unwrap();
     let out = ulmd(&["run", "--rig", path_str(&rig)], Some(b""));
