@@ -20,7 +20,7 @@ fn samples(rig: &Rig, n: usize) -> Vec<Sample> {
         seed: 1,
     };
     let mut model = CountModel::new(rig, &settings).unwrap();
-    let mut text = ulmd::simulate::log_header(false);
+    let mut text = ulmd::simulate::log_header(&rig.log, false);
     let rate = n as f64 / 10.0;
     for t in times(rate, 10.0) {
         model.line(&mut text, &TruthSample::from_joints(rig, t, sweep(t, 10.0)));

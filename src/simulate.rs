@@ -12,7 +12,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::kinematics::{self, Configuration, Joints};
-use crate::rig::{RECEIVERS, Rig};
+use crate::log::MAX_ENCODER_DEG;
+use crate::rig::{LogColumns, RECEIVERS, Rig};
 use crate::sensor;
 use crate::trajectory::push_fixed;
 
@@ -151,19 +152,52 @@ pub fn times(rate_hz: f64, duration_s: f64) -> impl Iterator<Item = f64> {
     (0..n).map(move |k| k as f64 / rate_hz)
 }
 
-/// The count log's header.
-pub fn log_header(theta6_column: bool) -> String {
-    let mut h = String::from("time_s,temp_c");
-    for a in ["wrist", "tool"] {
-        for k in 1..=RECEIVERS {
-            let _ = write!(h, ",{a}{k}");
-        }
-    }
+/// The count log's header, in the rig's column names and delimiter (the `[log]` table),
+/// so that `run` with the same rig reads it back.
+pub fn log_header(columns: &LogColumns, theta6_column: bool) -> String {
+    let d = char::from(columns.delimiter);
+    let mut names: Vec<&str> = vec![&columns.time_s, &columns.temp_c];
+    names.extend(columns.wrist.iter().map(String::as_str));
+    names.extend(columns.tool.iter().map(String::as_str));
     if theta6_column {
-        h.push_str(",theta6_deg");
+        names.push(&columns.theta6_deg);
+    }
+    let mut h = String::new();
+    for (k, n) in names.iter().enumerate() {
+        if k > 0 {
+            h.push(d);
+        }
+        push_field(&mut h, n, columns.delimiter);
     }
     h.push('\n');
     h
+}
+
+/// Appends a CSV field, quoted when it holds the delimiter or a quote (doubling quotes),
+/// as the log reader expects.
+fn push_field(out: &mut String, field: &str, delimiter: u8) {
+    if field.bytes().any(|b| b == delimiter || b == b'"') {
+        out.push('"');
+        out.push_str(&field.replace('"', "\"\""));
+        out.push('"');
+    } else {
+        out.push_str(field);
+    }
+}
+
+/// θ6 as an encoder would report it and `run` accepts it: moved by whole turns into the
+/// rig's θ6 limits when it can be, else into (−180°, 180°]; never beyond
+/// ±[`MAX_ENCODER_DEG`] (a joints CSV may say 730°, the same angle as 10°).
+pub fn encoder_theta6_deg(rig: &Rig, theta6_rad: f64) -> f64 {
+    let [lo, hi] = rig.robot.limits_rad[5].map(f64::to_degrees);
+    let deg = theta6_rad.to_degrees();
+    let turns_to_lo = ((lo - deg) / 360.0).ceil();
+    let moved = deg + 360.0 * turns_to_lo;
+    if moved <= hi && moved.abs() <= MAX_ENCODER_DEG {
+        moved
+    } else {
+        crate::stages::arm::wrap_pi(theta6_rad).to_degrees()
+    }
 }
 
 /// Turns true samples into count-log lines.
@@ -230,20 +264,23 @@ impl<'a> CountModel<'a> {
         }
         let wrist = self.counts(&truth.wrist_m, temp_c, &blocked);
         let tool = self.counts(&truth.tool_m, temp_c, &blocked);
-        let mut buf = Vec::new();
-        push_fixed(&mut buf, truth.time_s, 6);
-        buf.push(b',');
-        push_fixed(&mut buf, temp_c, 3);
-        out.push_str(std::str::from_utf8(&buf).unwrap_or_default());
+        let delimiter = self.rig.log.delimiter;
+        let d = char::from(delimiter);
+        let number = |out: &mut String, v: f64, decimals: usize| {
+            let mut b = Vec::new();
+            push_fixed(&mut b, v, decimals);
+            push_field(out, std::str::from_utf8(&b).unwrap_or_default(), delimiter);
+        };
+        number(out, truth.time_s, 6);
+        out.push(d);
+        number(out, temp_c, 3);
         for n in wrist.iter().chain(tool.iter()) {
-            let _ = write!(out, ",{n}");
+            let _ = write!(out, "{d}{n}");
         }
         if self.settings.theta6_column {
-            out.push(',');
+            out.push(d);
             if let Some(j) = truth.joints {
-                let mut b = Vec::new();
-                push_fixed(&mut b, j[5].to_degrees(), 4);
-                out.push_str(std::str::from_utf8(&b).unwrap_or_default());
+                number(out, encoder_theta6_deg(self.rig, j[5]), 4);
             }
         }
         out.push('\n');

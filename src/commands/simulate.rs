@@ -95,7 +95,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         Some(p) => Some(Output::create(p)?),
         None => None,
     };
-    out.write_all(simulate::log_header(settings.theta6_column).as_bytes())?;
+    out.write_all(simulate::log_header(&rig.log, settings.theta6_column).as_bytes())?;
     if let Some(t) = &mut truth {
         t.write_all(simulate::truth_header().as_bytes())?;
     }

@@ -8,4 +8,5 @@ mod errors;
 mod fixtures;
 mod forward;
 mod paper;
+mod rig_file;
 mod robustness;
