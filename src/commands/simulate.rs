@@ -110,7 +110,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         Some(p) => Some(Output::create(p)?),
         None => None,
     };
-    out.put(simulate::log_header(settings.theta6_column).as_bytes())?;
+    out.put(simulate::log_header(&rig.log, settings.theta6_column).as_bytes())?;
     if let Some(t) = &mut truth {
         t.put(simulate::truth_header().as_bytes())?;
     }

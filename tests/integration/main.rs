@@ -9,6 +9,7 @@ mod fixtures;
 mod forward;
 mod fuzz;
 mod paper;
+mod rig_file;
 mod robustness;
 mod safety;
 mod shell;
