@@ -46,25 +46,29 @@ impl Source {
     }
 
     /// Opens it, decompressing gzip (recognised by its magic bytes, whatever the name).
-    pub fn open(&self) -> Result<Box<dyn Read + Send>, InputError> {
+    pub fn open(&self) -> Result<Stream, InputError> {
         let name = self.name();
         let io_err = |source| InputError::Io {
             file: name.clone(),
             source,
         };
-        let mut r: BufReader<Box<dyn Read + Send>> = match self {
-            Source::Stdin => BufReader::with_capacity(1 << 16, Box::new(io::stdin())),
-            Source::File(p) => {
-                let f = File::open(p).map_err(io_err)?;
-                if f.metadata().is_ok_and(|m| m.is_dir()) {
-                    return Err(InputError::Io {
-                        file: name,
-                        source: io::Error::new(io::ErrorKind::InvalidInput, "it is a directory"),
-                    });
-                }
-                BufReader::with_capacity(1 << 16, Box::new(f))
+        let file = match self {
+            // stdin's own descriptor, not `io::stdin()`: that has a buffer of its own, which
+            // would hide whether a read would block (see [`Stream::would_block`]).
+            Source::Stdin => {
+                use std::os::fd::AsFd;
+                File::from(io::stdin().as_fd().try_clone_to_owned().map_err(io_err)?)
             }
+            Source::File(p) => File::open(p).map_err(io_err)?,
         };
+        let meta = file.metadata().map_err(io_err)?;
+        if meta.is_dir() {
+            return Err(InputError::Io {
+                file: name,
+                source: io::Error::new(io::ErrorKind::InvalidInput, "it is a directory"),
+            });
+        }
+        let mut r = BufReader::with_capacity(1 << 16, file);
         let head = loop {
             match r.fill_buf() {
                 Ok(b) => break b,
@@ -72,25 +76,80 @@ impl Source {
                 Err(e) => return Err(io_err(e)),
             }
         };
-        if head.starts_with(&[0x1f, 0x8b]) {
-            return Ok(Box::new(Gzip {
-                inner: flate2::bufread::MultiGzDecoder::new(r),
-            }));
-        }
-        Ok(Box::new(r))
+        let inner = if head.starts_with(&[0x1f, 0x8b]) {
+            Inner::Gzip(flate2::bufread::MultiGzDecoder::new(r))
+        } else {
+            Inner::Plain(r)
+        };
+        Ok(Stream {
+            inner,
+            // A regular file never blocks; a pipe, FIFO or terminal may.
+            pollable: !meta.is_file(),
+        })
     }
 }
 
-/// A gzip stream; its errors say that the file was read as gzip.
-struct Gzip<R: BufRead> {
-    inner: flate2::bufread::MultiGzDecoder<R>,
+/// Whether reading on would have to wait for data that has not arrived (a pipe whose
+/// writer is slow). Reading stops at such a point, so rows already read are solved and
+/// written at once (live pipes); it never changes what is read.
+pub trait WouldBlock {
+    fn would_block(&self) -> bool;
 }
 
-impl<R: BufRead> Read for Gzip<R> {
+impl WouldBlock for &[u8] {
+    fn would_block(&self) -> bool {
+        false
+    }
+}
+
+enum Inner {
+    Plain(BufReader<File>),
+    Gzip(flate2::bufread::MultiGzDecoder<BufReader<File>>),
+}
+
+/// An opened input: a file or stdin, plain or gzip, with its own buffer.
+pub struct Stream {
+    inner: Inner,
+    pollable: bool,
+}
+
+impl Stream {
+    fn buffered(&self) -> &BufReader<File> {
+        match &self.inner {
+            Inner::Plain(r) => r,
+            Inner::Gzip(g) => g.get_ref(),
+        }
+    }
+}
+
+impl WouldBlock for Stream {
+    fn would_block(&self) -> bool {
+        use std::os::fd::AsRawFd;
+        let r = self.buffered();
+        if !self.pollable || !r.buffer().is_empty() {
+            return false;
+        }
+        let mut fds = libc::pollfd {
+            fd: r.get_ref().as_raw_fd(),
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        // SAFETY: poll(2) on one descriptor this stream owns, with a zero timeout.
+        let n = unsafe { libc::poll(&mut fds, 1, 0) };
+        // Readable, at its end (POLLHUP) or in error: a read returns at once.
+        n == 0
+    }
+}
+
+impl Read for Stream {
     fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-        self.inner
-            .read(buf)
-            .map_err(|e| io::Error::new(e.kind(), format!("the gzip-compressed data is corrupt: {e}")))
+        match &mut self.inner {
+            Inner::Plain(r) => r.read(buf),
+            // Its errors say that the file was read as gzip.
+            Inner::Gzip(g) => g
+                .read(buf)
+                .map_err(|e| io::Error::new(e.kind(), format!("the gzip-compressed data is corrupt: {e}"))),
+        }
     }
 }
 
@@ -128,6 +187,8 @@ struct LineCounter<R> {
     /// The line a quoted field still open was opened on, and its length so far.
     quote_line: u64,
     quote_bytes: u64,
+    /// Just past the end of the last line that had content (and was not inside quotes).
+    last_line_end: u64,
     at_eof: bool,
     starts: VecDeque<(u64, u64)>,
 }
@@ -145,6 +206,7 @@ impl<R> LineCounter<R> {
             quote: Quote::FieldStart,
             quote_line: 0,
             quote_bytes: 0,
+            last_line_end: 0,
             at_eof: false,
             starts: VecDeque::new(),
         }
@@ -175,7 +237,12 @@ impl<R> LineCounter<R> {
             let is_cr = b == b'\r';
             match b {
                 b'\n' if self.after_cr => {}
-                b'\n' | b'\r' => self.new_line(),
+                b'\n' | b'\r' => {
+                    if !self.at_line_start && self.quote != Quote::Quoted {
+                        self.last_line_end = self.offset + 1;
+                    }
+                    self.new_line()
+                }
                 _ => {
                     if self.at_line_start {
                         self.starts.push_back((self.offset, self.line));
@@ -248,7 +315,17 @@ pub struct Header {
     pub line: u64,
 }
 
-impl CsvInput<Box<dyn Read + Send>> {
+impl<R: Read + WouldBlock> CsvInput<R> {
+    /// Whether the next record would have to wait for input: no whole line is buffered
+    /// and the input has no data ready.
+    pub fn would_block(&mut self) -> bool {
+        let parsed = self.rdr.position().byte();
+        let counter = self.rdr.get_ref();
+        counter.last_line_end <= parsed && counter.inner.would_block()
+    }
+}
+
+impl CsvInput<Stream> {
     /// Opens a source for reading as CSV.
     pub fn open(source: &Source, delimiter: u8) -> Result<Self, InputError> {
         Ok(CsvInput::new(source.open()?, source.name(), delimiter))

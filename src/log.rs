@@ -6,7 +6,7 @@
 use std::io::Read;
 
 use crate::error::InputError;
-use crate::input::{CsvInput, Header, Source, parse_finite};
+use crate::input::{CsvInput, Header, Source, Stream, WouldBlock, parse_finite};
 use crate::rig::{RECEIVERS, Rig};
 use crate::sensor::{Counts, TEMPERATURE_RANGE_C};
 use crate::stages::Sample;
@@ -42,6 +42,26 @@ pub struct LogReader<R: Read> {
     delimiter: u8,
 }
 
+impl<R: Read + WouldBlock> LogReader<R> {
+    /// Like [`LogReader::read_block`], but stops early, with at least one sample, where
+    /// reading on would wait for input that has not arrived (a slow pipe): returns how
+    /// many samples, and whether it stopped for that reason. What is read, and so the
+    /// output, is the same either way; only when it is handed on differs.
+    pub fn read_available(&mut self, out: &mut Vec<Sample>, max: usize) -> Result<(usize, bool), InputError> {
+        let mut n = 0;
+        while n < max {
+            if n > 0 && !self.pending && self.csv.would_block() {
+                return Ok((n, true));
+            }
+            if self.read_block(out, 1)? == 0 {
+                break;
+            }
+            n += 1;
+        }
+        Ok((n, false))
+    }
+}
+
 impl<R: Read> std::fmt::Debug for LogReader<R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LogReader")
@@ -61,7 +81,7 @@ fn positional_names() -> Vec<String> {
 }
 
 /// Opens a log (a file, or stdin).
-pub fn open(source: &Source, rig: &Rig, no_header: bool) -> Result<LogReader<Box<dyn Read + Send>>, InputError> {
+pub fn open(source: &Source, rig: &Rig, no_header: bool) -> Result<LogReader<Stream>, InputError> {
     LogReader::new(source.open()?, source.name(), rig, no_header)
 }
 
