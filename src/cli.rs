@@ -127,6 +127,33 @@ pub enum Command {
     Completions(CompletionsArgs),
     /// Prints the manual page (roff), e.g. `ulmd man > ulmd.1; man ./ulmd.1`.
     Man,
+    /// Measures this machine: `--live`, the latency of a live pipe into `ulmd run`.
+    ///
+    /// A feeder writes a simulated log into a child `ulmd run` one row at a time at
+    /// --rate-hz; each output row is timestamped as it arrives. The latency of a row is
+    /// the time from its last byte entering stdin to its row leaving stdout.
+    ///
+    /// Examples:
+    ///   ulmd bench --live --rate-hz 1000 -- --lag 0
+    ///   ulmd bench --live --rate-hz 100 --rows 500
+    #[command(verbatim_doc_comment)]
+    Bench(BenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Measure the latency of a live pipe.
+    #[arg(long)]
+    pub live: bool,
+    /// Rows a second fed into `ulmd run`.
+    #[arg(long, value_name = "HZ", default_value_t = 1000.0)]
+    pub rate_hz: f64,
+    /// Rows to feed.
+    #[arg(long, value_name = "N", default_value_t = 2000)]
+    pub rows: usize,
+    /// Arguments for `ulmd run` (after `--`).
+    #[arg(last = true, value_name = "RUN_ARGS")]
+    pub run_args: Vec<String>,
 }
 
 /// Shells `ulmd completions` writes for.

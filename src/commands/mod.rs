@@ -10,6 +10,7 @@ use clap::Parser;
 use crate::cli::{Cli, Command, RigArgs};
 use crate::rig::Rig;
 
+pub mod bench;
 pub mod diff;
 pub mod fk;
 pub mod ik;
@@ -152,6 +153,7 @@ pub fn dispatch(command: Command) -> Result<Done> {
             clap_complete::generate(shell, &mut cmd, "ulmd", &mut out);
             print(&out).map(|()| Done::Success)
         }
+        Command::Bench(a) => bench::run(&a).map(|()| Done::Success),
         Command::Man => {
             let mut out = Vec::new();
             clap_mangen::Man::new(<Cli as clap::CommandFactory>::command()).render(&mut out)?;
