@@ -244,9 +244,30 @@ pub struct RunArgs {
     /// Worker threads; 1 runs the sequential reference path. Default: all cores.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     pub threads: Option<u16>,
+    /// Write one output per log into DIR, named like the log (without `.gz`), the logs
+    /// solved in parallel; a log that fails is named and the others' outputs are kept.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["output", "cartesian", "joints"])]
+    pub out_dir: Option<PathBuf>,
+    /// Exit 1 when any row has this status or worse (flagged: flagged or no_fix), after
+    /// the outputs are written whole; the counts are in the message.
+    #[arg(long, value_enum, value_name = "STATUS")]
+    pub fail_on: Option<FailOn>,
+    /// No summary line and no progress bar on stderr.
+    #[arg(short, long)]
+    pub quiet: bool,
     /// Samples in flight per block (memory stays bounded by it).
     #[arg(long, value_name = "N", default_value_t = crate::pipeline::DEFAULT_BLOCK, value_parser = parse_block)]
     pub block_size: usize,
+}
+
+/// The status `--fail-on` fails on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FailOn {
+    /// Any row flagged or no_fix.
+    Flagged,
+    /// Any row no_fix.
+    #[value(name = "no_fix", alias = "no-fix")]
+    NoFix,
 }
 
 /// Built-in demo trajectories of `simulate`.

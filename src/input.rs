@@ -81,10 +81,12 @@ impl Source {
         } else {
             Inner::Plain(r)
         };
+        let plain_file = meta.is_file() && matches!(inner, Inner::Plain(_));
         Ok(Stream {
             inner,
             // A regular file never blocks; a pipe, FIFO or terminal may.
             pollable: !meta.is_file(),
+            len: plain_file.then_some(meta.len()),
         })
     }
 }
@@ -111,9 +113,15 @@ enum Inner {
 pub struct Stream {
     inner: Inner,
     pollable: bool,
+    len: Option<u64>,
 }
 
 impl Stream {
+    /// Its length in bytes, when it is a plain (not compressed) regular file.
+    pub fn file_len(&self) -> Option<u64> {
+        self.len
+    }
+
     fn buffered(&self) -> &BufReader<File> {
         match &self.inner {
             Inner::Plain(r) => r,
@@ -354,6 +362,16 @@ impl<R: Read> CsvInput<R> {
     /// The file's name as errors give it.
     pub fn file(&self) -> &str {
         &self.file
+    }
+
+    /// The input being read.
+    pub fn input(&self) -> &R {
+        &self.rdr.get_ref().inner
+    }
+
+    /// Bytes parsed so far.
+    pub fn bytes_read(&mut self) -> u64 {
+        self.rdr.position().byte()
     }
 
     /// The record last read.

@@ -42,6 +42,13 @@ pub struct LogReader<R: Read> {
     delimiter: u8,
 }
 
+impl LogReader<Stream> {
+    /// The length of the input in bytes when it is a plain file (for progress).
+    pub fn input_len(&self) -> Option<u64> {
+        self.csv.input().file_len()
+    }
+}
+
 impl<R: Read + WouldBlock> LogReader<R> {
     /// Like [`LogReader::read_block`], but stops early, with at least one sample, where
     /// reading on would wait for input that has not arrived (a slow pipe): returns how
@@ -140,6 +147,11 @@ impl<R: Read> LogReader<R> {
             n += 1;
         }
         Ok(n)
+    }
+
+    /// Bytes of the input read so far (decompressed, for a gzip file).
+    pub fn bytes_read(&mut self) -> u64 {
+        self.csv.bytes_read()
     }
 
     fn field_error(&self, col: usize, expected: &'static str) -> InputError {

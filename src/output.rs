@@ -201,6 +201,22 @@ impl Output {
         }
     }
 
+    /// Hands what was written on now (a live pipe): stdout, pipes and devices are flushed;
+    /// a file through a temporary file is not, since it appears whole at the end anyway.
+    pub fn flush(&mut self) -> Result<()> {
+        match self {
+            Output::Stdout { w, alive } if *alive => match w.flush() {
+                Err(e) if e.kind() == io::ErrorKind::BrokenPipe => {
+                    *alive = false;
+                    Ok(())
+                }
+                r => r.context("cannot write to stdout"),
+            },
+            Output::Direct { file, path } => file.flush().with_context(|| format!("cannot write {}", path.display())),
+            _ => Ok(()),
+        }
+    }
+
     /// Flushes, and for a file renames it into place.
     pub fn finish(self) -> Result<()> {
         match self {

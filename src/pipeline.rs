@@ -60,6 +60,28 @@ pub fn select_block(rig: &Rig, block: &SolvedBlock, tracker: &mut Tracker, exec:
     }
 }
 
+/// Selection over one log: solved blocks in, decided rows out, in sample order.
+#[derive(Debug)]
+pub struct Selection {
+    tracker: Tracker,
+}
+
+impl Selection {
+    pub fn new(tracker: Tracker) -> Selection {
+        Selection { tracker }
+    }
+
+    /// Feeds a block to the tracker; returns the rows decided so far.
+    pub fn push_block(&mut self, rig: &Rig, block: SolvedBlock, exec: Exec) -> Vec<Row> {
+        select_block(rig, &block, &mut self.tracker, exec)
+    }
+
+    /// Decides the rest of the log; returns its rows.
+    pub fn finish(&mut self, _rig: &Rig, _exec: Exec) -> Vec<Row> {
+        Vec::new()
+    }
+}
+
 /// Solves a block of samples and selects their joints, in order.
 pub fn process_block(rig: &Rig, samples: &[Sample], tracker: &mut Tracker, exec: Exec) -> Vec<Row> {
     select_block(rig, &solve_block(rig, samples.to_vec(), exec), tracker, exec)

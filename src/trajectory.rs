@@ -112,6 +112,10 @@ impl Flags {
             self.0 |= flag.0;
         }
     }
+    /// The flags set, as indices into [`FLAG_NAMES`].
+    pub fn indices(self) -> impl Iterator<Item = usize> {
+        (0..FLAG_NAMES.len()).filter(move |k| self.0 & (1 << k) != 0)
+    }
     pub fn contains(self, flag: Flags) -> bool {
         self.0 & flag.0 == flag.0
     }

@@ -104,9 +104,10 @@ fn live(args: &BenchArgs) -> Result<()> {
                 std::hint::spin_loop();
             }
         }
+        // Stamped just before the write: its last byte enters the pipe within the call.
+        sent.push(Instant::now());
         stdin.write_all(line.as_bytes())?;
         stdin.flush()?;
-        sent.push(Instant::now());
     }
     drop(stdin);
     let got = reader.join().map_err(|_| anyhow::anyhow!("the reader thread failed"))?;

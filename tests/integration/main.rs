@@ -1,5 +1,6 @@
 //! Integration tests: one binary, one module per topic. They run the real `ulmd` binary.
 
+mod comfort;
 mod commands;
 mod common;
 mod determinism;
@@ -8,6 +9,7 @@ mod errors;
 mod fixtures;
 mod forward;
 mod fuzz;
+mod live;
 mod paper;
 mod rig_file;
 mod robustness;
