@@ -49,6 +49,9 @@ pub enum Trilateration {
 /// generalised to any triangle; docs/equations.md §2 eqn 5: z = +√(r1² − x² − y²) on the inner side).
 /// A radicand that is negative by less than `tolerance_m` of range disagreement is clamped
 /// to 0; beyond it the triple is inconsistent.
+// Inlined: 48 calls a sample, and a call passing the ranges through memory stalls on
+// store forwarding.
+#[inline(always)]
 pub fn trilaterate(t: &Triple, r: [f64; 3], tolerance_m: f64) -> Trilateration {
     let [r1, r2, r3] = r;
     // Eqn 3 (x along the first edge), eqn 4 generalised (the second receiver need not be
