@@ -241,6 +241,57 @@ impl<R> LineCounter<R> {
     }
 
     fn scan(&mut self, bytes: &[u8]) -> Result<(), TooLong> {
+        if self.quote != Quote::Quoted && memchr::memchr(b'"', bytes).is_none() {
+            return self.scan_unquoted(bytes);
+        }
+        self.scan_bytes(bytes)
+    }
+
+    /// [`LineCounter::scan_bytes`] for bytes without a quote, outside a quoted field (the
+    /// common case): line ends found with memchr, the rest skipped over.
+    fn scan_unquoted(&mut self, bytes: &[u8]) -> Result<(), TooLong> {
+        let mut pos = 0;
+        while pos < bytes.len() {
+            let end = memchr::memchr2(b'\n', b'\r', &bytes[pos..]).map(|i| pos + i);
+            let content = end.unwrap_or(bytes.len()) - pos;
+            if content > 0 {
+                if self.at_line_start {
+                    self.starts.push_back((self.offset + pos as u64, self.line));
+                    self.at_line_start = false;
+                }
+                self.line_bytes += content as u64;
+                if self.line_bytes > MAX_LINE_BYTES {
+                    return Err(TooLong {
+                        line: self.line,
+                        quoted: false,
+                    });
+                }
+                self.after_cr = false;
+            }
+            let Some(e) = end else { break };
+            let b = bytes[e];
+            if !(b == b'\n' && self.after_cr) {
+                if !self.at_line_start {
+                    self.last_line_end = self.offset + e as u64 + 1;
+                }
+                self.new_line();
+            }
+            self.after_cr = b == b'\r';
+            pos = e + 1;
+        }
+        if let Some(&last) = bytes.last() {
+            // Without quotes the field state depends on the last byte alone.
+            self.quote = if last == self.delimiter || last == b'\n' || last == b'\r' {
+                Quote::FieldStart
+            } else {
+                Quote::Unquoted
+            };
+        }
+        self.offset += bytes.len() as u64;
+        Ok(())
+    }
+
+    fn scan_bytes(&mut self, bytes: &[u8]) -> Result<(), TooLong> {
         for &b in bytes {
             let is_cr = b == b'\r';
             match b {
@@ -348,7 +399,6 @@ impl<R: Read> CsvInput<R> {
             .has_headers(false)
             .flexible(true)
             .delimiter(delimiter)
-            .trim(csv::Trim::All)
             .buffer_capacity(1 << 16)
             .from_reader(LineCounter::new(reader, delimiter));
         CsvInput {
@@ -436,21 +486,24 @@ impl<R: Read> CsvInput<R> {
                 expected: expected(),
             });
         }
-        let mut names: Vec<String> = self
-            .record
-            .iter()
-            .map(|f| String::from_utf8_lossy(f).into_owned())
-            .collect();
+        let mut names: Vec<String> = (0..self.record.len()).map(|k| self.field_text(k)).collect();
         if let Some(first) = names.first_mut() {
             // A byte-order mark from a spreadsheet export is not part of the name.
-            *first = first.trim_start_matches('\u{feff}').to_string();
+            *first = first.trim_start_matches('\u{feff}').trim().to_string();
         }
         Ok(Header { names, line: self.line })
     }
 
+    /// A field of the current record, without the spaces around it (empty if the record
+    /// has no such field). Trimming here, not in the csv crate: its trimming builds a new
+    /// record for every row.
+    pub fn field(&self, col: usize) -> &[u8] {
+        self.record.get(col).unwrap_or_default().trim_ascii()
+    }
+
     /// A field of the current record as text, for messages.
     pub fn field_text(&self, col: usize) -> String {
-        String::from_utf8_lossy(self.record.get(col).unwrap_or_default()).into_owned()
+        String::from_utf8_lossy(self.field(col)).into_owned()
     }
 }
 
@@ -561,6 +614,36 @@ mod tests {
     }
 
     #[test]
+    fn the_fast_scan_agrees_with_the_byte_by_byte_one() {
+        use proptest::prelude::*;
+        let alphabet = prop::sample::select(vec![b'a', b'1', b',', b';', b'\n', b'\r', b'"', b' ']);
+        let strategy = (
+            prop::collection::vec(alphabet, 0..200),
+            prop::collection::vec(1usize..40, 1..10),
+        );
+        proptest!(ProptestConfig::with_cases(2000), |((bytes, cuts) in strategy)| {
+            let mut fast = LineCounter::new(&b""[..], b',');
+            let mut slow = LineCounter::new(&b""[..], b',');
+            let mut pos = 0;
+            for c in cuts.iter().cycle() {
+                if pos >= bytes.len() {
+                    break;
+                }
+                let end = (pos + c).min(bytes.len());
+                fast.scan(&bytes[pos..end]).unwrap();
+                slow.scan_bytes(&bytes[pos..end]).unwrap();
+                pos = end;
+            }
+            prop_assert_eq!(fast.line, slow.line);
+            prop_assert_eq!(&fast.starts, &slow.starts);
+            prop_assert_eq!(fast.last_line_end, slow.last_line_end);
+            prop_assert_eq!(fast.quote, slow.quote);
+            prop_assert_eq!(fast.after_cr, slow.after_cr);
+            prop_assert_eq!(fast.line_bytes, slow.line_bytes);
+        });
+    }
+
+    #[test]
     fn a_line_past_the_limit_is_an_error_naming_it() {
         let mut text = b"a,b\nc,d\n".to_vec();
         text.extend(std::iter::repeat_n(b'x', MAX_LINE_BYTES as usize + 10));
@@ -613,7 +696,7 @@ mod tests {
         let mut c = CsvInput::open(&Source::from_arg(&path), b',').unwrap();
         assert_eq!(c.header(String::new).unwrap().names, vec!["a", "b"]);
         assert!(c.next_record().unwrap());
-        assert_eq!(&c.record()[1], b"2");
+        assert_eq!(c.field(1), b"2");
         std::fs::write(&path, [0x1f, 0x8b, 8, 0, 1, 2, 3]).unwrap();
         let mut c = CsvInput::open(&Source::from_arg(&path), b',').unwrap();
         let e = c.next_record().unwrap_err();

@@ -167,14 +167,15 @@ impl<R: Read> LogReader<R> {
 
     fn parse(&self) -> Result<Sample, InputError> {
         let c = &self.columns;
-        let record = self.csv.record();
+        let record = &self.csv;
+        let fields = self.csv.record();
         let (file, line) = (self.csv.file(), self.csv.line());
-        let len = record.len();
+        let len = fields.len();
         if len < c.width {
             // A quote left open swallows the rest of the file into one field, delimiters
             // and newlines included: say so rather than "short row".
             let delimiter = self.delimiter;
-            if let Some(col) = record
+            if let Some(col) = fields
                 .iter()
                 .position(|f| f.contains(&b'\n') || f.contains(&b'\r') || f.contains(&delimiter))
             {
@@ -203,7 +204,7 @@ impl<R: Read> LogReader<R> {
             });
         }
         let count = |col: usize| -> Result<u32, InputError> {
-            parse_count(&record[col])
+            parse_count(record.field(col))
                 .ok_or_else(|| self.field_error(col, "a non-negative integer count (empty or 0 for no echo)"))
         };
         let mut wrist = [0u32; RECEIVERS];
@@ -213,19 +214,19 @@ impl<R: Read> LogReader<R> {
             tool[k] = count(c.tool[k])?;
         }
         let time_s = match c.time_s {
-            Some(col) => parse_finite(&record[col]).ok_or_else(|| self.field_error(col, "a time in seconds"))?,
+            Some(col) => parse_finite(record.field(col)).ok_or_else(|| self.field_error(col, "a time in seconds"))?,
             None => self.row as f64,
         };
         let temp_c = match c.temp_c {
-            Some(col) if record[col].is_empty() => self.default_temp_c,
-            Some(col) => parse_finite(&record[col])
+            Some(col) if record.field(col).is_empty() => self.default_temp_c,
+            Some(col) => parse_finite(record.field(col))
                 .filter(|t| TEMPERATURE_RANGE_C.contains(t))
                 .ok_or_else(|| self.field_error(col, "an air temperature in °C, from -100 to 200"))?,
             None => self.default_temp_c,
         };
         let theta6_rad = match c.theta6_deg {
-            Some(col) if col < len && !record[col].is_empty() => Some(
-                parse_finite(&record[col])
+            Some(col) if col < len && !record.field(col).is_empty() => Some(
+                parse_finite(record.field(col))
                     .filter(|t| t.abs() <= MAX_ENCODER_DEG)
                     .ok_or_else(|| self.field_error(col, "an angle in degrees, within ±720"))?
                     .to_radians(),

@@ -177,7 +177,7 @@ fn read_joints(path: &Path) -> Result<Vec<(f64, [f64; 6])>> {
         }
         let mut v = [0.0; 7];
         for k in 0..7 {
-            v[k] = parse_finite(&rec[idx[k]]).ok_or_else(|| InputError::Field {
+            v[k] = parse_finite(csv.field(idx[k])).ok_or_else(|| InputError::Field {
                 file: file.clone(),
                 line,
                 column: idx[k] + 1,
