@@ -89,10 +89,15 @@ pub enum Command {
     ///     --tool 7796,6212,4818,6738,6561,4567,2341,5260 --temp-c 20
     #[command(verbatim_doc_comment)]
     Sample(SampleArgs),
-    /// Forward kinematics: six joints (degrees) → wrist point, tool point, rotation, Euler angles.
+    /// Forward kinematics: six joints (degrees) → wrist point, tool point, Euler angles.
     ///
-    /// Example:
+    /// Prints a table with run's column names: theta1..6, wrist_x..z, tool_x..z, phi,
+    /// gamma, psi (eqn 32), the configuration labels and flags (joint_limit).
+    ///
+    /// Examples:
     ///   ulmd fk 10,-30,20,0,45,0
+    ///   ulmd fk 10,-30,20,0,45,0 --units mm --format jsonl
+    ///   ulmd run log.csv --joints - | ulmd fk --input -
     #[command(verbatim_doc_comment)]
     Fk(FkArgs),
     /// Inverse kinematics: wrist and tool points (base frame, metres) → all eight candidates.
@@ -100,8 +105,9 @@ pub enum Command {
     /// `feasible` is true when every joint is inside its limits and the two points are the
     /// rig's tool length apart (else the row is flagged inconsistent_ranges).
     ///
-    /// Example:
+    /// Examples:
     ///   ulmd ik --wrist 0.2,0.3,0.4 --tool 0.25,0.3,0.48
+    ///   ulmd run log.csv | ulmd ik --input - --format jsonl
     #[command(verbatim_doc_comment)]
     Ik(IkArgs),
     /// Compares two trajectory CSVs within tolerances; exit 0 if they agree, 1 if not.
@@ -350,11 +356,55 @@ pub struct SampleArgs {
     pub rig: RigArgs,
 }
 
+/// Output format of a table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum FormatArg {
+    /// Comma-separated, with a header.
+    #[default]
+    Csv,
+    /// Tab-separated, with a header.
+    Tsv,
+    /// JSON lines: one object per row, the header's names as keys, empty fields null.
+    Jsonl,
+}
+
+impl From<FormatArg> for crate::table::Format {
+    fn from(f: FormatArg) -> crate::table::Format {
+        match f {
+            FormatArg::Csv => crate::table::Format::Csv,
+            FormatArg::Tsv => crate::table::Format::Tsv,
+            FormatArg::Jsonl => crate::table::Format::Jsonl,
+        }
+    }
+}
+
+/// Output options of the one-off commands: units and format, as for `run`.
+#[derive(Debug, Clone, Args)]
+pub struct OneOffOutput {
+    #[command(flatten)]
+    pub units: UnitArgs,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = FormatArg::Csv)]
+    pub format: FormatArg,
+}
+
 #[derive(Debug, Args)]
 pub struct FkArgs {
-    /// θ1,…,θ6 in degrees.
-    #[arg(value_name = "T1,..,T6", allow_hyphen_values = true, value_parser = parse_six_deg)]
-    pub joints: [f64; 6],
+    /// θ1,…,θ6 in degrees; or none, and --input.
+    #[arg(
+        value_name = "T1,..,T6",
+        allow_hyphen_values = true,
+        value_parser = parse_six_deg,
+        required_unless_present = "input",
+        conflicts_with = "input"
+    )]
+    pub joints: Option<[f64; 6]>,
+    /// A CSV of many poses (`-` for stdin): columns theta1_deg … theta6_deg (or _rad), an
+    /// optional time_s; e.g. the output of `run`, or a joints plan.
+    #[arg(long, value_name = "FILE")]
+    pub input: Option<String>,
+    #[command(flatten)]
+    pub output: OneOffOutput,
     #[command(flatten)]
     pub rig: RigArgs,
 }
@@ -362,11 +412,31 @@ pub struct FkArgs {
 #[derive(Debug, Args)]
 pub struct IkArgs {
     /// Wrist centre Q, base frame, metres.
-    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true, value_parser = parse_point)]
-    pub wrist: [f64; 3],
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true,
+        value_parser = parse_point,
+        required_unless_present = "input",
+        conflicts_with = "input"
+    )]
+    pub wrist: Option<[f64; 3]>,
     /// Tool point P1, base frame, metres.
-    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true, value_parser = parse_point)]
-    pub tool: [f64; 3],
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true,
+        value_parser = parse_point,
+        required_unless_present = "input",
+        conflicts_with = "input"
+    )]
+    pub tool: Option<[f64; 3]>,
+    /// A CSV of many point pairs (`-` for stdin): columns wrist_x_m … tool_z_m (or _mm),
+    /// an optional time_s; e.g. the output of `run`. Eight rows per pair.
+    #[arg(long, value_name = "FILE")]
+    pub input: Option<String>,
+    #[command(flatten)]
+    pub output: OneOffOutput,
     #[command(flatten)]
     pub rig: RigArgs,
 }

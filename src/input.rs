@@ -507,7 +507,55 @@ impl<R: Read> CsvInput<R> {
     }
 }
 
+/// A quantity a column holds, by its unit suffix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Quantity {
+    /// `_m` (metres) or `_mm`.
+    Length,
+    /// `_deg` or `_rad` (radians).
+    Angle,
+}
+
+impl Quantity {
+    /// The suffixes accepted and each one's factor to SI.
+    fn units(self) -> [(&'static str, f64); 2] {
+        match self {
+            Quantity::Length => [("_m", 1.0), ("_mm", 1e-3)],
+            Quantity::Angle => [("_deg", std::f64::consts::PI / 180.0), ("_rad", 1.0)],
+        }
+    }
+}
+
 impl Header {
+    /// The columns `bases` + a unit suffix of `q` (e.g. `theta1` → `theta1_deg` or
+    /// `theta1_rad`): each one's index and factor to SI units. An error names those missing.
+    pub fn require_quantities(&self, file: &str, bases: &[&str], q: Quantity) -> Result<Vec<(usize, f64)>, InputError> {
+        let mut found = Vec::with_capacity(bases.len());
+        let mut missing = Vec::new();
+        for b in bases {
+            let mut hit = None;
+            for (suffix, factor) in q.units() {
+                if let Some(i) = self.find(file, &format!("{b}{suffix}"))? {
+                    hit = Some((i, factor));
+                    break;
+                }
+            }
+            match hit {
+                Some(h) => found.push(h),
+                None => missing.push(format!("{b}{}", q.units()[0].0)),
+            }
+        }
+        if missing.is_empty() {
+            return Ok(found);
+        }
+        Err(InputError::MissingColumns {
+            file: file.to_string(),
+            line: self.line,
+            columns: missing,
+            hint: String::new(),
+        })
+    }
+
     /// The column named `want`; an error when it appears twice.
     pub fn find(&self, file: &str, want: &str) -> Result<Option<usize>, InputError> {
         let mut hits = self

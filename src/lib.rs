@@ -51,4 +51,5 @@ pub mod select;
 pub mod sensor;
 pub mod simulate;
 pub mod stages;
+pub mod table;
 pub mod trajectory;

@@ -39,6 +39,24 @@ pub struct Units {
 }
 
 impl Units {
+    /// The suffix of length columns: `m` or `mm`.
+    pub fn length_suffix(&self) -> &'static str {
+        self.length().0
+    }
+    /// The suffix of angle columns: `deg` or `rad`.
+    pub fn angle_suffix(&self) -> &'static str {
+        self.angle().0
+    }
+    /// Metres → the output unit, and its decimals.
+    pub fn length_scale(&self) -> (f64, usize) {
+        let (_, s, d) = self.length();
+        (s, d)
+    }
+    /// Radians → the output unit, and its decimals.
+    pub fn angle_scale(&self) -> (f64, usize) {
+        let (_, s, d) = self.angle();
+        (s, d)
+    }
     fn length(&self) -> (&'static str, f64, usize) {
         match self.length {
             LengthUnit::M => ("m", 1.0, 6),

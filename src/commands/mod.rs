@@ -162,6 +162,88 @@ pub fn dispatch(command: Command) -> Result<Done> {
     }
 }
 
+/// A table of numbers read row by row (`-` for stdin): the columns `bases` with a unit
+/// suffix of a quantity, in SI units, and `time_s` if the table has it.
+pub struct Numbers {
+    csv: crate::input::CsvInput<crate::input::Stream>,
+    names: Vec<String>,
+    cols: Vec<(usize, f64)>,
+    time: Option<usize>,
+    values: Vec<f64>,
+}
+
+impl Numbers {
+    pub fn open(path: &str, bases: &[&str], q: crate::input::Quantity) -> Result<Numbers> {
+        use crate::input::{CsvInput, Source};
+        let mut csv = CsvInput::open(&Source::from_arg(path), b',')?;
+        let header = csv.header(|| bases.join(", "))?;
+        let cols = header.require_quantities(csv.file(), bases, q)?;
+        let time = header.find(csv.file(), "time_s")?;
+        Ok(Numbers {
+            csv,
+            names: header.names,
+            values: vec![0.0; cols.len()],
+            cols,
+            time,
+        })
+    }
+
+    pub fn has_time(&self) -> bool {
+        self.time.is_some()
+    }
+
+    /// The next row: its time, and its values (`None` where the row leaves one empty).
+    /// A field that is not a number is an error naming its line and column.
+    #[allow(clippy::type_complexity)]
+    pub fn next_row(&mut self) -> Result<Option<(Option<f64>, Option<&[f64]>)>> {
+        use crate::input::parse_finite;
+        if !self.csv.next_record()? {
+            return Ok(None);
+        }
+        let (csv, names) = (&self.csv, &self.names);
+        let number = |col: usize, what: &'static str| {
+            parse_finite(csv.field(col)).ok_or_else(|| crate::error::InputError::Field {
+                file: csv.file().to_string(),
+                line: csv.line(),
+                column: col + 1,
+                name: names.get(col).cloned().unwrap_or_default(),
+                expected: what,
+                found: csv.field_text(col),
+            })
+        };
+        let t = match self.time {
+            Some(c) if !csv.field(c).is_empty() => Some(number(c, "a time in seconds")?),
+            _ => None,
+        };
+        let mut complete = true;
+        for (v, &(col, factor)) in self.values.iter_mut().zip(&self.cols) {
+            if csv.field(col).is_empty() {
+                complete = false;
+            } else {
+                *v = number(col, "a number")? * factor;
+            }
+        }
+        Ok(Some((t, complete.then_some(&self.values[..]))))
+    }
+}
+
+/// Collects a command's output and writes it to stdout in chunks, so that a long table
+/// streams.
+pub struct Chunked(pub Vec<u8>);
+
+impl Chunked {
+    pub fn maybe_flush(&mut self) -> Result<()> {
+        if self.0.len() > 1 << 16 {
+            print(&self.0)?;
+            self.0.clear();
+        }
+        Ok(())
+    }
+    pub fn done(self) -> Result<()> {
+        print(&self.0)
+    }
+}
+
 /// The rig of `--rig`, or the built-in one.
 pub fn load_rig(args: &RigArgs) -> Result<Rig> {
     Ok(match &args.rig {

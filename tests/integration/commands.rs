@@ -107,15 +107,23 @@ fn units_mm_and_rad_scale_the_same_numbers() {
 
 #[test]
 fn fk_of_the_zero_pose_by_hand() {
-    let out = ok(&["fk", "0,0,0,0,0,0"], None);
+    let out = Table::parse(&ok(&["fk", "0,0,0,0,0,0"], None));
     // X = a2 + a3 = 0.4127, py = −d3 = 0.1505, pz = d4 = 0.4331; tool 0.1 m up.
+    for (c, want) in [
+        ("wrist_x_m", 0.4127),
+        ("wrist_y_m", 0.1505),
+        ("wrist_z_m", 0.4331),
+        ("tool_x_m", 0.4127),
+        ("tool_y_m", 0.1505),
+        ("tool_z_m", 0.5331),
+    ] {
+        assert!((out.num(0, c).unwrap() - want).abs() < 1e-9, "{c}");
+    }
+    // In millimetres and as JSON lines, the same point.
+    let mm = ok(&["fk", "0,0,0,0,0,0", "--units", "mm", "--format", "jsonl"], None);
     assert!(
-        out.contains("wrist_m         0.412700    0.150500    0.433100"),
-        "{out}"
-    );
-    assert!(
-        out.contains("tool_m          0.412700    0.150500    0.533100"),
-        "{out}"
+        mm.contains("\"wrist_x_mm\":412.700,\"wrist_y_mm\":150.500,\"wrist_z_mm\":433.100"),
+        "{mm}"
     );
 }
 
@@ -153,15 +161,13 @@ fn ik_of_the_figure_18_point_lists_eight_candidates_one_of_them_the_papers() {
 fn ik_inverts_fk_through_the_command_line() {
     let joints = [15.0, 40.0, -130.0, 25.0, -35.0, -25.0];
     let arg = joints.map(|j| j.to_string()).join(",");
-    let fk = ok(&["fk", &arg], None);
+    let fk = Table::parse(&ok(&["fk", &arg], None));
     let grab = |key: &str| -> String {
-        let line = fk.lines().find(|l| l.starts_with(key)).unwrap();
-        line.split_whitespace().skip(1).take(3).collect::<Vec<_>>().join(",")
+        ["x", "y", "z"]
+            .map(|x| fk.text(0, &format!("{key}_{x}_m")).to_string())
+            .join(",")
     };
-    let out = Table::parse(&ok(
-        &["ik", "--wrist", &grab("wrist_m"), "--tool", &grab("tool_m")],
-        None,
-    ));
+    let out = Table::parse(&ok(&["ik", "--wrist", &grab("wrist"), "--tool", &grab("tool")], None));
     let hit = (0..8).find(|&i| {
         (1..=5).all(|k| angle_diff_deg(out.num(i, &format!("theta{k}_deg")).unwrap(), joints[k - 1]) < 0.01)
     });
@@ -312,4 +318,51 @@ fn no_header_rows_may_carry_theta6_each() {
     let o = ulmd(&["run", "--no-header"], Some(too_long.as_bytes()));
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("<stdin>:1:20: row has 20 fields, expected at most 19"));
+}
+
+#[test]
+fn fk_and_ik_read_many_poses_and_speak_runs_units_and_formats() {
+    let log = ok(&["simulate", "--duration-s", "0.5"], None);
+    let joints = ok(&["run", "-q", "--joints", "-"], Some(log.as_bytes()));
+    let combined = Table::parse(&ok(&["run", "-q"], Some(log.as_bytes())));
+    // fk of run's joints gives run's wrist points back (θ6 does not move the wrist).
+    let fk = Table::parse(&ok(&["fk", "--input", "-"], Some(joints.as_bytes())));
+    assert_eq!(fk.rows.len(), combined.rows.len());
+    for i in 0..fk.rows.len() {
+        assert_eq!(fk.text(i, "time_s"), combined.text(i, "time_s"));
+        for c in ["wrist_x_m", "wrist_y_m", "wrist_z_m"] {
+            assert!(
+                (fk.num(i, c).unwrap() - combined.num(i, c).unwrap()).abs() < 2e-6,
+                "row {i} {c}"
+            );
+        }
+    }
+    // ik of run's points: eight rows per sample, one of them run's selection.
+    let ik = ok(
+        &["ik", "--input", "-", "--format", "tsv", "--angles", "rad"],
+        Some(combined_text(&log).as_bytes()),
+    );
+    let lines: Vec<&str> = ik.lines().collect();
+    assert!(
+        lines[0].starts_with("time_s\tshoulder\telbow\twrist\ttheta1_rad"),
+        "{}",
+        lines[0]
+    );
+    assert_eq!(lines.len(), 1 + 8 * combined.rows.len());
+    // JSON lines: one object per line with the documented fields.
+    let jl = ok(
+        &["ik", "--input", "-", "--format", "jsonl"],
+        Some(combined_text(&log).as_bytes()),
+    );
+    for l in jl.lines() {
+        assert!(l.starts_with("{\"time_s\":") && l.ends_with('}'), "{l}");
+        assert!(
+            l.contains("\"feasible\":true") || l.contains("\"feasible\":false"),
+            "{l}"
+        );
+    }
+}
+
+fn combined_text(log: &str) -> String {
+    ok(&["run", "-q"], Some(log.as_bytes()))
 }

@@ -331,12 +331,13 @@ fn the_one_off_commands_say_what_is_true() {
         assert!(row.contains(",false,"), "{row}");
     }
     // A consistent pair is feasible where the limits allow.
-    let fk = ok(&["fk", "20,30,-140,30,-45,20"], None);
+    let fk = crate::common::Table::parse(&ok(&["fk", "20,30,-140,30,-45,20"], None));
     let pt = |name: &str| {
-        let l = fk.lines().find(|l| l.starts_with(name)).unwrap();
-        l.split_whitespace().skip(1).collect::<Vec<_>>().join(",")
+        ["x", "y", "z"]
+            .map(|x| fk.text(0, &format!("{name}_{x}_m")).to_string())
+            .join(",")
     };
-    let out = ok(&["ik", "--wrist", &pt("wrist_m"), "--tool", &pt("tool_m")], None);
+    let out = ok(&["ik", "--wrist", &pt("wrist"), "--tool", &pt("tool")], None);
     assert!(out.lines().skip(1).any(|r| r.contains(",true,")), "{out}");
     assert!(!out.contains("inconsistent_ranges"), "{out}");
     // All wrist receivers at 0: blocked, said so.
