@@ -121,6 +121,26 @@ pub enum Command {
     ///   ulmd run log.csv | ulmd diff - expected.csv
     #[command(verbatim_doc_comment)]
     Diff(DiffArgs),
+    /// Draws a trajectory table or a count log as a picture (SVG or PNG, by the extension of -o).
+    ///
+    /// A trajectory table (the output of `run`, or `simulate --truth`): x, y, z of the wrist
+    /// centre and the tool point against time, the wrist path on the x-y and x-z planes, and
+    /// θ1…θ6 against time (the paper's Figure 17); stretches of flagged and no_fix rows
+    /// shaded and named in the legends, configuration changes marked. A count log: each
+    /// receiver's counts against time, blocked stretches shaded (the paper's Figure 19).
+    /// A second TABLE of the same kind is overlaid, drawn thin and dark. Columns are
+    /// matched by name (_m or _mm, _deg or _rad); empty fields are gaps. A count log's
+    /// column names, delimiter and no-echo count (sensor.max_count) come from --rig.
+    ///
+    /// Exit codes: 0 written, 1 a table that cannot be read or has nothing to plot,
+    /// 2 a usage error (an -o that is not .svg or .png, tables of two kinds).
+    ///
+    /// Examples:
+    ///   ulmd plot fixtures/reach/expected.csv fixtures/reach/truth.csv -o reach.svg
+    ///   ulmd plot fixtures/blocked/log.csv -o receivers.png
+    ///   ulmd run log.csv | ulmd plot - -o traj.png
+    #[command(verbatim_doc_comment)]
+    Plot(PlotArgs),
     /// Prints the built-in rig file (every key a rig file may set, with its default).
     Rig,
     /// Prints a shell completion script.
@@ -463,6 +483,21 @@ pub struct DiffArgs {
     /// How many differing rows to report.
     #[arg(long, value_name = "N", default_value_t = 5)]
     pub show: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// A trajectory table or a count log (CSV, or gzip-compressed CSV); `-` for stdin.
+    #[arg(value_name = "TABLE")]
+    pub table: String,
+    /// A second table of the same kind, overlaid (e.g. the simulator's truth).
+    #[arg(value_name = "TABLE2")]
+    pub other: Option<String>,
+    /// The picture to write: a .svg or .png file.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub rig: RigArgs,
 }
 
 fn parse_list<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {

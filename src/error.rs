@@ -84,3 +84,27 @@ pub enum InputError {
         found: String,
     },
 }
+
+/// A picture that cannot be made from its tables (`ulmd plot`).
+#[derive(Debug, Error)]
+pub enum PlotError {
+    #[error(transparent)]
+    Input(#[from] InputError),
+    #[error(
+        "{file}:{line}: no plottable columns; expected a trajectory table (time_s, wrist_x_m … tool_z_m, theta1_deg … theta6_deg, as `ulmd run` writes) or a count log ({expected})"
+    )]
+    NothingToPlot { file: String, line: u64, expected: String },
+    #[error("{first} is a {first_kind} but {second} is a {second_kind}; only tables of one kind can be overlaid")]
+    Mixed {
+        first: String,
+        first_kind: &'static str,
+        second: String,
+        second_kind: &'static str,
+    },
+    #[error("{file}: no rows after the header; nothing to plot")]
+    NoRows { file: String },
+    #[error("no tables to plot")]
+    NoTables,
+    #[error("cannot draw the picture: {0}")]
+    Draw(String),
+}

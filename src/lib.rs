@@ -46,6 +46,7 @@ pub mod input;
 pub mod kinematics;
 pub mod log;
 pub mod pipeline;
+pub mod plot;
 pub mod rig;
 pub mod select;
 pub mod sensor;

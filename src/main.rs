@@ -11,7 +11,9 @@ mod commands;
 mod output;
 
 // The command modules name the library's modules as `crate::…`, as if they were one crate.
-use ulmd::{diff, error, input, kinematics, log, pipeline, rig, select, sensor, simulate, stages, table, trajectory};
+use ulmd::{
+    diff, error, input, kinematics, log, pipeline, plot, rig, select, sensor, simulate, stages, table, trajectory,
+};
 
 use std::process::ExitCode;
 

@@ -14,6 +14,7 @@ pub mod bench;
 pub mod diff;
 pub mod fk;
 pub mod ik;
+pub mod plot;
 pub mod rig;
 pub mod run;
 pub mod sample;
@@ -138,6 +139,7 @@ pub fn dispatch(command: Command) -> Result<Done> {
         Command::Fk(a) => fk::run(&a).map(|()| Done::Success),
         Command::Ik(a) => ik::run(&a).map(|()| Done::Success),
         Command::Diff(a) => diff::run(&a),
+        Command::Plot(a) => plot::run(&a).map(|()| Done::Success),
         Command::Rig => rig::run().map(|()| Done::Success),
         Command::Completions(a) => {
             let mut out = Vec::new();
