@@ -11,6 +11,7 @@ mod forward;
 mod fuzz;
 mod live;
 mod paper;
+mod plot;
 mod rig_file;
 mod robustness;
 mod safety;
