@@ -14,11 +14,17 @@ use super::{Figure, ImageFormat, Panel, PlotError, Rgb, Swatch};
 /// picture does not depend on the fonts a machine has, and plotters needs no system
 /// font library: DejaVu Sans (assets/fonts/LICENSE-DejaVu.txt).
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-const FAMILY: &str = "sans-serif";
+/// The SVG's font-family: the font it was laid out with, where a viewer has it.
+const FAMILY: &str = "DejaVu Sans, sans-serif";
 
 fn register() -> Result<(), PlotError> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
-    let ok = *REGISTERED.get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
+    let ok = *REGISTERED.get_or_init(|| {
+        // Also as plotters' default family, for any text drawn without one.
+        [FAMILY, "sans-serif"]
+            .iter()
+            .all(|name| plotters::style::register_font(name, FontStyle::Normal, FONT).is_ok())
+    });
     if ok {
         Ok(())
     } else {
