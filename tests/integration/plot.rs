@@ -519,3 +519,31 @@ fn odd_tables_draw_without_nan() {
         }
     }
 }
+
+#[test]
+fn the_readme_pictures_are_what_plot_makes_now() {
+    let dir = scratch("plot-readme");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for (inputs, img) in [
+        (&["reach/expected.csv", "reach/truth.csv"][..], "reach.svg"),
+        (&["blocked/log.csv"][..], "blocked.svg"),
+    ] {
+        let o = dir.join(img);
+        let mut args: Vec<String> = inputs.iter().map(|i| format!("fixtures/{i}")).collect();
+        args.extend(["-o".to_string(), o.to_str().unwrap().to_string()]);
+        // Run from the repository, so the title names the files as the README's command does.
+        let out = std::process::Command::new(super::common::bin())
+            .arg("plot")
+            .args(&args)
+            .current_dir(root)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let shipped = std::fs::read(root.join("docs/img").join(img)).unwrap();
+        assert!(
+            std::fs::read(&o).unwrap() == shipped,
+            "docs/img/{img} is not what `ulmd plot` makes now; regenerate it with: ulmd plot {} -o docs/img/{img}",
+            args[..inputs.len()].join(" ")
+        );
+    }
+}
