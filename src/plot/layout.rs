@@ -124,10 +124,19 @@ fn xs(time_s: &[Option<f64>], use_time: bool) -> Vec<Option<f64>> {
     }
 }
 
+/// How a line is thinned when it has more than [`MAX_POINTS`] points.
+#[derive(Debug, Clone, Copy)]
+enum Thin {
+    /// A curve against time: each stretch keeps its least and greatest y, and gaps
+    /// narrower than this much x (under a pixel) are closed.
+    Envelope { min_gap: f64 },
+    /// A path on a plane: every n-th point.
+    Stride,
+}
+
 /// Splits (x, y) pairs into runs without a gap, each thinned to its share of
-/// [`MAX_POINTS`]. `envelope`: keep each stretch's least and greatest y (a curve against
-/// time); otherwise every n-th point (a path on a plane).
-fn segments(x: &[Option<f64>], y: &[Option<f64>], envelope: bool) -> Vec<Vec<(f64, f64)>> {
+/// [`MAX_POINTS`].
+fn segments(x: &[Option<f64>], y: &[Option<f64>], thin: Thin) -> Vec<Vec<(f64, f64)>> {
     let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
     let mut run = Vec::new();
     for (a, b) in x.iter().zip(y) {
@@ -139,6 +148,22 @@ fn segments(x: &[Option<f64>], y: &[Option<f64>], envelope: bool) -> Vec<Vec<(f6
     }
     if !run.is_empty() {
         out.push(run);
+    }
+    let envelope = matches!(thin, Thin::Envelope { .. });
+    if let Thin::Envelope { min_gap } = thin
+        && out.len() > 1
+        && min_gap > 0.0
+    {
+        // A gap too narrow to see would only cut the line into invisible pieces (a log
+        // with every other sample blocked: a polyline per sample).
+        let mut merged: Vec<Vec<(f64, f64)>> = Vec::with_capacity(out.len());
+        for seg in out {
+            match merged.last_mut() {
+                Some(prev) if seg[0].0 - prev[prev.len() - 1].0 <= min_gap => prev.extend(seg),
+                _ => merged.push(seg),
+            }
+        }
+        out = merged;
     }
     let total: usize = out.iter().map(Vec::len).sum();
     if total <= MAX_POINTS {
@@ -319,6 +344,7 @@ fn trajectory_figure(trajs: &[&Trajectory], names: &[String]) -> Figure {
     };
     let xcols: Vec<Vec<Option<f64>>> = trajs.iter().map(|t| xs(&t.time_s, use_time)).collect();
     let tol = x_span(&xcols) * MERGE_FRACTION;
+    let envelope = Thin::Envelope { min_gap: tol };
     let scaled = |v: &[Option<f64>], s: f64| v.iter().map(|x| x.map(|x| x * s)).collect::<Vec<_>>();
     let suffix = |k: usize| {
         if trajs.len() > 1 {
@@ -355,7 +381,8 @@ fn trajectory_figure(trajs: &[&Trajectory], names: &[String]) -> Figure {
     }
     let spans = merge_spans(spans, tol);
     marks.sort_by(|a, b| a.x.total_cmp(&b.x));
-    marks.dedup_by(|b, a| b.x - a.x <= tol && a.label == b.label);
+    // Marks closer than a pixel are one (a label flickering at a boundary).
+    marks.dedup_by(|b, a| b.x - a.x <= tol);
     if marks.len() > MAX_MARK_LABELS {
         for m in &mut marks {
             m.label.clear();
@@ -386,7 +413,7 @@ fn trajectory_figure(trajs: &[&Trajectory], names: &[String]) -> Figure {
                             label: format!("{point} {name}{}", suffix(k)),
                             color: colors[k.min(1)],
                             width: LINE_WIDTH[k.min(1)],
-                            segments: segments(&xcols[k], &scaled(series, lscale), true),
+                            segments: segments(&xcols[k], &scaled(series, lscale), envelope),
                         });
                     }
                 }
@@ -414,7 +441,11 @@ fn trajectory_figure(trajs: &[&Trajectory], names: &[String]) -> Figure {
                         label: format!("wrist path{}", suffix(k)),
                         color: WRIST[k.min(1)],
                         width: LINE_WIDTH[k.min(1)],
-                        segments: segments(&scaled(&t.wrist_m[a], lscale), &scaled(&t.wrist_m[b], lscale), false),
+                        segments: segments(
+                            &scaled(&t.wrist_m[a], lscale),
+                            &scaled(&t.wrist_m[b], lscale),
+                            Thin::Stride,
+                        ),
                     });
                 }
             }
@@ -445,7 +476,7 @@ fn trajectory_figure(trajs: &[&Trajectory], names: &[String]) -> Figure {
                         label: format!("θ{}{}", j + 1, suffix(k)),
                         color: JOINT[k.min(1)],
                         width: LINE_WIDTH[k.min(1)],
-                        segments: segments(&xcols[k], &scaled(&t.theta_deg[j], ascale), true),
+                        segments: segments(&xcols[k], &scaled(&t.theta_deg[j], ascale), envelope),
                     });
                 }
             }
@@ -530,6 +561,7 @@ fn counts_figure(logs: &[&CountLog], names: &[String]) -> Figure {
     let x_label = if use_time { "time (s)" } else { "sample" }.to_string();
     let xcols: Vec<Vec<Option<f64>>> = logs.iter().map(|l| xs(&l.time_s, use_time)).collect();
     let tol = x_span(&xcols) * MERGE_FRACTION;
+    let envelope = Thin::Envelope { min_gap: tol };
     let suffix = |k: usize| {
         if logs.len() > 1 {
             format!(" ({})", names[k])
@@ -561,7 +593,7 @@ fn counts_figure(logs: &[&CountLog], names: &[String]) -> Figure {
                     label: format!("{array}{}{}", r + 1, suffix(k)),
                     color: colors[k.min(1)],
                     width: LINE_WIDTH[k.min(1)].min(2),
-                    segments: segments(&xcols[k], &ys, true),
+                    segments: segments(&xcols[k], &ys, envelope),
                 });
             }
             let rows = l.time_s.len();
@@ -728,11 +760,21 @@ mod tests {
         let y: Vec<Option<f64>> = (0..n)
             .map(|k| Some(if k == 54_321 { 99.0 } else { (k % 7) as f64 }))
             .collect();
-        let s = segments(&x, &y, true);
+        let s = segments(&x, &y, Thin::Envelope { min_gap: 0.0 });
         let pts: Vec<(f64, f64)> = s.concat();
         assert!(pts.len() <= MAX_POINTS + 1, "{}", pts.len());
         assert!(pts.contains(&(54_321.0, 99.0)));
         assert_eq!(pts.last(), Some(&((n - 1) as f64, ((n - 1) % 7) as f64)));
         assert!(pts.windows(2).all(|w| w[0].0 < w[1].0));
+        // Every other sample missing: gaps under min_gap close, wider ones stay.
+        let holey: Vec<Option<f64>> = (0..n).map(|k| (k % 2 == 0).then_some(1.0)).collect();
+        assert_eq!(segments(&x, &holey, Thin::Envelope { min_gap: 2.0 }).len(), 1);
+        assert_eq!(
+            segments(&x[..10], &holey[..10], Thin::Envelope { min_gap: 1.5 }).len(),
+            5
+        );
+        // A path keeps every n-th point, in order.
+        let path = segments(&y, &x, Thin::Stride).concat();
+        assert!(path.len() <= MAX_POINTS + 1 && path.windows(2).all(|w| w[0].1 < w[1].1));
     }
 }

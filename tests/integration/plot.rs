@@ -547,3 +547,41 @@ fn the_readme_pictures_are_what_plot_makes_now() {
         );
     }
 }
+
+#[test]
+fn a_rigs_column_names_delimiter_and_max_count_are_used() {
+    let dir = scratch("plot-rig");
+    let rig = dir.join("lab.toml");
+    std::fs::write(
+        &rig,
+        "[log]\ndelimiter = \";\"\nwrist = [\"W1\",\"W2\",\"W3\",\"W4\",\"W5\",\"W6\",\"W7\",\"W8\"]\n\
+         [sensor]\nmax_count = 7000\n",
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(fixture("clean_sweep/log.csv")).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().replace("wrist", "W");
+    let log = std::iter::once(header)
+        .chain(lines.map(String::from))
+        .collect::<Vec<_>>()
+        .join("\n")
+        .replace(',', ";");
+    let o = dir.join("lab.svg");
+    let out = ulmd(
+        &["plot", "--rig", path_str(&rig), "-", "-o", path_str(&o)],
+        Some(log.as_bytes()),
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let svg = Svg::parse(&std::fs::read(&o).unwrap());
+    svg.assert_texts(&["Receiver counts: stdin", "Receiver 8", "wrist array", "tool array"]);
+    // Counts of 7000 and more are no echo for this rig: shaded, where the default rig
+    // shades nothing in a clean sweep.
+    let shaded = |svg: &Svg| svg.rects.iter().filter(|r| r.y > 90.0 && r.fill != "#FFFFFF").count();
+    assert!(shaded(&svg) > 0);
+    let o2 = dir.join("default.svg");
+    let plain = Svg::parse(&plot(&[&fixture("clean_sweep/log.csv"), "-o", path_str(&o2)]));
+    assert_eq!(
+        plain.rects.iter().filter(|r| r.y > 90.0 && r.fill != "#FFFFFF").count(),
+        0
+    );
+}
