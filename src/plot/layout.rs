@@ -304,9 +304,9 @@ fn trouble_labels(rows: &[Option<Trouble>]) -> BTreeMap<String, String> {
 }
 
 /// The configuration changes of a table: where the shoulder, elbow or wrist label of a
-/// row differs from the last row that had all three.
-fn config_marks(x: &[Option<f64>], config: &[Option<[String; 3]>], suffix: &str) -> Vec<Mark> {
-    let mut marks = Vec::new();
+/// row differs from the last row that had all three; (x, what changed).
+fn config_changes(x: &[Option<f64>], config: &[Option<[String; 3]>]) -> Vec<(f64, String)> {
+    let mut changes = Vec::new();
     let mut last: Option<(f64, &[String; 3])> = None;
     for (r, c) in config.iter().enumerate() {
         let (Some(c), Some(xr)) = (c, x[r]) else { continue };
@@ -319,13 +319,54 @@ fn config_marks(x: &[Option<f64>], config: &[Option<[String; 3]>], suffix: &str)
                 .filter(|(_, (a, b))| a != b)
                 .map(|(name, (a, b))| format!("{name} {a}→{b}"))
                 .collect();
-            marks.push(Mark {
-                x: (xp + xr) / 2.0,
-                label: changed.join(", ") + suffix,
-                color: CONFIG_MARK,
-            });
+            changes.push(((xp + xr) / 2.0, changed.join(", ")));
         }
         last = Some((xr, c));
+    }
+    changes
+}
+
+/// The marks of every table's changes. Marks closer than `tol` are one (a label
+/// flickering at a boundary); the same change in two tables close together is labelled
+/// once, "(both)" (measured and truth, a sample apart, would print over each other).
+fn config_marks(mut changes: Vec<(f64, String, usize)>, names: Option<&[String]>, tol: f64, near: f64) -> Vec<Mark> {
+    changes.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
+    changes.dedup_by(|b, a| b.0 - a.0 <= tol);
+    let mut marks: Vec<Mark> = Vec::new();
+    // The last labelled mark: its index, change, x and tables.
+    let mut open: Option<(usize, String, f64, Vec<usize>)> = None;
+    let label = |change: &str, tables: &[usize]| match names {
+        // Short, as it runs along a mark in a panel a few hundred pixels high.
+        Some(_) if tables.len() > 1 => format!("{change} (both)"),
+        Some(n) => format!("{change} ({})", n[tables[0]]),
+        None => change.to_string(),
+    };
+    for (x, change, k) in changes {
+        if let Some((i, c, x0, tables)) = &mut open
+            && *c == change
+            && x - *x0 <= near
+            && !tables.contains(&k)
+        {
+            tables.push(k);
+            marks[*i].label = label(c, tables);
+            marks.push(Mark {
+                x,
+                label: String::new(),
+                color: CONFIG_MARK,
+            });
+            continue;
+        }
+        open = Some((marks.len(), change.clone(), x, vec![k]));
+        marks.push(Mark {
+            x,
+            label: label(&change, &[k]),
+            color: CONFIG_MARK,
+        });
+    }
+    if marks.iter().filter(|m| !m.label.is_empty()).count() > MAX_MARK_LABELS {
+        for m in &mut marks {
+            m.label.clear();
+        }
     }
     marks
 }
@@ -357,7 +398,7 @@ fn trajectory_figure(trajs: &[&Trajectory], names: &[String]) -> Figure {
 
     // Shaded trouble and configuration marks: the same in every panel against time.
     let mut spans = Vec::new();
-    let mut marks = Vec::new();
+    let mut changes = Vec::new();
     let mut trouble_legend = Vec::new();
     for (k, t) in trajs.iter().enumerate() {
         let labels = trouble_labels(&t.trouble);
@@ -377,17 +418,10 @@ fn trajectory_figure(trajs: &[&Trajectory], names: &[String]) -> Figure {
                 swatch: Swatch::Area,
             });
         }
-        marks.extend(config_marks(&xcols[k], &t.config, &suffix(k)));
+        changes.extend(config_changes(&xcols[k], &t.config).into_iter().map(|(x, c)| (x, c, k)));
     }
     let spans = merge_spans(spans, tol);
-    marks.sort_by(|a, b| a.x.total_cmp(&b.x));
-    // Marks closer than a pixel are one (a label flickering at a boundary).
-    marks.dedup_by(|b, a| b.x - a.x <= tol);
-    if marks.len() > MAX_MARK_LABELS {
-        for m in &mut marks {
-            m.label.clear();
-        }
-    }
+    let marks = config_marks(changes, (trajs.len() > 1).then_some(names), tol, tol * 60.0);
 
     let mut rows = Vec::new();
     let has = |idx: usize| trajs.iter().any(|t| t.present[idx]);
@@ -713,6 +747,37 @@ mod tests {
         assert_eq!(x.lines[1].segments, vec![vec![(0.0, 1000.0), (1.0, 1200.0)]]);
         assert_eq!(fig.rows[1].1.len(), 2);
         assert!(fig.rows[1].1[0].equal_aspect);
+    }
+
+    #[test]
+    fn the_same_change_in_two_tables_is_labelled_once() {
+        // Table a flips between 1 s and 2 s, table b between 2 s and 3 s; `end` sets the
+        // length of the time axis.
+        let text = |w: &str, end: u32| {
+            format!(
+                "time_s,theta1_deg,shoulder,elbow,wrist\n0,1,right,above,noflip\n1,1,right,above,noflip\n\
+                 2,1,right,above,{w}\n3,1,right,above,flip\n{end},1,right,above,flip\n"
+            )
+        };
+        let marks = |end: u32| -> Vec<(f64, String)> {
+            let fig = figure(&[table("a.csv", &text("flip", end)), table("b.csv", &text("noflip", end))]).unwrap();
+            // Only the first panel of a row names them.
+            assert!(fig.rows[0].1[1].marks.iter().all(|m| m.label.is_empty()));
+            fig.rows[0].1[0].marks.iter().map(|m| (m.x, m.label.clone())).collect()
+        };
+        // A second apart on a 4 s axis: two changes, each named with its table.
+        assert_eq!(
+            marks(4),
+            [
+                (1.5, "wrist noflip→flip (a.csv)".into()),
+                (2.5, "wrist noflip→flip (b.csv)".into())
+            ]
+        );
+        // A second apart on a 100 s axis: one label for both lines.
+        assert_eq!(
+            marks(100),
+            [(1.5, "wrist noflip→flip (both)".into()), (2.5, String::new())]
+        );
     }
 
     #[test]
