@@ -130,7 +130,8 @@ pub enum Command {
     /// receiver's counts against time, blocked stretches shaded (the paper's Figure 19).
     /// A second TABLE of the same kind is overlaid, drawn thin and dark. Columns are
     /// matched by name (_m or _mm, _deg or _rad); empty fields are gaps. A count log's
-    /// column names, delimiter and no-echo count (sensor.max_count) come from --rig.
+    /// column names and no-echo count (sensor.max_count) come from --rig; the delimiter is
+    /// the rig's, a comma or a tab, whichever splits the header into the most fields.
     ///
     /// Exit codes: 0 written, 1 a table that cannot be read or has nothing to plot,
     /// 2 a usage error (an -o that is not .svg or .png, tables of two kinds).

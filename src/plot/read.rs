@@ -1,17 +1,33 @@
 //! Reading a table for plotting, through the one CSV reading layer.
 
+use std::io::{BufRead, BufReader, Read};
+
 use crate::error::{InputError, PlotError};
-use crate::input::{CsvInput, Header, Source, parse_finite};
+use crate::input::{CsvInput, Header, MAX_LINE_BYTES, Source, parse_finite};
 use crate::rig::Rig;
 
 use super::{Angle, CountLog, Length, PlotTable, TableData, Trajectory, Trouble};
+
+/// Of the rig's delimiter, a comma and a tab, the one found most often in a header line
+/// (the rig's on a tie, then the comma).
+fn sniff(head: &[u8], rig: u8) -> u8 {
+    let mut best = (0, rig);
+    for d in [rig, b',', b'\t'] {
+        let n = head.iter().filter(|&&b| b == d).count();
+        if n > best.0 {
+            best = (n, d);
+        }
+    }
+    best.1
+}
 
 /// The informational flag every row has without an encoder: not trouble.
 const INFORMATIONAL: &str = "theta6_assumed";
 
 /// Reads a table for plotting. A header holding the rig's receiver columns (`wrist1`…,
-/// `tool1`…) makes it a count log, read with the rig's delimiter; one holding trajectory
-/// columns a trajectory table (comma-separated, as ulmd writes them).
+/// `tool1`…) makes it a count log; one holding trajectory columns a trajectory table.
+/// The delimiter is the one of the rig's, a comma (as `run` writes CSV) and a tab
+/// (`--format tsv`) that splits the header into the most fields.
 pub fn read_table(source: &Source, rig: &Rig) -> Result<PlotTable, PlotError> {
     let name = match source {
         Source::Stdin => "stdin".to_string(),
@@ -19,32 +35,25 @@ pub fn read_table(source: &Source, rig: &Rig) -> Result<PlotTable, PlotError> {
             .file_name()
             .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned()),
     };
-    let delimiter = rig.log.delimiter;
-    let data = if delimiter == b',' {
-        read_any(CsvInput::open(source, b',')?, rig)?
-    } else {
-        // A count log is in the rig's delimiter, a trajectory table in commas: a file is
-        // opened again when the first guess is wrong; stdin, read once, is kept in memory.
-        match source {
-            Source::File(_) => match read_any(CsvInput::open(source, delimiter)?, rig) {
-                Err(PlotError::NothingToPlot { .. }) => read_any(CsvInput::open(source, b',')?, rig)?,
-                r => r?,
-            },
-            Source::Stdin => {
-                let mut bytes = Vec::new();
-                std::io::Read::read_to_end(&mut source.open()?, &mut bytes).map_err(|e| InputError::Io {
-                    file: source.name(),
-                    source: e,
-                })?;
-                match read_any(CsvInput::new(&bytes[..], source.name(), delimiter), rig) {
-                    Err(PlotError::NothingToPlot { .. }) => {
-                        read_any(CsvInput::new(&bytes[..], source.name(), b','), rig)?
-                    }
-                    r => r?,
-                }
-            }
-        }
+    let io_err = |e| InputError::Io {
+        file: source.name(),
+        source: e,
     };
+    // The header line is read ahead to choose the delimiter, then read again as CSV.
+    let mut r = BufReader::with_capacity(1 << 16, source.open()?);
+    let mut head = Vec::new();
+    loop {
+        let n = (&mut r)
+            .take(MAX_LINE_BYTES)
+            .read_until(b'\n', &mut head)
+            .map_err(io_err)?;
+        if n == 0 || head.iter().any(|b| !b.is_ascii_whitespace()) {
+            break;
+        }
+    }
+    let delimiter = sniff(&head, rig.log.delimiter);
+    let csv = CsvInput::new(std::io::Cursor::new(head).chain(r), source.name(), delimiter);
+    let data = read_any(csv, rig)?;
     let rows = match &data {
         TableData::Trajectory(t) => t.time_s.len(),
         TableData::Counts(c) => c.time_s.len(),
@@ -354,6 +363,15 @@ mod tests {
         assert_eq!(c.wrist[1], vec![None, None, Some(12)]);
         assert_eq!(c.tool[7], vec![None, Some(7), Some(5)]);
         assert!(c.wrist[0].is_empty());
+    }
+
+    #[test]
+    fn the_delimiter_is_the_one_that_splits_the_header() {
+        assert_eq!(sniff(b"time_s,wrist_x_m,theta1_deg\n", b','), b',');
+        assert_eq!(sniff(b"time_s\twrist_x_m\ttheta1_deg\n", b','), b'\t');
+        assert_eq!(sniff(b"t;W1;W2;tool1\n", b';'), b';');
+        assert_eq!(sniff(b"time_s,wrist_x_m\n", b';'), b',');
+        assert_eq!(sniff(b"theta1_deg\n", b';'), b';');
     }
 
     #[test]

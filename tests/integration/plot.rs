@@ -390,6 +390,15 @@ fn units_and_stdin_follow_the_table() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let svg = Svg::parse(&std::fs::read(&o).unwrap());
     svg.assert_texts(&["Trajectory: stdin", "x (mm)", "θ3 (rad)"]);
+    // A table in TSV (as `fk --format tsv` writes) is read by its header's tabs.
+    let tsv = std::fs::read_to_string(fixture("reach/expected.csv"))
+        .unwrap()
+        .replace(',', "\t");
+    let o = dir.join("tsv.svg");
+    let out = ulmd(&["plot", "-", "-o", path_str(&o)], Some(tsv.as_bytes()));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let svg = Svg::parse(&std::fs::read(&o).unwrap());
+    svg.assert_texts(&["no_fix: unreachable (73 rows)", "θ6 (°)"]);
     // Gzip is read by its bytes, whatever the name.
     let gz = dir.join("log.dat");
     let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
