@@ -488,7 +488,7 @@ pub struct DiffArgs {
 
 #[derive(Debug, Args)]
 pub struct PlotArgs {
-    /// A trajectory table or a count log (CSV, or gzip-compressed CSV); `-` for stdin.
+    /// A trajectory table or a count log (CSV or TSV, plain or gzip-compressed); `-` for stdin.
     #[arg(value_name = "TABLE")]
     pub table: String,
     /// A second table of the same kind, overlaid (e.g. the simulator's truth).
