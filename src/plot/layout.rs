@@ -273,8 +273,9 @@ fn trouble_color(status: &str) -> Rgb {
 }
 
 /// One legend label per status: `no_fix: unreachable (37 rows)`, the flags most frequent
-/// first (three at most), so a noisy table does not make a legend of every combination.
-fn trouble_labels(rows: &[Option<Trouble>]) -> BTreeMap<String, String> {
+/// first (three at most), so a noisy table does not make a legend of every combination;
+/// with `table`, `no_fix in run.csv: …`.
+fn trouble_labels(rows: &[Option<Trouble>], table: Option<&str>) -> BTreeMap<String, String> {
     let mut per_status: BTreeMap<String, (usize, BTreeMap<String, usize>)> = BTreeMap::new();
     for t in rows.iter().flatten() {
         let e = per_status.entry(t.status.clone()).or_default();
@@ -293,10 +294,14 @@ fn trouble_labels(rows: &[Option<Trouble>]) -> BTreeMap<String, String> {
                 names.push("…".to_string());
             }
             let rows = if n == 1 { "row" } else { "rows" };
+            let what = match table {
+                Some(t) => format!("{status} in {t}"),
+                None => status.clone(),
+            };
             let label = if names.is_empty() {
-                format!("{status} ({n} {rows})")
+                format!("{what} ({n} {rows})")
             } else {
-                format!("{status}: {} ({n} {rows})", names.join(", "))
+                format!("{what}: {} ({n} {rows})", names.join(", "))
             };
             (status, label)
         })
@@ -401,19 +406,19 @@ fn trajectory_figure(trajs: &[&Trajectory], names: &[String]) -> Figure {
     let mut changes = Vec::new();
     let mut trouble_legend = Vec::new();
     for (k, t) in trajs.iter().enumerate() {
-        let labels = trouble_labels(&t.trouble);
+        let labels = trouble_labels(&t.trouble, (trajs.len() > 1).then_some(names[k].as_str()));
         for (x0, x1, tr) in stretches(&xcols[k], &t.trouble) {
             spans.push(Span {
                 x0,
                 x1,
-                label: labels[&tr.status].clone() + &suffix(k),
+                label: labels[&tr.status].clone(),
                 tag: tr.status.clone(),
                 color: trouble_color(&tr.status),
             });
         }
         for (status, label) in &labels {
             trouble_legend.push(LegendEntry {
-                label: label.clone() + &suffix(k),
+                label: label.clone(),
                 color: trouble_color(status),
                 swatch: Swatch::Area,
             });
@@ -733,7 +738,7 @@ mod tests {
     fn two_tables_overlay_with_their_names_and_the_first_tables_units() {
         let a = table(
             "run.csv",
-            "time_s,wrist_x_mm,wrist_y_mm,wrist_z_mm\n0,1000,0,0\n1,1100,0,0\n",
+            "time_s,wrist_x_mm,wrist_y_mm,wrist_z_mm,status\n0,1000,0,0,ok\n1,1100,0,0,no_fix\n",
         );
         let b = table(
             "truth.csv",
@@ -741,7 +746,14 @@ mod tests {
         );
         let fig = figure(&[a, b]).unwrap();
         assert_eq!(fig.title, "Trajectory: run.csv vs truth.csv");
-        assert_eq!(legend(&fig), ["wrist centre Q (run.csv)", "wrist centre Q (truth.csv)"]);
+        assert_eq!(
+            legend(&fig),
+            [
+                "wrist centre Q (run.csv)",
+                "wrist centre Q (truth.csv)",
+                "no_fix in run.csv (1 row)"
+            ]
+        );
         let x = &fig.rows[0].1[0];
         assert_eq!(x.y_label, "x (mm)");
         assert_eq!(x.lines[1].segments, vec![vec![(0.0, 1000.0), (1.0, 1200.0)]]);
