@@ -3,9 +3,9 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
-use ulmd::pipeline::{Exec, format_rows, process_block};
+use ulmd::pipeline::{Exec, format_rows, process_log, solve_block};
 use ulmd::rig::Rig;
-use ulmd::select::{Start, Tracker};
+use ulmd::select::{Start, Tracker, TrackerKind};
 use ulmd::simulate::{CountModel, Settings, TruthSample, sweep, times};
 use ulmd::stages::{self, Sample, arm, average, measure, rotation, wrist};
 use ulmd::trajectory::{Table, Units};
@@ -73,13 +73,12 @@ fn block_bench(c: &mut Criterion) {
     for (name, exec) in [("sequential", Exec::Sequential), ("parallel", Exec::Parallel)] {
         g.bench_function(format!("solve + select, {name}"), |b| {
             b.iter(|| {
-                let mut t = Tracker::new(&rig, Start::default());
-                process_block(&rig, black_box(&block), &mut t, exec)
+                let t = Tracker::new(&rig, Start::default());
+                process_log(&rig, black_box(&block), t, exec)
             })
         });
     }
-    let mut t = Tracker::new(&rig, Start::default());
-    let rows = process_block(&rig, &block, &mut t, Exec::Sequential);
+    let rows = process_log(&rig, &block, Tracker::new(&rig, Start::default()), Exec::Sequential);
     for (name, exec) in [("sequential", Exec::Sequential), ("parallel", Exec::Parallel)] {
         g.bench_function(format!("format, {name}"), |b| {
             b.iter(|| format_rows(black_box(&rows), Table::Combined, Units::default(), exec))
@@ -88,5 +87,34 @@ fn block_bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, stages_bench, block_bench);
+/// The one sequential step alone: the observations of a block (stages and candidates
+/// already computed) through each tracker. The smoother's budget is 300 ns a sample.
+fn tracker_bench(c: &mut Criterion) {
+    let rig = Rig::default();
+    let block = samples(&rig, 8192);
+    let observations = solve_block(&rig, block, Exec::Parallel).observations;
+    let mut g = c.benchmark_group("tracker over 8192 observations");
+    g.throughput(Throughput::Elements(observations.len() as u64));
+    g.sample_size(20);
+    for (name, kind) in [("smooth", TrackerKind::Smooth), ("nearest", TrackerKind::Nearest)] {
+        g.bench_function(name, |b| {
+            b.iter_batched(
+                || observations.clone(),
+                |obs| {
+                    let mut t = Tracker::with(&rig, Start::default(), kind, ulmd::select::smooth::DEFAULT_LAG_S);
+                    let mut out = Vec::with_capacity(obs.len());
+                    for o in obs {
+                        t.push(o, &mut out);
+                    }
+                    t.finish(&mut out);
+                    out
+                },
+                criterion::BatchSize::LargeInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, stages_bench, block_bench, tracker_bench);
 criterion_main!(benches);

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 
 use crate::kinematics::Configuration;
+use crate::select::TrackerKind;
 use crate::trajectory::{AngleUnit, LengthUnit, Units};
 
 /// Length unit of an output table (`--units`).
@@ -238,6 +239,15 @@ pub struct RunArgs {
     /// Joints the arm starts near, degrees: the first sample takes the nearest candidate.
     #[arg(long, value_name = "T1,..,T6", allow_hyphen_values = true, value_parser = parse_six_deg)]
     pub start_joints: Option<[f64; 6]>,
+    /// Configuration tracking: `smooth`, the fixed-lag smoother over the candidates
+    /// (joint acceleration through the singularities), or `nearest`, the earlier greedy
+    /// rule (each sample the candidate nearest the previous one), for comparison.
+    #[arg(long, value_name = "smooth|nearest", default_value = "smooth", value_parser = parse_tracker)]
+    pub tracker: TrackerKind,
+    /// The smoother decides a sample once the samples up to this many seconds after it
+    /// are in (0 to 60).
+    #[arg(long, value_name = "SECONDS", default_value_t = crate::select::smooth::DEFAULT_LAG_S, value_parser = parse_lag)]
+    pub lag: f64,
     #[command(flatten)]
     pub units: UnitArgs,
     /// The logs have no header: columns are time_s, temp_c, wrist1..8, tool1..8 [, theta6_deg].
@@ -514,5 +524,16 @@ fn parse_block(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
         Ok(n) if (1..=1 << 20).contains(&n) => Ok(n),
         _ => Err(format!("expected a block size from 1 to {}, found {s:?}", 1 << 20)),
+    }
+}
+
+fn parse_tracker(s: &str) -> Result<TrackerKind, String> {
+    s.parse()
+}
+
+fn parse_lag(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if (0.0..=60.0).contains(&v) => Ok(v),
+        _ => Err(format!("expected a lag from 0 to 60 seconds, found {s:?}")),
     }
 }

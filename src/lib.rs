@@ -14,7 +14,7 @@
 //!
 //! ```
 //! use ulmd::kinematics::forward;
-//! use ulmd::pipeline::{Exec, process_block};
+//! use ulmd::pipeline::{Exec, process_log};
 //! use ulmd::rig::Rig;
 //! use ulmd::select::{Start, Tracker};
 //! use ulmd::sensor::{Counts, count_for_range};
@@ -32,8 +32,8 @@
 //! let sample = Sample { time_s: 0.0, temp_c: 20.0, wrist: counts(pose.wrist_m), tool: counts(pose.tool_m), theta6_rad: None };
 //!
 //! // MU → AU → IJU → RU → FJU, then selection from the default start (right, above, noflip).
-//! let mut tracker = Tracker::new(&rig, Start::default());
-//! let row = &process_block(&rig, &[sample], &mut tracker, Exec::Sequential)[0];
+//! let tracker = Tracker::new(&rig, Start::default());
+//! let row = &process_log(&rig, &[sample], tracker, Exec::Sequential)[0];
 //! for k in 0..5 {
 //!     assert!((row.theta_rad[k].unwrap() - joints[k]).abs() < 0.01); // count rounding
 //! }

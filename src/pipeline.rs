@@ -1,12 +1,16 @@
 //! Running the stages over blocks of samples: the sequential reference path and the
 //! parallel one (rayon standing in for the paper's transputer network) over the same pure
-//! per-sample function, then the one sequential selection scan. Both give the same rows,
-//! so the output is byte-identical for any thread count and block size.
+//! per-sample function, then the one sequential step, selection, which streams: each
+//! sample goes in as it comes, each row comes out as soon as its selection is decided.
+//! Decisions depend only on the sequence of samples, so the output is byte-identical for
+//! any thread count and block size.
+
+use std::collections::VecDeque;
 
 use rayon::prelude::*;
 
 use crate::rig::Rig;
-use crate::select::Tracker;
+use crate::select::{self, Observation, Outcome, Tracker};
 use crate::stages::{self, Sample};
 use crate::trajectory::{self, Row, Table, Units};
 
@@ -21,7 +25,8 @@ pub enum Exec {
 
 /// The default number of samples per block: enough to keep every core busy, few enough
 /// that memory stays bounded whatever the log size. `run` holds up to about five blocks
-/// (two queued by the reader, one solving, one selecting and writing), some 40 MB.
+/// (two queued by the reader, one solving, one selecting and writing), some 40 MB, plus
+/// the samples waiting for the smoother's lag.
 pub const DEFAULT_BLOCK: usize = 4096;
 
 /// A block of samples whose five stages have run but whose joints are not yet selected.
@@ -29,62 +34,89 @@ pub const DEFAULT_BLOCK: usize = 4096;
 pub struct SolvedBlock {
     pub samples: Vec<Sample>,
     pub solved: Vec<stages::Solved>,
+    /// What selection needs of each sample ([`select::observe`]).
+    pub observations: Vec<Observation>,
 }
 
-/// MU → AU → IJU → RU → FJU for every sample of a block (pure: any order, any thread).
+/// MU → AU → IJU → RU → FJU and the candidates for every sample of a block (pure: any
+/// order, any thread).
 pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
-    let solved = match exec {
-        Exec::Sequential => samples.iter().map(|s| stages::solve(rig, s)).collect(),
-        Exec::Parallel => samples
-            .par_iter()
-            .with_min_len(64)
-            .map(|s| stages::solve(rig, s))
-            .collect(),
+    let one = |s: &Sample| {
+        let solved = stages::solve(rig, s);
+        let obs = select::observe(rig, s, &solved);
+        (solved, obs)
     };
-    SolvedBlock { samples, solved }
-}
-
-/// The one sequential step, in sample order, then the rows (forward kinematics for the
-/// orientation), which are independent again.
-pub fn select_block(rig: &Rig, block: &SolvedBlock, tracker: &mut Tracker, exec: Exec) -> Vec<Row> {
-    let (samples, solved) = (&block.samples, &block.solved);
-    let outcomes: Vec<_> = samples
-        .iter()
-        .zip(solved)
-        .map(|(s, sol)| tracker.select(s, sol))
-        .collect();
-    let row = |k: usize| Row::new(rig, &samples[k], &solved[k], &outcomes[k]);
-    match exec {
-        Exec::Sequential => (0..samples.len()).map(row).collect(),
-        Exec::Parallel => (0..samples.len()).into_par_iter().with_min_len(64).map(row).collect(),
+    let (solved, observations) = match exec {
+        Exec::Sequential => samples.iter().map(one).unzip(),
+        Exec::Parallel => samples.par_iter().with_min_len(64).map(one).unzip(),
+    };
+    SolvedBlock {
+        samples,
+        solved,
+        observations,
     }
 }
 
-/// Selection over one log: solved blocks in, decided rows out, in sample order.
+/// Selection over one log: solved blocks in, decided rows out, in sample order. The
+/// samples whose selection waits for later ones are held here (bounded by the tracker's
+/// lag).
 #[derive(Debug)]
 pub struct Selection {
     tracker: Tracker,
+    waiting: VecDeque<(Sample, stages::Solved)>,
+    outcomes: Vec<Outcome>,
 }
 
 impl Selection {
     pub fn new(tracker: Tracker) -> Selection {
-        Selection { tracker }
+        Selection {
+            tracker,
+            waiting: VecDeque::new(),
+            outcomes: Vec::new(),
+        }
     }
 
-    /// Feeds a block to the tracker; returns the rows decided so far.
+    /// Feeds a block to the tracker; returns the rows decided so far (possibly from
+    /// earlier blocks, possibly none).
     pub fn push_block(&mut self, rig: &Rig, block: SolvedBlock, exec: Exec) -> Vec<Row> {
-        select_block(rig, &block, &mut self.tracker, exec)
+        let SolvedBlock {
+            samples,
+            solved,
+            observations,
+        } = block;
+        for ((s, sol), obs) in samples.into_iter().zip(solved).zip(observations) {
+            self.waiting.push_back((s, sol));
+            self.tracker.push(obs, &mut self.outcomes);
+        }
+        self.rows(rig, exec)
     }
 
     /// Decides the rest of the log; returns its rows.
-    pub fn finish(&mut self, _rig: &Rig, _exec: Exec) -> Vec<Row> {
-        Vec::new()
+    pub fn finish(&mut self, rig: &Rig, exec: Exec) -> Vec<Row> {
+        self.tracker.finish(&mut self.outcomes);
+        self.rows(rig, exec)
+    }
+
+    /// The rows of the decided outcomes (forward kinematics for the orientation), which
+    /// are independent again.
+    fn rows(&mut self, rig: &Rig, exec: Exec) -> Vec<Row> {
+        let n = self.outcomes.len().min(self.waiting.len());
+        let done: Vec<(Sample, stages::Solved)> = self.waiting.drain(..n).collect();
+        let outcomes: Vec<Outcome> = self.outcomes.drain(..n).collect();
+        let row = |k: usize| Row::new(rig, &done[k].0, &done[k].1, &outcomes[k]);
+        match exec {
+            Exec::Sequential => (0..n).map(row).collect(),
+            Exec::Parallel => (0..n).into_par_iter().with_min_len(64).map(row).collect(),
+        }
     }
 }
 
-/// Solves a block of samples and selects their joints, in order.
-pub fn process_block(rig: &Rig, samples: &[Sample], tracker: &mut Tracker, exec: Exec) -> Vec<Row> {
-    select_block(rig, &solve_block(rig, samples.to_vec(), exec), tracker, exec)
+/// Solves and selects a whole log's samples (in one block) with `tracker`.
+pub fn process_log(rig: &Rig, samples: &[Sample], tracker: Tracker, exec: Exec) -> Vec<Row> {
+    let mut sel = Selection::new(tracker);
+    let mut rows = sel.push_block(rig, solve_block(rig, samples.to_vec(), exec), exec);
+    rows.extend(sel.finish(rig, exec));
+    rows
 }
 
 /// Formats rows as CSV lines of `table`.

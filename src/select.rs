@@ -1,54 +1,56 @@
-//! Selection, the one sequential step (docs/design.md §3): among the up to eight candidates of a
-//! sample, each joint moved by ±360° into its limits where possible, the first solved
-//! sample takes the start configuration (or the candidate nearest the start joints), every
-//! later one the feasible candidate nearest the previous selection. Inside the wrist
-//! threshold θ4 holds its previous value.
+//! Selection, the one sequential step (docs/design.md §3): which of the up to eight joint
+//! solutions of each sample the arm was in.
 //!
-//! Two refinements keep the arm on a physical path (each with its test): a feasible
-//! candidate much farther than the nearest one is another branch, not where the arm went
-//! ([`BRANCH_JUMP_RAD`]); and a change of elbow branch is charged
-//! ([`ELBOW_BRANCH_CHANGE_RAD`]), because near the stretched arm the two branches are
-//! mirror images and count noise alone would choose.
+//! The stages hand selection plain data: [`observe`] turns one sample's stage outputs
+//! into an [`Observation`] (its [`Candidate`]s, whether the row may steer the path, how
+//! near the singularities it is). It is pure and runs in parallel with the stages; it
+//! never needs the previous selection, so selection never calls back into a stage.
+//!
+//! Two trackers consume observations in sample order ([`Tracker`]):
+//! - [`smooth::Smoother`], the default: a fixed-lag smoother over the candidate lattice
+//!   whose cost is joint acceleration (see its module).
+//! - [`nearest::Nearest`], the earlier greedy rule, kept for comparison: each sample the
+//!   feasible candidate nearest the previous selection.
+//!
+//! Both are streaming: [`Tracker::push`] takes the next observation and appends the
+//! outcomes of the samples that are now decided, in order; [`Tracker::finish`] decides
+//! the rest. Decisions depend on the sequence of observations only, never on how it was
+//! cut into blocks.
 
-use std::f64::consts::TAU;
+pub mod nearest;
+pub mod smooth;
+
+use std::f64::consts::{PI, TAU};
 
 use crate::kinematics::{Configuration, Elbow, Joints, Shoulder, Wrist};
-use crate::rig::{Rig, Robot, Thresholds};
+use crate::rig::{Rig, Robot};
 use crate::stages::arm::{ArmSolutions, Unreachable, wrap_pi};
-use crate::stages::rotation::Orientation;
-use crate::stages::wrist::{WristSolution, solve_wrist_held};
+use crate::stages::wrist::WristSolution;
 use crate::stages::{Sample, Solved};
 
 /// Slack on the joint limits, radians: a value computed a rounding error outside a limit
 /// is inside.
 pub const LIMIT_SLACK_RAD: f64 = 1e-9;
 
-/// A feasible candidate is preferred to a nearer infeasible one only while its squared
-/// distance from the previous selection exceeds the nearest one's by at most this squared
-/// (radians): 10°, a few samples' motion at lab rates, far less than a change of branch
-/// away from the singularities where branches meet.
-pub const BRANCH_JUMP_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
+/// Soft joint limits (the feasibility study of issue 7, measure 2): a candidate this far past a limit (radians) is still
+/// a possible place for the arm — noise puts a true path that touches a limit just past
+/// it — flagged `joint_limit`; farther, it is out of the lattice. 3°.
+pub const LIMIT_TOLERANCE_RAD: f64 = 3.0 * PI / 180.0;
 
-/// What a change of elbow branch (eqn 51 ↔ eqn 55, the sign of k6) costs in selection
-/// (radians, added in quadrature to the distance): 6°. Near the stretched arm θ2 and θ3
-/// move by |δQ| / |k6|, so within a few millimetres of it count noise alone can make the
-/// mirror branch the nearer one; 6° holds the branch there for count noise up to σ = 3
-/// counts (the `reach` demo over 50 seeds). Positions cannot tell an elbow that passes
-/// through the stretched arm from one that turns back there (the two are mirror images);
-/// the tracker assumes it turns back. Only the branch is charged, not the labels: a
-/// shoulder crossing (k2 through 0) changes both labels on a continuous joint path, and a
-/// wrist crossing (θ5 through 0) the wrist label; plain nearest-neighbour follows those.
-pub const ELBOW_BRANCH_CHANGE_RAD: f64 = 6.0 * std::f64::consts::PI / 180.0;
+/// θ4's extra tolerance times 1/|S5| (θ4's noise grows like 1/|sin θ5|): 1°.
+pub const LIMIT_TOLERANCE_THETA4_RAD: f64 = 1.0 * PI / 180.0;
 
-/// The elbow's IK branch: true for eqn 51 (+k4, k6 ≤ 0), which is "above" for a right
-/// shoulder and "below" for a left one (docs/equations.md §2).
-fn elbow_branch(shoulder: Shoulder, elbow: Elbow) -> bool {
-    (shoulder == Shoulder::Right) == (elbow == Elbow::Above)
-}
+/// A row whose spread (the larger rms spread of the triple estimates of its two fixes) is
+/// above this many times the log's typical spread, plus [`SPREAD_OUTLIER_FLOOR_M`], is
+/// far above its noise and does not steer the path: count noise up to σ = 2 counts gives
+/// 1–3.5 mm on the default rig, one receiver's echo 3% long 20 mm and more.
+pub const SPREAD_OUTLIER_FACTOR: f64 = 4.0;
 
-/// Candidates whose distances to the reference differ by less than this (squared
-/// radians, relative) are tied.
-pub const TIE_RAD2: f64 = 1e-12;
+/// See [`SPREAD_OUTLIER_FACTOR`], metres.
+pub const SPREAD_OUTLIER_FLOOR_M: f64 = 0.002;
+
+/// The typical spread follows the rows that steer with this weight per row.
+pub const SPREAD_TYPICAL_WEIGHT: f64 = 1.0 / 32.0;
 
 /// How the first solved sample picks its configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -69,24 +71,111 @@ impl Default for Start {
     }
 }
 
-/// The joints chosen for a solved sample.
+/// What the tracker adds to a selected candidate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Notes {
+    /// The tracker started afresh here (the data no longer supported the branch).
+    pub reacquired: bool,
+    /// The branch is ambiguous (two candidates within noise of the path): flagged as
+    /// the singularity of that kind.
+    pub shoulder_ambiguous: bool,
+    pub elbow_ambiguous: bool,
+    pub wrist_ambiguous: bool,
+    /// The row's spread is far above the log's typical spread: inconsistent ranges.
+    pub spread_outlier: bool,
+}
+
+/// One of the up to eight joint solutions of a sample; also what selection chose.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Chosen {
+pub struct Candidate {
     pub shoulder: Shoulder,
     pub elbow: Elbow,
-    /// `None` when the tool point gave no orientation (θ4, θ5 unknown).
+    /// `None` without an orientation (no tool fix).
     pub wrist: Option<Wrist>,
-    /// θ1…θ6, radians, moved by ±360° into the limits where possible; θ4–θ6 `None` when
-    /// not known (θ6 is known from an encoder even without a tool fix).
+    /// θ1…θ6, radians, each moved by ±360° into its limits where possible; θ4–θ6 `None`
+    /// when not known (θ6 is known from an encoder even without a tool fix).
     pub theta_rad: [Option<f64>; 6],
-    /// Some joint is outside its limits whatever multiple of 360° is added.
-    pub joint_limit: bool,
+    /// Every known joint inside its limits.
+    pub feasible: bool,
+    /// Every known joint within the soft tolerance of its limits
+    /// ([`LIMIT_TOLERANCE_RAD`]).
+    pub within_tolerance: bool,
+    /// S5 of the wrist solution (eqn 65), 0 without one.
+    pub s5: f64,
     /// |S5| inside the wrist threshold.
     pub wrist_singular: bool,
-    /// θ4 held at its previous value.
+    /// θ4 held (inside the wrist threshold), θ5 and θ6 following from it.
     pub theta4_held: bool,
     /// θ6 = −θ4 (docs/equations.md §4) because no encoder gave it.
     pub theta6_assumed: bool,
+    pub notes: Notes,
+}
+
+impl Candidate {
+    /// The label index 0..8: shoulder, elbow, wrist bits (right, above, noflip = 0).
+    pub fn label(&self) -> usize {
+        label_index(self.shoulder, self.elbow, self.wrist.unwrap_or(Wrist::NoFlip))
+    }
+
+    /// The candidate with θ4 held at `theta4_rad`: the approach vector stays where it was
+    /// measured, so θ5 is the angle it makes once θ4 is turned by δ from the free
+    /// solution: tan θ5' = tan θ5 · cos δ (eqns 64–65 with θ4 given); θ6 = −θ4 unless an
+    /// encoder gives it (docs/equations.md §4). The wrist label follows the sign of S5.
+    pub fn held(&self, theta4_rad: f64, limits: &[[f64; 2]; 6]) -> Candidate {
+        let (Some(t4), Some(t5)) = (self.theta_rad[3], self.theta_rad[4]) else {
+            return *self;
+        };
+        let mut c = *self;
+        let t5h = (t5.sin() * (theta4_rad - t4).cos()).atan2(t5.cos());
+        let (v4, ok4) = fit_to_limits(wrap_pi(theta4_rad), limits[3], Some(theta4_rad));
+        c.theta_rad[3] = Some(v4);
+        c.theta_rad[4] = Some(t5h);
+        if self.theta6_assumed {
+            let (v6, _) = fit_to_limits(wrap_pi(-theta4_rad), limits[5], self.theta_rad[5]);
+            c.theta_rad[5] = Some(v6);
+        }
+        if t5h != 0.0 {
+            c.wrist = Some(if t5h < 0.0 { Wrist::NoFlip } else { Wrist::Flip });
+        }
+        c.s5 = t5h.sin();
+        c.feasible = ok4
+            && c.theta_rad
+                .iter()
+                .zip(limits)
+                .all(|(t, &l)| t.is_none_or(|t| fit_to_limits(t, l, None).1));
+        c.theta4_held = true;
+        c
+    }
+
+    /// Moves every joint by ±360° within its limits nearest `reference` (θ6's range spans
+    /// more than a turn; outside the limits, nearest the reference).
+    pub fn refit(&mut self, limits: &[[f64; 2]; 6], reference: &[Option<f64>; 6]) {
+        for j in 0..6 {
+            if let Some(t) = self.theta_rad[j] {
+                self.theta_rad[j] = Some(fit_to_limits(t, limits[j], reference[j]).0);
+            }
+        }
+    }
+}
+
+/// The label index of a configuration (see [`Candidate::label`]).
+pub fn label_index(shoulder: Shoulder, elbow: Elbow, wrist: Wrist) -> usize {
+    (usize::from(shoulder == Shoulder::Left) << 2)
+        | (usize::from(elbow == Elbow::Below) << 1)
+        | usize::from(wrist == Wrist::Flip)
+}
+
+/// The configuration of a label index.
+pub fn label_configuration(label: usize) -> Configuration {
+    Configuration {
+        shoulder: if label & 4 == 0 {
+            Shoulder::Right
+        } else {
+            Shoulder::Left
+        },
+        elbow: if label & 2 == 0 { Elbow::Above } else { Elbow::Below },
+        wrist: if label & 1 == 0 { Wrist::NoFlip } else { Wrist::Flip },
+    }
 }
 
 /// What selection makes of one sample.
@@ -96,36 +185,125 @@ pub enum Outcome {
     NoWristFix,
     /// The wrist centre is out of the arm's reach.
     Unreachable(Unreachable),
-    Solved(Chosen),
+    Solved(Candidate),
 }
 
-/// One of the up to eight joint solutions of a sample, ready for selection.
+/// How far one row may be trusted (one function, so that every reason is in one place).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Reliability {
+    /// A triple's spheres missed each other beyond the tolerance, |P1 − Q| is off the
+    /// tool length by more than it, or a fix's spread is far above its noise.
+    pub inconsistent_ranges: bool,
+    /// The row may steer the path: both fixes, an orientation for every arm
+    /// configuration and nothing inconsistent.
+    pub steers: bool,
+}
+
+/// What one row says about its own reliability (the feasibility study of issue 7, measure 3: rows without a fix or with
+/// inconsistent ranges are bridged). Whether its spread is far above the noise needs the
+/// rows before it: [`steers`].
+pub fn reliability(rig: &Rig, solved: &Solved) -> Reliability {
+    let av = &solved.averaged;
+    let mut inconsistent = av.wrist.rejected > 0 || av.tool.rejected > 0;
+    if let (Some(q), Some(p1)) = (av.wrist.fix, av.tool.fix) {
+        // The two fixes must be a tool length apart; otherwise some ranges are wrong.
+        let offset = (p1.base_m - q.base_m).norm();
+        inconsistent |= (offset - rig.tool_length_m).abs() > rig.thresholds.range_tolerance_m;
+    }
+    let solved_all = matches!(solved.arm, Some(Ok(_))) && solved.wrists.iter().all(Option::is_some);
+    Reliability {
+        inconsistent_ranges: inconsistent,
+        steers: solved_all && !inconsistent,
+    }
+}
+
+/// Whether a row steers the path: reliable in itself ([`reliability`]) and with a spread
+/// not far above `typical_spread_m` (the tracker's running estimate; `None` at the
+/// start). The one place that decides it.
+pub fn steers(obs: &Observation, typical_spread_m: Option<f64>) -> bool {
+    obs.reliability.steers && !spread_outlier(obs.spread_m, typical_spread_m)
+}
+
+/// A spread far above the typical one ([`SPREAD_OUTLIER_FACTOR`]).
+pub fn spread_outlier(spread_m: f64, typical_spread_m: Option<f64>) -> bool {
+    typical_spread_m.is_some_and(|t| spread_m > SPREAD_OUTLIER_FACTOR * t + SPREAD_OUTLIER_FLOOR_M)
+}
+
+/// The running typical spread after a row that steered.
+pub fn update_typical_spread(typical_spread_m: Option<f64>, spread_m: f64) -> f64 {
+    match typical_spread_m {
+        Some(t) => t + SPREAD_TYPICAL_WEIGHT * (spread_m - t),
+        None => spread_m,
+    }
+}
+
+/// One sample as selection sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation {
+    pub time_s: f64,
+    /// No fix, unreachable, or solved with these candidates.
+    pub kind: Kind,
+    /// Empty unless solved; one per arm configuration × wrist configuration.
+    pub candidates: Vec<Candidate>,
+    pub reliability: Reliability,
+    /// |k2| and |k6| of the IJU, metres (0 when not solved).
+    pub k2_abs_m: f64,
+    pub k6_abs_m: f64,
+    /// The smallest |S5| over the candidates (1 without a wrist).
+    pub s5_abs_min: f64,
+    /// θ6 came from an encoder.
+    pub encoder: bool,
+    /// The larger rms spread of the two fixes, metres (0 without them).
+    pub spread_m: f64,
+}
+
+/// Whether a sample was solved.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Candidate {
-    pub shoulder: Shoulder,
-    pub elbow: Elbow,
-    /// `None` without an orientation (no tool fix).
-    pub wrist: Option<Wrist>,
-    /// θ1…θ6, radians, each moved by ±360° into its limits where possible.
-    pub theta_rad: [Option<f64>; 6],
-    /// Every known joint inside its limits.
-    pub feasible: bool,
-    /// |S5| inside the wrist threshold.
-    pub wrist_singular: bool,
-    /// θ4 held at the reference's value.
-    pub held: bool,
+pub enum Kind {
+    NoWristFix,
+    Unreachable(Unreachable),
+    Solved,
 }
 
-/// Configuration tracking across the samples of one log.
-#[derive(Debug, Clone)]
-pub struct Tracker {
-    robot: Robot,
-    thresholds: Thresholds,
-    start: Start,
-    /// The last selected value of each joint (unwrapped), radians.
-    last: [Option<f64>; 6],
-    /// The labels of the last selection.
-    last_labels: Option<(Shoulder, Elbow, Option<Wrist>)>,
+/// The observation of one sample from its stage outputs (pure).
+pub fn observe(rig: &Rig, sample: &Sample, solved: &Solved) -> Observation {
+    let mut obs = Observation {
+        time_s: sample.time_s,
+        kind: Kind::NoWristFix,
+        candidates: Vec::new(),
+        reliability: reliability(rig, solved),
+        k2_abs_m: 0.0,
+        k6_abs_m: 0.0,
+        s5_abs_min: 1.0,
+        encoder: sample.theta6_rad.is_some(),
+        spread_m: [solved.averaged.wrist.fix, solved.averaged.tool.fix]
+            .iter()
+            .flatten()
+            .map(|f| f.spread_m)
+            .fold(0.0, f64::max),
+    };
+    match &solved.arm {
+        None => {}
+        Some(Err(u)) => obs.kind = Kind::Unreachable(*u),
+        Some(Ok(arms)) => {
+            obs.kind = Kind::Solved;
+            obs.k2_abs_m = arms.k2_abs_m;
+            obs.k6_abs_m = arms.k6_abs_m;
+            obs.candidates = candidates(
+                &rig.robot,
+                rig.thresholds.wrist_sin,
+                sample.theta6_rad,
+                arms,
+                &solved.wrists,
+            );
+            for c in &obs.candidates {
+                if c.wrist.is_some() {
+                    obs.s5_abs_min = obs.s5_abs_min.min(c.s5.abs());
+                }
+            }
+        }
+    }
+    obs
 }
 
 /// Moves `theta` by a multiple of 360° into `[lo, hi]`, nearest `reference` (or the value
@@ -152,177 +330,38 @@ pub fn fit_to_limits(theta: f64, limits: [f64; 2], reference: Option<f64>) -> (f
     }
 }
 
-/// Sum of squared wrapped differences over the joints both vectors have, from `joints`.
-fn distance(a: &[Option<f64>; 6], b: &[Option<f64>; 6], joints: std::ops::Range<usize>) -> f64 {
-    joints.filter_map(|j| Some(wrap_pi(a[j]? - b[j]?).powi(2))).sum()
-}
-
-impl Tracker {
-    pub fn new(rig: &Rig, start: Start) -> Tracker {
-        Tracker {
-            robot: rig.robot.clone(),
-            thresholds: rig.thresholds.clone(),
-            start,
-            last: [None; 6],
-            last_labels: None,
-        }
+/// How far (radians) the nearest turn of `theta` lies outside `[lo, hi]`; 0 inside.
+pub fn limit_excess(theta: f64, limits: [f64; 2]) -> f64 {
+    let [lo, hi] = limits;
+    let mut best = f64::INFINITY;
+    for k in -3..=3 {
+        let t = theta + f64::from(k) * TAU;
+        best = best.min((lo - t).max(t - hi).max(0.0));
     }
-
-    /// The reference the candidates are compared with: the last selection, with what it
-    /// lacks taken from the start joints.
-    fn reference(&self) -> [Option<f64>; 6] {
-        let mut r = self.last;
-        if let Start::Joints(j) = self.start {
-            for k in 0..6 {
-                r[k] = r[k].or(Some(j[k]));
-            }
-        }
-        r
-    }
-
-    /// Chooses the joints of the next sample and remembers them.
-    pub fn select(&mut self, sample: &Sample, solved: &Solved) -> Outcome {
-        match &solved.arm {
-            None => return Outcome::NoWristFix,
-            Some(Err(u)) => return Outcome::Unreachable(*u),
-            Some(Ok(_)) => {}
-        }
-        let Some(Ok(arms)) = &solved.arm else {
-            return Outcome::NoWristFix;
-        };
-        let reference = self.reference();
-        let cands = candidates(
-            &self.robot,
-            &self.thresholds,
-            sample.theta6_rad,
-            arms,
-            &solved.orientations,
-            &solved.wrists,
-            &reference,
-        );
-        // θ6 counts in the distance only when an encoder gave it.
-        let joints = if sample.theta6_rad.is_some() { 0..6 } else { 0..5 };
-        let last_labels = self.last_labels;
-        // An exact tie (branches that coincide) keeps the previous labels. Near the
-        // stretched or folded arm the two elbow branches are mirror images moving at the
-        // same speed and count noise decides which is nearer: a change of elbow branch
-        // costs ELBOW_BRANCH_CHANGE_RAD² (hysteresis).
-        let same_labels = |c: &Candidate| last_labels.is_none_or(|l| l == (c.shoulder, c.elbow, c.wrist));
-        let last_branch = last_labels.map(|(s, e, _)| elbow_branch(s, e));
-        let dist = |c: &Candidate| {
-            let change = last_branch.is_some_and(|b| b != elbow_branch(c.shoulder, c.elbow));
-            distance(&c.theta_rad, &reference, joints.clone())
-                + if change {
-                    ELBOW_BRANCH_CHANGE_RAD * ELBOW_BRANCH_CHANGE_RAD
-                } else {
-                    0.0
-                }
-        };
-        let nearest = |pool: &mut dyn Iterator<Item = &Candidate>| {
-            let mut best: Option<(&Candidate, f64)> = None;
-            for c in pool {
-                let d = dist(c);
-                let better = match best {
-                    None => true,
-                    Some((b, bd)) => {
-                        let tie = (d - bd).abs() <= TIE_RAD2 * (1.0 + bd);
-                        if tie { same_labels(c) && !same_labels(b) } else { d < bd }
-                    }
-                };
-                if better {
-                    best = Some((c, d));
-                }
-            }
-            best.map(|(c, _)| *c)
-        };
-        let arm_tracked = self.last[0].is_some();
-        let wrist_tracked = self.last[3].is_some();
-        // Until a configuration is tracked it comes from the start: its labels, or the
-        // nearest candidate to the start joints (through `reference`).
-        let pool: Vec<&Candidate> = match self.start {
-            Start::Configuration(cfg) => cands
-                .iter()
-                .filter(|c| {
-                    (arm_tracked || (c.shoulder == cfg.shoulder && c.elbow == cfg.elbow))
-                        && (wrist_tracked || c.wrist.is_none_or(|w| w == cfg.wrist))
-                })
-                .collect(),
-            Start::Joints(_) => cands.iter().collect(),
-        };
-        let chosen = if arm_tracked {
-            // Later samples: the feasible candidate nearest the previous; none feasible,
-            // the nearest anyway (flagged). A feasible candidate much farther than the
-            // nearest one is another branch: the arm cannot jump there between two samples,
-            // so a measurement just past a limit stays on its branch (flagged) instead.
-            let any = nearest(&mut pool.iter().copied());
-            let feasible = nearest(&mut pool.iter().copied().filter(|c| c.feasible));
-            match (any, feasible) {
-                (Some(a), Some(f)) => {
-                    if dist(&f) <= dist(&a) + BRANCH_JUMP_RAD.powi(2) {
-                        Some(f)
-                    } else {
-                        Some(a)
-                    }
-                }
-                (a, f) => f.or(a),
-            }
-        } else {
-            // The first solved sample takes the start configuration even when it breaks a
-            // limit (flagged).
-            nearest(&mut pool.iter().copied())
-        };
-        let Some(c) = chosen else {
-            return Outcome::NoWristFix;
-        };
-        for j in 0..6 {
-            if let Some(t) = c.theta_rad[j] {
-                self.last[j] = Some(t);
-            }
-        }
-        self.last_labels = Some((c.shoulder, c.elbow, c.wrist));
-        Outcome::Solved(Chosen {
-            shoulder: c.shoulder,
-            elbow: c.elbow,
-            wrist: c.wrist,
-            theta_rad: c.theta_rad,
-            joint_limit: !c.feasible,
-            wrist_singular: c.wrist_singular,
-            theta4_held: c.held,
-            theta6_assumed: sample.theta6_rad.is_none() && c.wrist.is_some(),
-        })
-    }
+    best
 }
 
 /// All candidates of a solved sample: four arm configurations × two wrist configurations
-/// (one each without an orientation), θ6 from the encoder when given, every joint moved by
-/// ±360° into its limits nearest the `reference`. Inside the wrist threshold, when the
-/// reference has a θ4, θ4 is held at it.
+/// (one each without an orientation), θ6 from the encoder when given, every joint moved
+/// by ±360° into its limits where possible. Pure: no reference, no hold (the trackers
+/// hold θ4 with [`Candidate::held`]).
 pub fn candidates(
     robot: &Robot,
-    thresholds: &Thresholds,
+    wrist_sin: f64,
     theta6_encoder_rad: Option<f64>,
     arms: &ArmSolutions,
-    orientations: &[Option<Orientation>; 4],
     wrist_solutions: &[Option<[WristSolution; 2]>; 4],
-    reference: &[Option<f64>; 6],
 ) -> Vec<Candidate> {
     let limits = robot.limits_rad;
     let mut out = Vec::with_capacity(8);
     for (k, arm) in arms.candidates.iter().enumerate() {
         let [t1, t2, t3] = arm.theta_rad;
-        // (wrist solution, singular, held) for each wrist configuration.
-        let (wrists, n): ([(Option<WristSolution>, bool, bool); 2], usize) = match (wrist_solutions[k], orientations[k])
-        {
-            (Some(free), Some(o)) => {
-                let singular = free[0].s5.abs() < thresholds.wrist_sin;
-                match reference[3] {
-                    Some(t4) if singular => (solve_wrist_held(arm, &o.rotation, t4).map(|w| (Some(w), true, true)), 2),
-                    _ => (free.map(|w| (Some(w), singular, false)), 2),
-                }
-            }
-            _ => ([(None, false, false); 2], 1),
+        let wrists: [Option<WristSolution>; 2] = match wrist_solutions[k] {
+            Some(w) => w.map(Some),
+            None => [None, None],
         };
-        for &(w, wrist_singular, held) in &wrists[..n] {
+        let n = if wrist_solutions[k].is_some() { 2 } else { 1 };
+        for w in &wrists[..n] {
             let mut theta = [Some(t1), Some(t2), Some(t3), None, None, None];
             if let Some(w) = w {
                 theta[3] = Some(w.theta_rad[0]);
@@ -332,12 +371,19 @@ pub fn candidates(
             if let Some(t6) = theta6_encoder_rad {
                 theta[5] = Some(t6);
             }
-            let mut feasible = true;
+            let s5 = w.map_or(0.0, |w| w.s5);
+            let (mut feasible, mut within) = (true, true);
             for j in 0..6 {
                 if let Some(t) = theta[j] {
-                    let (v, ok) = fit_to_limits(t, limits[j], reference[j]);
+                    let (v, ok) = fit_to_limits(t, limits[j], None);
                     theta[j] = Some(v);
                     feasible &= ok;
+                    let tol = if j == 3 {
+                        LIMIT_TOLERANCE_RAD + LIMIT_TOLERANCE_THETA4_RAD / s5.abs().max(1e-3)
+                    } else {
+                        LIMIT_TOLERANCE_RAD
+                    };
+                    within &= limit_excess(t, limits[j]) <= tol;
                 }
             }
             out.push(Candidate {
@@ -346,31 +392,77 @@ pub fn candidates(
                 wrist: w.map(|w| w.wrist),
                 theta_rad: theta,
                 feasible,
-                wrist_singular,
-                held,
+                within_tolerance: within,
+                s5,
+                wrist_singular: w.is_some() && s5.abs() < wrist_sin,
+                theta4_held: false,
+                theta6_assumed: theta6_encoder_rad.is_none() && w.is_some(),
+                notes: Notes::default(),
             });
         }
     }
     out
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// Which tracker `run` uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TrackerKind {
+    /// The fixed-lag smoother over the candidate lattice (default).
+    #[default]
+    Smooth,
+    /// Greedy nearest-previous selection (the earlier rule, for comparison).
+    Nearest,
+}
 
-    #[test]
-    fn joints_move_by_a_turn_into_their_limits_nearest_the_reference() {
-        let d = |x: f64| x.to_radians();
-        let lim6 = [d(-266.0), d(266.0)];
-        let (v, ok) = fit_to_limits(d(100.0), lim6, Some(d(-250.0)));
-        assert!(ok && (v - d(-260.0)).abs() < 1e-12);
-        let (v, ok) = fit_to_limits(d(100.0), lim6, None);
-        assert!(ok && (v - d(100.0)).abs() < 1e-12);
-        // θ2 ∈ [−45, 225]: −170° is 190°.
-        let (v, ok) = fit_to_limits(d(-170.0), [d(-45.0), d(225.0)], None);
-        assert!(ok && (v - d(190.0)).abs() < 1e-12);
-        // θ1 ∈ [−160, 160]: 170° fits nowhere.
-        let (_, ok) = fit_to_limits(d(170.0), [d(-160.0), d(160.0)], None);
-        assert!(!ok);
+impl std::str::FromStr for TrackerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<TrackerKind, String> {
+        match s {
+            "smooth" => Ok(TrackerKind::Smooth),
+            "nearest" => Ok(TrackerKind::Nearest),
+            _ => Err(format!("expected smooth or nearest, found {s:?}")),
+        }
     }
 }
+
+/// A tracker over one log: push observations in sample order, collect decided outcomes.
+#[derive(Debug, Clone)]
+pub enum Tracker {
+    Smooth(Box<smooth::Smoother>),
+    Nearest(Box<nearest::Nearest>),
+}
+
+impl Tracker {
+    /// The default tracker (the smoother with [`smooth::DEFAULT_LAG_S`]).
+    pub fn new(rig: &Rig, start: Start) -> Tracker {
+        Tracker::with(rig, start, TrackerKind::Smooth, smooth::DEFAULT_LAG_S)
+    }
+
+    /// A tracker of the given kind; `lag_s` is the smoother's lag.
+    pub fn with(rig: &Rig, start: Start, kind: TrackerKind, lag_s: f64) -> Tracker {
+        match kind {
+            TrackerKind::Smooth => Tracker::Smooth(Box::new(smooth::Smoother::new(rig, start, lag_s))),
+            TrackerKind::Nearest => Tracker::Nearest(Box::new(nearest::Nearest::new(rig, start))),
+        }
+    }
+
+    /// Takes the next observation; appends to `out` the outcomes that are now decided,
+    /// in sample order.
+    pub fn push(&mut self, obs: Observation, out: &mut Vec<Outcome>) {
+        match self {
+            Tracker::Smooth(s) => s.push(obs, out),
+            Tracker::Nearest(n) => out.push(n.select(&obs)),
+        }
+    }
+
+    /// Decides every sample still pending.
+    pub fn finish(&mut self, out: &mut Vec<Outcome>) {
+        match self {
+            Tracker::Smooth(s) => s.finish(out),
+            Tracker::Nearest(_) => {}
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 
 use crate::kinematics::{self, Elbow, Shoulder, Wrist};
 use crate::rig::Rig;
-use crate::select::Outcome;
+use crate::select::{Outcome, reliability};
 use crate::stages::{Sample, Solved};
 
 /// Length unit of the output.
@@ -100,7 +100,7 @@ impl Status {
 }
 
 /// The flags of a row, a bit each, written in this order.
-pub const FLAG_NAMES: [&str; 8] = [
+pub const FLAG_NAMES: [&str; 9] = [
     "shoulder_singular",
     "elbow_singular",
     "wrist_singular",
@@ -109,6 +109,7 @@ pub const FLAG_NAMES: [&str; 8] = [
     "tool_no_fix",
     "inconsistent_ranges",
     "theta6_assumed",
+    "reacquired",
 ];
 
 /// A set of flags.
@@ -124,6 +125,8 @@ impl Flags {
     pub const TOOL_NO_FIX: Flags = Flags(1 << 5);
     pub const INCONSISTENT_RANGES: Flags = Flags(1 << 6);
     pub const THETA6_ASSUMED: Flags = Flags(1 << 7);
+    /// The tracker started afresh from the candidates here.
+    pub const REACQUIRED: Flags = Flags(1 << 8);
 
     pub fn set(&mut self, flag: Flags, on: bool) {
         if on {
@@ -190,10 +193,7 @@ impl Row {
     pub fn new(rig: &Rig, sample: &Sample, solved: &Solved, outcome: &Outcome) -> Row {
         let av = &solved.averaged;
         let mut flags = Flags::default();
-        flags.set(
-            Flags::INCONSISTENT_RANGES,
-            av.wrist.rejected > 0 || av.tool.rejected > 0,
-        );
+        flags.set(Flags::INCONSISTENT_RANGES, reliability(rig, solved).inconsistent_ranges);
         flags.set(Flags::TOOL_NO_FIX, av.tool.fix.is_none());
         let mut row = Row {
             time_s: sample.time_s,
@@ -228,12 +228,6 @@ impl Row {
         if let Some(p1) = av.tool.fix {
             row.tool_m = Some(p1.base_m);
             row.tool_spread_m = Some(p1.spread_m);
-            // The two fixes must be a tool length apart; otherwise some ranges are wrong.
-            let offset = (p1.base_m - q.base_m).norm();
-            row.flags.set(
-                Flags::INCONSISTENT_RANGES,
-                (offset - rig.tool_length_m).abs() > rig.thresholds.range_tolerance_m,
-            );
         }
         row.theta_rad = chosen.theta_rad;
         row.shoulder = Some(chosen.shoulder);
@@ -243,12 +237,20 @@ impl Row {
             let pose = kinematics::forward(&rig.robot, rig.tool_length_m, &[t1, t2, t3, t4, t5, t6]);
             row.euler_rad = Some(kinematics::euler_zxz(&pose.rotation));
         }
-        row.flags.set(Flags::SHOULDER_SINGULAR, arms.shoulder_singular);
-        row.flags.set(Flags::ELBOW_SINGULAR, arms.elbow_singular);
-        row.flags.set(Flags::WRIST_SINGULAR, chosen.wrist_singular);
-        row.flags.set(Flags::JOINT_LIMIT, chosen.joint_limit);
+        let notes = chosen.notes;
+        row.flags.set(
+            Flags::SHOULDER_SINGULAR,
+            arms.shoulder_singular || notes.shoulder_ambiguous,
+        );
+        row.flags
+            .set(Flags::ELBOW_SINGULAR, arms.elbow_singular || notes.elbow_ambiguous);
+        row.flags
+            .set(Flags::WRIST_SINGULAR, chosen.wrist_singular || notes.wrist_ambiguous);
+        row.flags.set(Flags::JOINT_LIMIT, !chosen.feasible);
         row.flags.set(Flags::TOOL_NO_FIX, chosen.wrist.is_none());
         row.flags.set(Flags::THETA6_ASSUMED, chosen.theta6_assumed);
+        row.flags.set(Flags::REACQUIRED, notes.reacquired);
+        row.flags.set(Flags::INCONSISTENT_RANGES, notes.spread_outlier);
         row.status = if row.flags.warrant_attention() {
             Status::Flagged
         } else {

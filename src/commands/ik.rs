@@ -36,20 +36,12 @@ fn rows(
 ) -> Result<(), arm::Unreachable> {
     let arms = arm::solve_arm(&rig.robot, &rig.thresholds, &q)?;
     // IJU → RU → FJU on the given points, as `run` does after the AU.
-    let (orientations, wrists) = stages::orient_and_solve_wrists(rig, &arms, &q, &p1);
+    let (_, wrists) = stages::orient_and_solve_wrists(rig, &arms, &q, &p1);
     // The two points must be a tool length apart; otherwise no pose has them both and the
     // candidates only point the tool towards P1.
     let consistent = ((p1 - q).norm() - rig.tool_length_m).abs() <= rig.thresholds.range_tolerance_m;
     let (asc, ad) = units.angle_scale();
-    for c in candidates(
-        &rig.robot,
-        &rig.thresholds,
-        None,
-        &arms,
-        &orientations,
-        &wrists,
-        &[None; 6],
-    ) {
+    for c in candidates(&rig.robot, rig.thresholds.wrist_sin, None, &arms, &wrists) {
         let mut f = Flags::default();
         f.set(Flags::SHOULDER_SINGULAR, arms.shoulder_singular);
         f.set(Flags::ELBOW_SINGULAR, arms.elbow_singular);

@@ -292,7 +292,7 @@ fn solve_log(
     progress: &Progress,
 ) -> Result<()> {
     let (rig, exec, units, block) = (&job.rig, job.exec, job.units, job.args.block_size);
-    let mut selection = Selection::new(Tracker::new(rig, job.start));
+    let mut selection = Selection::new(Tracker::with(rig, job.start, job.args.tracker, job.args.lag));
     // Writes decided rows; `live`: hand them on now.
     let mut emit = |rows: Vec<Row>, live: bool| -> Result<()> {
         counts.add(&rows);

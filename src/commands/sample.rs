@@ -10,7 +10,7 @@ use super::usage;
 
 use crate::cli::SampleArgs;
 use crate::rig::{RECEIVERS, Rig};
-use crate::select::{Outcome, Start, Tracker};
+use crate::select::{Outcome, Start, Tracker, observe};
 use crate::sensor::Ranges;
 use crate::sensor::{Counts, TEMPERATURE_RANGE_C};
 use crate::stages::average::ArrayFix;
@@ -63,7 +63,11 @@ pub fn run(args: &SampleArgs) -> Result<()> {
         theta6_rad: args.theta6_deg.map(f64::to_radians),
     };
     let solved = solve(&rig, &sample);
-    let outcome = Tracker::new(&rig, Start::Configuration(args.start)).select(&sample, &solved);
+    let mut tracker = Tracker::new(&rig, Start::Configuration(args.start));
+    let mut outcomes = Vec::with_capacity(1);
+    tracker.push(observe(&rig, &sample, &solved), &mut outcomes);
+    tracker.finish(&mut outcomes);
+    let outcome = outcomes.first().copied().unwrap_or(Outcome::NoWristFix);
     let row = Row::new(&rig, &sample, &solved, &outcome);
 
     let mut s = String::new();

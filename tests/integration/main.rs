@@ -15,3 +15,5 @@ mod rig_file;
 mod robustness;
 mod safety;
 mod shell;
+mod tracking;
+mod tracking_eval;

@@ -1,9 +1,9 @@
 //! Any counts at all through the library: no panic, no NaN, every row well formed.
 
 use proptest::prelude::*;
-use ulmd::pipeline::{Exec, format_rows, process_block};
+use ulmd::pipeline::{Exec, format_rows, process_log};
 use ulmd::rig::Rig;
-use ulmd::select::{Start, Tracker};
+use ulmd::select::{Start, Tracker, TrackerKind};
 use ulmd::sensor::Counts;
 use ulmd::stages::Sample;
 use ulmd::trajectory::{Table, Units};
@@ -26,12 +26,14 @@ proptest! {
             tool: Counts(*t),
             theta6_rad: th6.map(f64::to_radians),
         }).collect();
-        let mut tracker = Tracker::new(&rig, Start::default());
-        let out = process_block(&rig, &samples, &mut tracker, Exec::Sequential);
-        let text = String::from_utf8(format_rows(&out, Table::Combined, Units::default(), Exec::Sequential)).unwrap();
-        prop_assert!(!text.to_lowercase().contains("nan") && !text.contains("inf"), "{}", text);
-        for line in text.lines() {
-            prop_assert_eq!(line.split(',').count(), 25);
+        for kind in [TrackerKind::Smooth, TrackerKind::Nearest] {
+            let out = process_log(&rig, &samples, Tracker::with(&rig, Start::default(), kind, 1.0), Exec::Sequential);
+            prop_assert_eq!(out.len(), samples.len());
+            let text = String::from_utf8(format_rows(&out, Table::Combined, Units::default(), Exec::Sequential)).unwrap();
+            prop_assert!(!text.to_lowercase().contains("nan") && !text.contains("inf"), "{}", text);
+            for line in text.lines() {
+                prop_assert_eq!(line.split(',').count(), 25);
+            }
         }
     }
 }

@@ -1,0 +1,93 @@
+//! The figures of issue 7, for `--tracker nearest` and the smoother side by side: random
+//! smooth joint trajectories (sinusoids per joint crossing the singularities freely, 20 s
+//! each), the library's count model with noise σ, trackers started from the true first
+//! joints; wrong-branch rows among the unflagged (status ok) and logs stuck on a wrong
+//! branch for 25 rows or more with status ok.
+//!
+//! ```text
+//! cargo run --release --example tracking_figures -- [LOGS_PER_CELL] [DURATION_S]
+//! ```
+
+#[path = "../tests/integration/tracking_eval.rs"]
+mod tracking_eval;
+
+use tracking_eval::{Figures, figures, random_trajectory, sampled, samples, track};
+use ulmd::rig::Rig;
+use ulmd::select::TrackerKind;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let logs: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
+    let duration_s: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20.0);
+    let rig = Rig::default();
+    if let Ok(d) = std::env::var("TRACKING_DETAIL") {
+        let v: Vec<f64> = d.split(',').map(|x| x.parse().unwrap()).collect();
+        let f = random_trajectory(&rig, 1000 + v[2] as u64);
+        let traj = sampled(&f, v[0], duration_s);
+        let s = samples(&rig, &traj, v[1], v[2] as u64, &|_, _| {});
+        let rows = track(&rig, &traj, &s, TrackerKind::Smooth);
+        for (k, (row, (t, j))) in rows.iter().zip(&traj).enumerate() {
+            let verdict = tracking_eval::verdict(&rig, row, j);
+            let c = ulmd::kinematics::configuration_of(&rig.robot, j);
+            println!(
+                "{k} {t:.3} {:?} {} {:?} {:?} {:?} | {} | k2 {:.3} k6 {:.3} th5 {:.1} | {:?}",
+                verdict,
+                row.status.as_str(),
+                row.shoulder,
+                row.elbow,
+                row.wrist,
+                c,
+                ulmd::kinematics::k2_of(&rig.robot, j),
+                ulmd::kinematics::k6_of(&rig.robot, j),
+                j[4].to_degrees(),
+                row.flags.to_string()
+            );
+        }
+        return;
+    }
+    println!("{logs} logs of {duration_s} s per cell; wrong % of unflagged rows / logs stuck (>= 25 wrong ok rows)");
+    println!("| rate | σ | nearest | smooth |");
+    println!("|---|---|---|---|");
+    let mut totals = [Figures::default(), Figures::default()];
+    for rate_hz in [20.0, 50.0, 200.0] {
+        for sigma in [0.0, 1.0, 2.0] {
+            let mut cell = [Figures::default(), Figures::default()];
+            for seed in 0..logs {
+                let f = random_trajectory(&rig, 1000 + seed);
+                let traj = sampled(&f, rate_hz, duration_s);
+                let s = samples(&rig, &traj, sigma, seed, &|_, _| {});
+                for (k, kind) in [TrackerKind::Nearest, TrackerKind::Smooth].into_iter().enumerate() {
+                    let rows = track(&rig, &traj, &s, kind);
+                    cell[k].add(&figures(&rig, &rows, &traj));
+                }
+            }
+            println!(
+                "| {rate_hz} Hz | {sigma} | {:.2}% / {} of {} | {:.2}% / {} of {} |",
+                cell[0].wrong_pct(),
+                cell[0].stuck_logs,
+                cell[0].logs,
+                cell[1].wrong_pct(),
+                cell[1].stuck_logs,
+                cell[1].logs
+            );
+            for k in 0..2 {
+                totals[k].add(&cell[k]);
+            }
+        }
+    }
+    println!(
+        "| all | all | {:.2}% / {} of {} ({} unflagged rows) | {:.2}% / {} of {} ({} unflagged rows) |",
+        totals[0].wrong_pct(),
+        totals[0].stuck_logs,
+        totals[0].logs,
+        totals[0].unflagged,
+        totals[1].wrong_pct(),
+        totals[1].stuck_logs,
+        totals[1].logs,
+        totals[1].unflagged
+    );
+}
+
+/// `TRACKING_DETAIL=rate,sigma,seed`: the smoother's wrong rows of one log.
+#[allow(dead_code)]
+fn detail() {}
