@@ -228,7 +228,8 @@ pub struct RunArgs {
     pub joints: Option<PathBuf>,
     #[command(flatten)]
     pub rig: RigArgs,
-    /// Configuration of the first solved sample: shoulder,elbow,wrist.
+    /// Configuration of the first solved sample: shoulder,elbow,wrist (without
+    /// --start-joints the default holds).
     #[arg(
         long,
         value_name = "S,E,W",
