@@ -8,8 +8,9 @@ use std::time::Duration;
 
 use crate::common::{bin, ok};
 
-/// Decide each sample from the samples up to it (greedy selection has no lag).
-const LAG_0: &[&str] = &[];
+/// Decide each sample from the samples up to it: the greedy rule has no lag (the smoother
+/// waits for `--lag` seconds and the few rows its zone test looks at).
+const LAG_0: &[&str] = &["--tracker", "nearest"];
 
 /// How long a row may take to come out before the test calls it stuck.
 const PATIENCE: Duration = Duration::from_secs(10);
@@ -109,4 +110,26 @@ fn a_slowly_fed_run_writes_the_same_bytes_as_a_file() {
         }
     });
     assert_eq!(out, ok(&["run"], Some(log.as_bytes())));
+}
+
+#[test]
+fn the_smoother_writes_each_row_once_its_lag_has_passed() {
+    // 20 Hz, --lag 0.25 s: row i is decided once 5 rows after it are in, and the rows its
+    // zone test looks at (widening, and a clean run long enough to be a segment: 0.2 s).
+    let log = ok(&["simulate", "--duration-s", "2", "--noise-counts", "0.5"], None);
+    let behind = 5 + 5 + 4;
+    let args = ["--lag", "0.25", "--threads", "1"];
+    let out = feed(&args, &log, |i, rx, got| {
+        if i >= behind {
+            // The header and rows 0 ..= i − behind.
+            assert!(
+                wait_for(rx, got, i - behind + 2),
+                "row {} not out after row {i}",
+                i - behind
+            );
+        }
+        got.extend(rx.try_iter());
+        assert!(got.len() <= i + 2, "ahead of the input");
+    });
+    assert_eq!(out, ok(&["run", "--lag", "0.25"], Some(log.as_bytes())));
 }

@@ -48,7 +48,7 @@ pub fn samples(
         seed,
     };
     let mut model = CountModel::new(rig, &settings).unwrap();
-    let mut text = log_header(false);
+    let mut text = log_header(&rig.log, false);
     for &(t, j) in traj {
         model.line(&mut text, &TruthSample::from_joints(rig, t, j));
     }
