@@ -230,7 +230,7 @@ fn the_reach_demo_shades_and_names_its_trouble_and_its_lines_have_gaps() {
     svg.assert_texts(&[
         "Trajectory: expected.csv",
         "no_fix: unreachable (73 rows)",
-        "flagged: elbow_singular (10 rows)",
+        "flagged: elbow_singular, reacquired (11 rows)",
         "no_fix",
     ]);
     // One no_fix stretch in each of the nine panels against time.
