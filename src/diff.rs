@@ -202,28 +202,7 @@ fn next_row<R: Read>(t: &mut CsvInput<R>, width: usize, header: &[String]) -> Re
     if !t.next_record()? {
         return Ok(false);
     }
-    let (n, file, line) = (t.record().len(), t.file().to_string(), t.line());
-    if n < width {
-        return Err(InputError::ShortRow {
-            file,
-            line,
-            column: n + 1,
-            name: header[n].clone(),
-            found: n,
-            expected: width,
-        }
-        .into());
-    }
-    if n > width {
-        return Err(InputError::LongRow {
-            file,
-            line,
-            column: width + 1,
-            found: n,
-            expected: width,
-        }
-        .into());
-    }
+    t.check_width(header, width, width)?;
     Ok(true)
 }
 

@@ -494,6 +494,32 @@ impl<R: Read> CsvInput<R> {
         Ok(Header { names, line: self.line })
     }
 
+    /// The record last read has from `min` to `max` fields (`names`: the header's, for
+    /// the message); else an error naming its line and the first missing or extra column.
+    pub fn check_width(&self, names: &[String], min: usize, max: usize) -> Result<(), InputError> {
+        let (n, file, line) = (self.record.len(), self.file.clone(), self.line);
+        if n < min {
+            return Err(InputError::ShortRow {
+                file,
+                line,
+                column: n + 1,
+                name: names.get(n).cloned().unwrap_or_default(),
+                found: n,
+                expected: min,
+            });
+        }
+        if n > max {
+            return Err(InputError::LongRow {
+                file,
+                line,
+                column: max + 1,
+                found: n,
+                expected: max,
+            });
+        }
+        Ok(())
+    }
+
     /// A field of the current record, without the spaces around it (empty if the record
     /// has no such field). Trimming here, not in the csv crate: its trimming builds a new
     /// record for every row.

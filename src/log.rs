@@ -185,24 +185,8 @@ impl<R: Read> LogReader<R> {
                     column: col + 1,
                 });
             }
-            return Err(InputError::ShortRow {
-                file: file.to_string(),
-                line,
-                column: len + 1,
-                name: c.names.get(len).cloned().unwrap_or_default(),
-                found: len,
-                expected: c.width,
-            });
         }
-        if len > c.max_width {
-            return Err(InputError::LongRow {
-                file: file.to_string(),
-                line,
-                column: c.max_width + 1,
-                found: len,
-                expected: c.max_width,
-            });
-        }
+        self.csv.check_width(&c.names, c.width, c.max_width)?;
         let count = |col: usize| -> Result<u32, InputError> {
             parse_count(record.field(col))
                 .ok_or_else(|| self.field_error(col, "a non-negative integer count (empty or 0 for no echo)"))

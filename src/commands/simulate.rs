@@ -153,28 +153,8 @@ fn read_joints(path: &Path) -> Result<Vec<(f64, [f64; 6])>> {
     let width = header.names.len();
     let mut rows: Vec<(f64, [f64; 6])> = Vec::new();
     while csv.next_record()? {
-        let (file, line, rec) = (csv.file().to_string(), csv.line(), csv.record());
-        if rec.len() != width {
-            return Err(if rec.len() < width {
-                InputError::ShortRow {
-                    file,
-                    line,
-                    column: rec.len() + 1,
-                    name: header.names[rec.len()].clone(),
-                    found: rec.len(),
-                    expected: width,
-                }
-            } else {
-                InputError::LongRow {
-                    file,
-                    line,
-                    column: width + 1,
-                    found: rec.len(),
-                    expected: width,
-                }
-            }
-            .into());
-        }
+        let (file, line) = (csv.file().to_string(), csv.line());
+        csv.check_width(&header.names, width, width)?;
         let mut v = [0.0; 7];
         for k in 0..7 {
             v[k] = parse_finite(csv.field(idx[k])).ok_or_else(|| InputError::Field {

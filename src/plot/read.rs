@@ -150,28 +150,8 @@ fn find_unit<U: Copy>(
 
 /// Checks a record's width against the header's, naming line and column.
 fn check_width<R: std::io::Read>(csv: &CsvInput<R>, header: &Header) -> Result<(), InputError> {
-    let (n, width) = (csv.record().len(), header.names.len());
-    let (file, line) = (csv.file().to_string(), csv.line());
-    if n < width {
-        return Err(InputError::ShortRow {
-            file,
-            line,
-            column: n + 1,
-            name: header.names[n].clone(),
-            found: n,
-            expected: width,
-        });
-    }
-    if n > width {
-        return Err(InputError::LongRow {
-            file,
-            line,
-            column: width + 1,
-            found: n,
-            expected: width,
-        });
-    }
-    Ok(())
+    let width = header.names.len();
+    csv.check_width(&header.names, width, width)
 }
 
 /// The largest number a table may hold: far beyond any rig, and small enough that the
