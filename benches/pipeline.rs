@@ -18,6 +18,8 @@ fn samples(rig: &Rig, n: usize) -> Vec<Sample> {
         blockages: Vec::new(),
         theta6_column: false,
         seed: 1,
+        multipath: None,
+        log_temp_error_c: 0.0,
     };
     let mut model = CountModel::new(rig, &settings).unwrap();
     let mut text = ulmd::simulate::log_header(&rig.log, false);

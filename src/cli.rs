@@ -166,6 +166,17 @@ pub enum Command {
     ///   ulmd bench --live --rate-hz 100 --rows 500
     #[command(verbatim_doc_comment)]
     Bench(BenchArgs),
+    /// The wrist-point error each AU solver achieves on a rig: a seeded Monte Carlo over
+    /// points in the arm's reach under Gaussian count noise, receivers 3, 6, 7 shadowed, a
+    /// +3% and a +10% multipath echo on one receiver, and air 5 °C warmer than the log.
+    ///
+    /// Prints the rms and 95th-percentile error per solver and condition (a Markdown
+    /// table). The same arguments give the same table.
+    ///
+    /// Example:
+    ///   ulmd accuracy --noise-counts 1 --points 5000
+    #[command(verbatim_doc_comment)]
+    Accuracy(AccuracyArgs),
 }
 
 #[derive(Debug, Args)]
@@ -199,6 +210,21 @@ pub struct CompletionsArgs {
     /// The shell.
     #[arg(value_enum)]
     pub shell: Shell,
+}
+
+#[derive(Debug, Args)]
+pub struct AccuracyArgs {
+    /// Gaussian noise on every count, standard deviation in counts.
+    #[arg(long, value_name = "SIGMA", default_value_t = 1.0)]
+    pub noise_counts: f64,
+    /// Points (poses in the arm's reach) per cell of the table.
+    #[arg(long, value_name = "N", default_value_t = 5000)]
+    pub points: usize,
+    /// Seed of the poses and the noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub rig: RigArgs,
 }
 
 /// The rig file option, shared by the commands that use a rig.
@@ -293,6 +319,16 @@ pub struct RunArgs {
     /// No summary line and no progress bar on stderr.
     #[arg(short, long)]
     pub quiet: bool,
+    /// The AU: robust (least squares over all ranges from the paper's eqn-7 average,
+    /// rejecting a receiver whose range is an echo), lsq (the same without rejection) or
+    /// paper (eqn 7 alone: the paper's columns exactly as the paper's method gives them).
+    /// Default: the rig's sensor.solver, robust in the built-in rig.
+    #[arg(long, value_name = "SOLVER", value_parser = parse_solver)]
+    pub solver: Option<crate::rig::Solver>,
+    /// Estimate the speed of sound per sample from the 16 redundant ranges (both arrays
+    /// share the air) and use it; writes it and the air temperature it implies.
+    #[arg(long)]
+    pub fit_sound_speed: bool,
     /// Samples in flight per block (memory stays bounded by it).
     #[arg(long, value_name = "N", default_value_t = crate::pipeline::DEFAULT_BLOCK, value_parser = parse_block)]
     pub block_size: usize,
@@ -354,6 +390,14 @@ pub struct SimulateArgs {
     /// Write the encoder column theta6_deg into the log.
     #[arg(long)]
     pub theta6_column: bool,
+    /// One receiver hears a multipath echo: its ranges (both arrays) are PCT percent long,
+    /// e.g. 5:3 for receiver 5, 3% long.
+    #[arg(long, value_name = "RCVR:PCT")]
+    pub multipath: Option<String>,
+    /// The logged temperature is off the air's by this, °C (a thermometer's error): the
+    /// counts follow --temp-c, the log says --temp-c plus this.
+    #[arg(long, value_name = "C", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub log_temp_error_c: f64,
     /// Seed of the noise generator: the same arguments give the same bytes.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -555,6 +599,10 @@ fn parse_delimiter(s: &str) -> Result<u8, String> {
             "expected one ASCII character other than a quote or newline (or \\t), found {s:?}"
         )),
     }
+}
+
+fn parse_solver(s: &str) -> Result<crate::rig::Solver, String> {
+    s.parse()
 }
 
 fn parse_block(s: &str) -> Result<usize, String> {

@@ -29,7 +29,7 @@
 //!         count_for_range(&rig.sensor, 20.0, (p + rig.base_origin_m - r).norm()).round() as u32
 //!     }))
 //! };
-//! let sample = Sample { time_s: 0.0, temp_c: 20.0, wrist: counts(pose.wrist_m), tool: counts(pose.tool_m), theta6_rad: None };
+//! let sample = Sample { time_s: 0.0, temp_c: 20.0, wrist: counts(pose.wrist_m), tool: counts(pose.tool_m), theta6_rad: None, rh_pct: None };
 //!
 //! // MU → AU → IJU → RU → FJU, then selection from the default start (right, above, noflip).
 //! let tracker = Tracker::new(&rig, Start::default());
@@ -40,6 +40,7 @@
 //! assert_eq!(row.status.as_str(), "ok");
 //! ```
 
+pub mod accuracy;
 pub mod diff;
 pub mod error;
 pub mod input;

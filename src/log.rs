@@ -8,7 +8,7 @@ use std::io::Read;
 use crate::error::InputError;
 use crate::input::{CsvInput, Header, Source, Stream, WouldBlock, parse_finite};
 use crate::rig::{RECEIVERS, Rig};
-use crate::sensor::{Counts, TEMPERATURE_RANGE_C};
+use crate::sensor::{Counts, RH_RANGE_PCT, TEMPERATURE_RANGE_C};
 use crate::stages::Sample;
 
 /// An encoder θ6 beyond two turns either way is not a reading of a joint limited to ±266°.
@@ -22,6 +22,7 @@ struct Columns {
     time_s: Option<usize>,
     temp_c: Option<usize>,
     theta6_deg: Option<usize>,
+    rh_pct: Option<usize>,
     /// Column names, for messages.
     names: Vec<String>,
     /// Fields a record must have (the header's width; the positional minimum without one).
@@ -116,6 +117,7 @@ impl<R: Read> LogReader<R> {
                 wrist: std::array::from_fn(|k| 2 + k),
                 tool: std::array::from_fn(|k| 2 + RECEIVERS + k),
                 theta6_deg: Some(2 + 2 * RECEIVERS),
+                rh_pct: None,
                 width: 2 + 2 * RECEIVERS,
                 max_width: 3 + 2 * RECEIVERS,
                 names,
@@ -208,6 +210,15 @@ impl<R: Read> LogReader<R> {
                 .ok_or_else(|| self.field_error(col, "an air temperature in °C, from -100 to 200"))?,
             None => self.default_temp_c,
         };
+        let rh_pct = match c.rh_pct {
+            Some(col) if record.field(col).is_empty() => None,
+            Some(col) => Some(
+                parse_finite(record.field(col))
+                    .filter(|h| RH_RANGE_PCT.contains(h))
+                    .ok_or_else(|| self.field_error(col, "a relative humidity in %, from 0 to 100"))?,
+            ),
+            None => None,
+        };
         let theta6_rad = match c.theta6_deg {
             Some(col) if col < len && !record.field(col).is_empty() => Some(
                 parse_finite(record.field(col))
@@ -223,6 +234,7 @@ impl<R: Read> LogReader<R> {
             wrist: Counts(wrist),
             tool: Counts(tool),
             theta6_rad,
+            rh_pct,
         })
     }
 }
@@ -242,6 +254,7 @@ fn header_columns(header: &Header, rig: &Rig, file: &str) -> Result<Columns, Inp
         time_s: header.find(file, &rig.log.time_s)?,
         temp_c: header.find(file, &rig.log.temp_c)?,
         theta6_deg: header.find(file, &rig.log.theta6_deg)?,
+        rh_pct: header.find(file, &rig.log.rh_pct)?,
         width: header.names.len(),
         max_width: header.names.len(),
         names: header.names.clone(),

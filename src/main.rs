@@ -12,7 +12,8 @@ mod output;
 
 // The command modules name the library's modules as `crate::…`, as if they were one crate.
 use ulmd::{
-    diff, error, input, kinematics, log, pipeline, plot, rig, select, sensor, simulate, stages, table, trajectory,
+    accuracy, diff, error, input, kinematics, log, pipeline, plot, rig, select, sensor, simulate, stages, table,
+    trajectory,
 };
 
 use std::process::ExitCode;

@@ -28,8 +28,48 @@ pub const TRIPLES: usize = 24;
 pub enum SoundSpeed {
     /// Eqn 2: c = 331.4 · √(T_K / 273), T_K = temp_c + 273.15.
     Paper,
+    /// Cramer (1993): temperature, relative humidity, pressure and CO₂
+    /// ([`crate::sensor::cramer_mps`]).
+    Cramer,
     /// A fixed speed, m/s, whatever the temperature.
     Fixed(f64),
+}
+
+/// How the AU turns the MUs' estimates and the ranges into Q and P1 (issue 8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Solver {
+    /// Eqn 7 as the start, Gauss–Newton over all valid ranges, then the receiver whose
+    /// leave-one-out studentised residual shows an echo is rejected (at least 4 kept) and
+    /// the fit repeated.
+    #[default]
+    Robust,
+    /// Eqn 7 as the start, Gauss–Newton over all valid ranges, no rejection.
+    Lsq,
+    /// The paper's AU: the average of the valid triple estimates (eqn 7), nothing more.
+    Paper,
+}
+
+impl Solver {
+    pub const ALL: [Solver; 3] = [Solver::Robust, Solver::Lsq, Solver::Paper];
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Solver::Robust => "robust",
+            Solver::Lsq => "lsq",
+            Solver::Paper => "paper",
+        }
+    }
+}
+
+impl std::str::FromStr for Solver {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Solver, String> {
+        match s {
+            "robust" => Ok(Solver::Robust),
+            "lsq" => Ok(Solver::Lsq),
+            "paper" => Ok(Solver::Paper),
+            _ => Err(format!("expected robust, lsq or paper, found {s:?}")),
+        }
+    }
 }
 
 /// Counter and speed-of-sound model (docs/design.md §1 `[sensor]`).
@@ -40,6 +80,18 @@ pub struct Sensor {
     pub max_count: u32,
     pub sound_speed: SoundSpeed,
     pub temperature_c: f64,
+    /// Relative humidity, %, when the log has no `rh_pct` column (Cramer only).
+    pub rh_pct: f64,
+    /// Air pressure, kPa (Cramer only).
+    pub pressure_kpa: f64,
+    /// CO₂ mole fraction, ppm (Cramer only).
+    pub co2_ppm: f64,
+    /// The count noise the rig is stated to have, σ in counts: the scale of the AU's
+    /// residual tests.
+    pub noise_counts: f64,
+    pub solver: Solver,
+    /// Estimate the speed of sound per sample from the redundant ranges.
+    pub fit_sound_speed: bool,
 }
 
 /// The PUMA-like arm in the convention of docs/equations.md §1 (eqns 11–31 as printed).
@@ -64,6 +116,8 @@ pub struct Thresholds {
     pub wrist_sin: f64,
     /// How far ranges may disagree before a triple is rejected.
     pub range_tolerance_m: f64,
+    /// How far the fitted air temperature may be from the logged one, °C.
+    pub temperature_c: f64,
 }
 
 /// Column names of a count log (the `[log]` table).
@@ -74,6 +128,7 @@ pub struct LogColumns {
     pub time_s: String,
     pub temp_c: String,
     pub theta6_deg: String,
+    pub rh_pct: String,
     pub delimiter: u8,
 }
 
@@ -175,6 +230,17 @@ struct SensorDoc {
     sound_speed: SoundSpeed,
     #[serde(deserialize_with = "temperature_c")]
     temperature_c: f64,
+    #[serde(deserialize_with = "rh_pct")]
+    rh_pct: f64,
+    #[serde(deserialize_with = "pressure_kpa")]
+    pressure_kpa: f64,
+    #[serde(deserialize_with = "co2_ppm")]
+    co2_ppm: f64,
+    #[serde(deserialize_with = "noise_counts")]
+    noise_counts: f64,
+    #[serde(deserialize_with = "solver")]
+    solver: Solver,
+    fit_sound_speed: bool,
 }
 
 #[derive(Debug, Deserialize)]
@@ -210,6 +276,8 @@ struct ThresholdsDoc {
     wrist_sin: f64,
     #[serde(deserialize_with = "threshold_m")]
     range_tolerance_m: f64,
+    #[serde(deserialize_with = "temperature_tolerance_c")]
+    temperature_c: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -225,6 +293,8 @@ struct LogDoc {
     temp_c: String,
     #[serde(deserialize_with = "column_name")]
     theta6_deg: String,
+    #[serde(deserialize_with = "column_name")]
+    rh_pct: String,
     #[serde(deserialize_with = "delimiter")]
     delimiter: u8,
 }
@@ -260,6 +330,17 @@ number_within!(clock_hz, 1e3, 1e12, "Hz");
 number_within!(length_m, 1e-3, MAX_SIZE_M, "m");
 number_within!(coordinate_m, -MAX_SIZE_M, MAX_SIZE_M, "m");
 number_within!(threshold_m, 0.0, MAX_SIZE_M, "m");
+number_within!(temperature_tolerance_c, 0.0, 100.0, "°C");
+// Cramer's validity (refused outside it): RH 0–100%, 75–102 kPa, CO₂ up to 1%.
+number_within!(rh_pct, 0.0, 100.0, "%");
+number_within!(pressure_kpa, 75.0, 102.0, "kPa (the range of Cramer 1993)");
+number_within!(co2_ppm, 0.0, 10_000.0, "ppm (the range of Cramer 1993)");
+// Above 1000 counts of noise a range is no measurement at a 1 MHz clock.
+number_within!(noise_counts, 0.0, 1000.0, "counts");
+
+fn solver<'de, D: Deserializer<'de>>(d: D) -> Result<Solver, D::Error> {
+    String::deserialize(d)?.parse().map_err(D::Error::custom)
+}
 
 fn non_negative<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     let v = f64::deserialize(d)?;
@@ -381,12 +462,15 @@ impl<'de> Deserialize<'de> for SoundSpeed {
         impl serde::de::Visitor<'_> for V {
             type Value = SoundSpeed;
             fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                f.write_str("\"paper\" or a speed in m/s")
+                f.write_str("\"paper\", \"cramer\" or a speed in m/s")
             }
             fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<SoundSpeed, E> {
                 match s {
                     "paper" => Ok(SoundSpeed::Paper),
-                    _ => Err(E::custom(format!("must be \"paper\" or a speed in m/s, found {s:?}"))),
+                    "cramer" => Ok(SoundSpeed::Cramer),
+                    _ => Err(E::custom(format!(
+                        "must be \"paper\", \"cramer\" or a speed in m/s, found {s:?}"
+                    ))),
                 }
             }
             fn visit_f64<E: serde::de::Error>(self, c: f64) -> Result<SoundSpeed, E> {
@@ -576,6 +660,7 @@ impl Rig {
             time_s: doc.log.time_s,
             temp_c: doc.log.temp_c,
             theta6_deg: doc.log.theta6_deg,
+            rh_pct: doc.log.rh_pct,
             delimiter: doc.log.delimiter,
         };
         let mut names: Vec<(&'static str, &str)> = log.wrist.iter().map(|n| ("log.wrist", n.as_str())).collect();
@@ -584,6 +669,7 @@ impl Rig {
             ("log.time_s", log.time_s.as_str()),
             ("log.temp_c", log.temp_c.as_str()),
             ("log.theta6_deg", log.theta6_deg.as_str()),
+            ("log.rh_pct", log.rh_pct.as_str()),
         ]);
         for (k, (key, a)) in names.iter().enumerate() {
             if let Some((first, _)) = names[..k].iter().find(|(_, b)| b == a) {
@@ -601,6 +687,12 @@ impl Rig {
                 max_count: s.max_count,
                 sound_speed: s.sound_speed,
                 temperature_c: s.temperature_c,
+                rh_pct: s.rh_pct,
+                pressure_kpa: s.pressure_kpa,
+                co2_ppm: s.co2_ppm,
+                noise_counts: s.noise_counts,
+                solver: s.solver,
+                fit_sound_speed: s.fit_sound_speed,
             },
             tool_length_m: doc.tool.length_m,
             robot: Robot {
@@ -615,6 +707,7 @@ impl Rig {
                 elbow_m: doc.thresholds.elbow_m,
                 wrist_sin: doc.thresholds.wrist_sin,
                 range_tolerance_m: doc.thresholds.range_tolerance_m,
+                temperature_c: doc.thresholds.temperature_c,
             },
             log,
         })

@@ -16,11 +16,123 @@ pub struct Ranges(pub [Option<f64>; RECEIVERS]);
 /// an input error rather than a silently absurd speed.
 pub const TEMPERATURE_RANGE_C: std::ops::RangeInclusive<f64> = -100.0..=200.0;
 
-/// Speed of sound, m/s, at `temp_c` (eqn 2: c = 331.4 · √(T_K / 273), T_K = temp_c + 273.15).
-pub fn speed_of_sound_m_per_s(model: SoundSpeed, temp_c: f64) -> f64 {
+/// Where Cramer's (1993) interpolating equation was fitted: 0–30 °C. Outside it a row is
+/// flagged `sound_speed_extrapolated`.
+pub const CRAMER_TEMPERATURE_RANGE_C: std::ops::RangeInclusive<f64> = 0.0..=30.0;
+/// Cramer's pressure range, kPa (a rig outside it is refused).
+pub const CRAMER_PRESSURE_RANGE_KPA: std::ops::RangeInclusive<f64> = 75.0..=102.0;
+/// Cramer's CO₂ mole fractions, ppm: up to 1%.
+pub const CRAMER_CO2_RANGE_PPM: std::ops::RangeInclusive<f64> = 0.0..=10_000.0;
+/// Relative humidity, %.
+pub const RH_RANGE_PCT: std::ops::RangeInclusive<f64> = 0.0..=100.0;
+
+/// The state of the air a speed of sound is computed for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Air {
+    pub temp_c: f64,
+    /// Relative humidity, %.
+    pub rh_pct: f64,
+    pub pressure_kpa: f64,
+    /// CO₂ mole fraction, ppm.
+    pub co2_ppm: f64,
+}
+
+/// Speed of sound in humid air, m/s: Cramer, O. (1993), "The variation of the specific
+/// heat ratio and the speed of sound in air with temperature, pressure, humidity, and CO₂
+/// concentration", J. Acoust. Soc. Am. 93(5), 2510–2516, the interpolating equation of
+/// p. 2514 (coefficients a0…a15), with the water-vapour mole fraction x_w = h·f·p_sv/p from
+/// the enhancement factor f = 1.00062 + 3.14e-8·p + 5.6e-7·t² and the saturation vapour
+/// pressure of Davis (1992), Metrologia 29, 67–70 — as NPL's calculator does. Valid for
+/// 0–30 °C, 75–102 kPa, x_w < 0.06, CO₂ up to 1%.
+pub fn cramer_mps(air: &Air) -> f64 {
+    const A: [f64; 16] = [
+        331.5024, 0.603055, -0.000528, 51.471935, 0.1495874, -0.000782, -1.82e-7, 3.73e-8, -2.93e-10, -85.20931,
+        -0.228525, 5.91e-5, -2.835149, -2.15e-13, 29.179762, 0.000486,
+    ];
+    let t = air.temp_c;
+    let t_k = t + 273.15;
+    let p = air.pressure_kpa * 1e3;
+    // Davis (1992): p_sv = exp(A·T² + B·T + C + D/T) Pa, T in kelvin.
+    let p_sv = (1.2378847e-5 * t_k * t_k - 1.9121316e-2 * t_k + 33.93711047 - 6.3431645e3 / t_k).exp();
+    let f = 1.00062 + 3.14e-8 * p + 5.6e-7 * t * t;
+    let xw = air.rh_pct / 100.0 * f * p_sv / p;
+    let xc = air.co2_ppm * 1e-6;
+    A[0] + A[1] * t
+        + A[2] * t * t
+        + (A[3] + A[4] * t + A[5] * t * t) * xw
+        + (A[6] + A[7] * t + A[8] * t * t) * p
+        + (A[9] + A[10] * t + A[11] * t * t) * xc
+        + A[12] * xw * xw
+        + A[13] * p * p
+        + A[14] * xc * xc
+        + A[15] * xw * p * xc
+}
+
+/// Speed of sound, m/s, for `air` under `model` (eqn 2: c = 331.4 · √(T_K / 273),
+/// T_K = temp_c + 273.15; or Cramer (1993); or a fixed speed).
+pub fn speed_of_sound_mps(model: SoundSpeed, air: &Air) -> f64 {
     match model {
-        SoundSpeed::Paper => 331.4 * ((temp_c + 273.15) / 273.0).sqrt(),
+        SoundSpeed::Paper => 331.4 * ((air.temp_c + 273.15) / 273.0).sqrt(),
+        SoundSpeed::Cramer => cramer_mps(air),
         SoundSpeed::Fixed(c) => c,
+    }
+}
+
+/// The air temperature, °C, at which `model` gives `speed_mps` (the other properties of
+/// `air` held): eqn 2 inverted, or Cramer's equation solved by Newton's method. `None` for a
+/// fixed speed (no temperature implied) or a speed no temperature in
+/// [`TEMPERATURE_RANGE_C`] gives.
+pub fn temperature_for_speed_c(model: SoundSpeed, speed_mps: f64, air: &Air) -> Option<f64> {
+    let t = match model {
+        SoundSpeed::Fixed(_) => return None,
+        SoundSpeed::Paper => 273.0 * (speed_mps / 331.4).powi(2) - 273.15,
+        SoundSpeed::Cramer => {
+            // About 0.6 m/s per °C: Newton from the logged temperature converges in a few
+            // steps; the derivative is taken numerically over 0.01 °C.
+            let mut t = air.temp_c;
+            for _ in 0..8 {
+                let at = |tc: f64| cramer_mps(&Air { temp_c: tc, ..*air });
+                let slope = (at(t + 0.005) - at(t - 0.005)) / 0.01;
+                if !(slope.is_finite() && slope > 0.0) {
+                    return None;
+                }
+                let step = (speed_mps - at(t)) / slope;
+                t += step;
+                if !t.is_finite() || !TEMPERATURE_RANGE_C.contains(&t) {
+                    return None;
+                }
+                if step.abs() < 1e-9 {
+                    break;
+                }
+            }
+            t
+        }
+    };
+    (t.is_finite() && TEMPERATURE_RANGE_C.contains(&t)).then_some(t)
+}
+
+impl Sensor {
+    /// The air of a sample: its temperature, its relative humidity if the log has one, the
+    /// rig's humidity, pressure and CO₂ otherwise.
+    pub fn air(&self, temp_c: f64, rh_pct: Option<f64>) -> Air {
+        Air {
+            temp_c,
+            rh_pct: rh_pct.unwrap_or(self.rh_pct),
+            pressure_kpa: self.pressure_kpa,
+            co2_ppm: self.co2_ppm,
+        }
+    }
+
+    /// Speed of sound, m/s, for a sample's temperature and humidity.
+    pub fn speed_mps(&self, temp_c: f64, rh_pct: Option<f64>) -> f64 {
+        speed_of_sound_mps(self.sound_speed, &self.air(temp_c, rh_pct))
+    }
+
+    /// Standard deviation of a range from count noise and rounding, metres, at `speed_mps`:
+    /// √(noise_counts² + 1/12) counts (a rounded count is uniform within ±½).
+    pub fn range_sigma_m(&self, speed_mps: f64) -> f64 {
+        let counts = (self.noise_counts * self.noise_counts + 1.0 / 12.0).sqrt();
+        counts * speed_mps / self.clock_hz
     }
 }
 
@@ -35,16 +147,25 @@ fn range_m(sensor: &Sensor, speed_m_per_s: f64, count: u32) -> Option<f64> {
     is_echo(sensor, count).then(|| speed_m_per_s * (f64::from(count) - sensor.latency_counts) / sensor.clock_hz)
 }
 
-/// Distances of one array at one temperature.
-pub fn ranges(sensor: &Sensor, temp_c: f64, counts: &Counts) -> Ranges {
-    let c = speed_of_sound_m_per_s(sensor.sound_speed, temp_c);
-    Ranges(counts.0.map(|n| range_m(sensor, c, n)))
+/// Distances of one array at a speed of sound.
+pub fn ranges_at(sensor: &Sensor, speed_mps: f64, counts: &Counts) -> Ranges {
+    Ranges(counts.0.map(|n| range_m(sensor, speed_mps, n)))
 }
 
-/// The inverse, for the forward model: the count a range would give (unrounded).
+/// Distances of one array at one temperature (the rig's humidity).
+pub fn ranges(sensor: &Sensor, temp_c: f64, counts: &Counts) -> Ranges {
+    ranges_at(sensor, sensor.speed_mps(temp_c, None), counts)
+}
+
+/// The inverse, for the forward model: the count a range would give (unrounded), at a
+/// temperature and the rig's humidity.
 pub fn count_for_range(sensor: &Sensor, temp_c: f64, range_m: f64) -> f64 {
-    let c = speed_of_sound_m_per_s(sensor.sound_speed, temp_c);
-    range_m / c * sensor.clock_hz + sensor.latency_counts
+    count_for_range_at(sensor, sensor.speed_mps(temp_c, None), range_m)
+}
+
+/// The count a range would give (unrounded) at a speed of sound.
+pub fn count_for_range_at(sensor: &Sensor, speed_mps: f64, range_m: f64) -> f64 {
+    range_m / speed_mps * sensor.clock_hz + sensor.latency_counts
 }
 
 #[cfg(test)]
@@ -52,13 +173,79 @@ mod tests {
     use super::*;
     use crate::rig::Rig;
 
+    fn air(temp_c: f64, rh_pct: f64) -> Air {
+        Air {
+            temp_c,
+            rh_pct,
+            pressure_kpa: 101.325,
+            co2_ppm: 400.0,
+        }
+    }
+
     #[test]
     fn speed_of_sound_follows_eqn_2() {
         // Hand calculation: 331.4 * sqrt(293.15 / 273) = 331.4 * 1.03625 = 343.41 m/s at 20 °C.
-        let c = speed_of_sound_m_per_s(SoundSpeed::Paper, 20.0);
+        let c = speed_of_sound_mps(SoundSpeed::Paper, &air(20.0, 50.0));
         assert!((c - 331.4 * (293.15f64 / 273.0).sqrt()).abs() < 1e-12);
         assert!((c - 343.41).abs() < 0.01, "{c}");
-        assert!((speed_of_sound_m_per_s(SoundSpeed::Paper, -0.15) - 331.4).abs() < 1e-12);
+        assert!((speed_of_sound_mps(SoundSpeed::Paper, &air(-0.15, 0.0)) - 331.4).abs() < 1e-12);
+    }
+
+    /// Published value: NPL's speed-of-sound calculator (Cramer 1993 with Davis 1992), as
+    /// quoted in issue 8: 343.99 m/s at 20 °C, 50% RH, 101.325 kPa, 400 ppm CO₂ (printed to
+    /// 0.01 m/s, so within 0.005).
+    const NPL_20C_50RH_MPS: f64 = 343.99;
+    const PRINTED_HALF_ULP_MPS: f64 = 0.005;
+
+    #[test]
+    fn cramer_matches_the_published_value_and_its_bias_against_eqn_2() {
+        let c = cramer_mps(&air(20.0, 50.0));
+        assert!((c - NPL_20C_50RH_MPS).abs() <= PRINTED_HALF_ULP_MPS, "{c}");
+        // The issue's 1.7 mm per metre: (343.99 − 343.41) / 343.41.
+        let paper = speed_of_sound_mps(SoundSpeed::Paper, &air(20.0, 50.0));
+        let bias_mm_per_m = (c - paper) / paper * 1000.0;
+        assert!((bias_mm_per_m - 1.7).abs() < 0.05, "{bias_mm_per_m}");
+    }
+
+    #[test]
+    fn cramer_behaves_as_the_physics_says() {
+        // Dry air at 0 °C: a0 plus the pressure and CO₂ terms, by hand:
+        // 331.5024 − 1.82e-7·101325 − 85.20931·4e-4 − 2.15e-13·101325² + 29.179762·(4e-4)²
+        // = 331.5024 − 0.018441 − 0.034084 − 0.002207 + 0.000005 = 331.4477 m/s.
+        assert!((cramer_mps(&air(0.0, 0.0)) - 331.4477).abs() < 1e-4);
+        // Water vapour is lighter than air: humidity raises the speed, more when warm.
+        let dc = |t: f64| cramer_mps(&air(t, 100.0)) - cramer_mps(&air(t, 0.0));
+        assert!(dc(5.0) > 0.0 && dc(25.0) > dc(5.0));
+        // CO₂ is heavier: it lowers the speed.
+        let more_co2 = Air {
+            co2_ppm: 2000.0,
+            ..air(20.0, 50.0)
+        };
+        assert!(cramer_mps(&more_co2) < cramer_mps(&air(20.0, 50.0)));
+        // About 0.6 m/s per °C (a1).
+        let slope = cramer_mps(&air(21.0, 0.0)) - cramer_mps(&air(20.0, 0.0));
+        assert!((slope - 0.58).abs() < 0.03, "{slope}");
+    }
+
+    #[test]
+    fn temperature_for_speed_inverts_both_models() {
+        for model in [SoundSpeed::Paper, SoundSpeed::Cramer] {
+            for t in [0.5, 12.0, 20.0, 29.0] {
+                let a = air(t, 40.0);
+                let c = speed_of_sound_mps(model, &a);
+                let back = temperature_for_speed_c(model, c, &air(20.0, 40.0)).unwrap();
+                assert!((back - t).abs() < 1e-6, "{model:?} {t} → {back}");
+            }
+        }
+        assert_eq!(
+            temperature_for_speed_c(SoundSpeed::Fixed(340.0), 340.0, &air(20.0, 0.0)),
+            None
+        );
+        assert_eq!(temperature_for_speed_c(SoundSpeed::Paper, 1e6, &air(20.0, 0.0)), None);
+        assert_eq!(
+            temperature_for_speed_c(SoundSpeed::Cramer, f64::NAN, &air(20.0, 0.0)),
+            None
+        );
     }
 
     #[test]

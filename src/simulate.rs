@@ -94,6 +94,28 @@ pub struct Settings {
     /// Write θ6 as an encoder column.
     pub theta6_column: bool,
     pub seed: u64,
+    /// One receiver (0-based) whose ranges, both arrays, are this fraction long: a
+    /// multipath echo.
+    pub multipath: Option<(usize, f64)>,
+    /// What the logged temperature is off the air's, °C (a thermometer's error).
+    pub log_temp_error_c: f64,
+}
+
+/// `R:PCT`: receiver R (1–8) hears an echo PCT percent long, e.g. `5:3`.
+pub fn parse_multipath(s: &str) -> Result<(usize, f64), String> {
+    let err = || format!("expected receiver:percent, e.g. 5:3, found {s:?}");
+    let (r, pct) = s.split_once(':').ok_or_else(err)?;
+    let r: usize = r.trim().parse().map_err(|_| err())?;
+    let pct: f64 = pct.trim().parse().map_err(|_| err())?;
+    if !(1..=RECEIVERS).contains(&r) {
+        return Err(format!("receiver {r} is not one of 1..8 in {s:?}"));
+    }
+    if !(pct.is_finite() && pct > -100.0 && pct <= 1000.0) {
+        return Err(format!(
+            "the percentage must be above -100 and at most 1000, found {pct}"
+        ));
+    }
+    Ok((r - 1, pct / 100.0))
 }
 
 /// The central pose of the demos: right shoulder, elbow above, wrist noflip, well inside
@@ -239,7 +261,12 @@ impl<'a> CountModel<'a> {
         let p_env = p_base_m + self.rig.base_origin_m;
         let max = self.rig.sensor.max_count;
         std::array::from_fn(|k| {
-            let range = (p_env - self.rig.geometry.positions_m[k]).norm();
+            let mut range = (p_env - self.rig.geometry.positions_m[k]).norm();
+            if let Some((r, fraction)) = self.settings.multipath
+                && r == k
+            {
+                range *= 1.0 + fraction;
+            }
             let mut n = sensor::count_for_range(&self.rig.sensor, temp_c, range);
             // Draw for every receiver, blocked or not, so a blockage does not shift the
             // noise of the others.
@@ -278,7 +305,8 @@ impl<'a> CountModel<'a> {
         };
         number(out, truth.time_s, 6);
         out.push(d);
-        number(out, temp_c, 3);
+        let logged_c = ((temp_c + self.settings.log_temp_error_c) * 1000.0).round() / 1000.0;
+        number(out, logged_c, 3);
         for n in wrist.iter().chain(tool.iter()) {
             let _ = write!(out, "{d}{n}");
         }

@@ -7,8 +7,10 @@ use std::io::Write;
 use nalgebra::Vector3;
 
 use crate::kinematics::{self, Elbow, Shoulder, Wrist};
-use crate::rig::Rig;
+use crate::rig::{Rig, Solver, SoundSpeed};
 use crate::select::{Outcome, reliability};
+use crate::sensor;
+use crate::stages::average::ReceiverSet;
 use crate::stages::{Sample, Solved};
 
 /// Length unit of the output.
@@ -100,7 +102,7 @@ impl Status {
 }
 
 /// The flags of a row, a bit each, written in this order.
-pub const FLAG_NAMES: [&str; 9] = [
+pub const FLAG_NAMES: [&str; 12] = [
     "shoulder_singular",
     "elbow_singular",
     "wrist_singular",
@@ -110,6 +112,9 @@ pub const FLAG_NAMES: [&str; 9] = [
     "inconsistent_ranges",
     "theta6_assumed",
     "reacquired",
+    "receiver_rejected",
+    "temperature_mismatch",
+    "sound_speed_extrapolated",
 ];
 
 /// A set of flags.
@@ -127,6 +132,12 @@ impl Flags {
     pub const THETA6_ASSUMED: Flags = Flags(1 << 7);
     /// The tracker started afresh from the candidates here.
     pub const REACQUIRED: Flags = Flags(1 << 8);
+    /// The robust AU rejected a receiver's range as an echo (`*_rejected` names it).
+    pub const RECEIVER_REJECTED: Flags = Flags(1 << 9);
+    /// The fitted air temperature is further from the logged one than the rig allows.
+    pub const TEMPERATURE_MISMATCH: Flags = Flags(1 << 10);
+    /// Cramer's equation used outside the 0–30 °C it was fitted over.
+    pub const SOUND_SPEED_EXTRAPOLATED: Flags = Flags(1 << 11);
 
     pub fn set(&mut self, flag: Flags, on: bool) {
         if on {
@@ -184,6 +195,16 @@ pub struct Row {
     pub tool_spread_m: Option<f64>,
     pub status: Status,
     pub flags: Flags,
+    /// RMS range residual of the AU's final fit, metres (issue 8).
+    pub wrist_residual_m: Option<f64>,
+    pub tool_residual_m: Option<f64>,
+    /// Receivers the robust AU rejected.
+    pub wrist_rejected: ReceiverSet,
+    pub tool_rejected: ReceiverSet,
+    /// The speed of sound used, m/s: fitted, or from the logged air.
+    pub sound_speed_mps: f64,
+    /// The air temperature the fitted speed implies, °C.
+    pub temp_est_c: Option<f64>,
 }
 
 impl Row {
@@ -192,9 +213,42 @@ impl Row {
     /// its other numeric fields are empty.
     pub fn new(rig: &Rig, sample: &Sample, solved: &Solved, outcome: &Outcome) -> Row {
         let av = &solved.averaged;
+        let paper = rig.sensor.solver == Solver::Paper;
         let mut flags = Flags::default();
-        flags.set(Flags::INCONSISTENT_RANGES, reliability(rig, solved).inconsistent_ranges);
+        // The paper's solver: triples whose spheres miss each other (the tracker's own
+        // reliability test). The refined solvers: the residual of the final fit against
+        // the stated count noise. Both: |P1 − Q| off the tool length.
+        let inconsistent = if paper {
+            reliability(rig, solved).inconsistent_ranges
+        } else {
+            let offset_off = match (av.wrist.fix, av.tool.fix) {
+                (Some(q), Some(p1)) => {
+                    ((p1.base_m - q.base_m).norm() - rig.tool_length_m).abs() > rig.thresholds.range_tolerance_m
+                }
+                _ => false,
+            };
+            av.wrist.residual_excess || av.tool.residual_excess || offset_off
+        };
+        flags.set(Flags::INCONSISTENT_RANGES, inconsistent);
         flags.set(Flags::TOOL_NO_FIX, av.tool.fix.is_none());
+        flags.set(
+            Flags::RECEIVER_REJECTED,
+            !(av.wrist.rejected_receivers.is_empty() && av.tool.rejected_receivers.is_empty()),
+        );
+        let sound_speed_mps = av.fitted_speed_mps.unwrap_or(solved.sound_speed_mps);
+        let air = rig.sensor.air(sample.temp_c, sample.rh_pct);
+        let temp_est_c = av
+            .fitted_speed_mps
+            .and_then(|c| sensor::temperature_for_speed_c(rig.sensor.sound_speed, c, &air));
+        flags.set(
+            Flags::TEMPERATURE_MISMATCH,
+            temp_est_c.is_some_and(|t| (t - sample.temp_c).abs() > rig.thresholds.temperature_c),
+        );
+        flags.set(
+            Flags::SOUND_SPEED_EXTRAPOLATED,
+            rig.sensor.sound_speed == SoundSpeed::Cramer
+                && !sensor::CRAMER_TEMPERATURE_RANGE_C.contains(&sample.temp_c),
+        );
         let mut row = Row {
             time_s: sample.time_s,
             wrist_m: None,
@@ -210,6 +264,12 @@ impl Row {
             tool_spread_m: None,
             status: Status::NoFix,
             flags,
+            wrist_residual_m: av.wrist.residual_m,
+            tool_residual_m: av.tool.residual_m,
+            wrist_rejected: av.wrist.rejected_receivers,
+            tool_rejected: av.tool.rejected_receivers,
+            sound_speed_mps,
+            temp_est_c,
         };
         let chosen = match outcome {
             Outcome::NoWristFix => return row,
@@ -286,6 +346,11 @@ pub fn header(table: Table, units: Units) -> String {
         cols.extend([format!("wrist_spread_{l}"), format!("tool_spread_{l}")]);
     }
     cols.extend(["status", "flags"].map(String::from));
+    // Issue 8's columns come after all of the paper's, so the paper's keep their places.
+    if table != Table::Joints {
+        cols.extend([format!("wrist_residual_{l}"), format!("tool_residual_{l}")]);
+        cols.extend(["wrist_rejected", "tool_rejected", "sound_speed_mps", "temp_est_c"].map(String::from));
+    }
     let mut s = cols.join(",");
     s.push('\n');
     s
@@ -371,7 +436,33 @@ pub fn write_row(out: &mut Vec<u8>, table: Table, units: Units, row: &Row) {
         push_opt(out, row.wrist_spread_m, ls, ld);
         push_opt(out, row.tool_spread_m, ls, ld);
     }
-    let _ = writeln!(out, ",{},{}", row.status.as_str(), row.flags);
+    let _ = write!(out, ",{},{}", row.status.as_str(), row.flags);
+    if table != Table::Joints {
+        push_opt(out, row.wrist_residual_m, ls, ld);
+        push_opt(out, row.tool_residual_m, ls, ld);
+        for set in [row.wrist_rejected, row.tool_rejected] {
+            out.push(b',');
+            for (k, r) in set.iter().enumerate() {
+                if k > 0 {
+                    out.push(b';');
+                }
+                let _ = write!(out, "{}", r + 1);
+            }
+        }
+        push_opt(out, Some(row.sound_speed_mps), 1.0, 3);
+        push_opt(out, row.temp_est_c, 1.0, 3);
+    }
+    out.push(b'\n');
+}
+
+/// Columns of the paper's table (`--solver paper` reproduces them byte for byte); issue 8's
+/// columns follow them.
+pub fn paper_columns(table: Table) -> usize {
+    match table {
+        Table::Combined => 25,
+        Table::Cartesian => 16,
+        Table::Joints => 12,
+    }
 }
 
 #[cfg(test)]
@@ -420,8 +511,14 @@ mod tests {
             h.trim_end(),
             "time_s,wrist_x_m,wrist_y_m,wrist_z_m,tool_x_m,tool_y_m,tool_z_m,phi_deg,gamma_deg,psi_deg,\
              theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg,shoulder,elbow,wrist,\
-             wrist_triples,tool_triples,wrist_spread_m,tool_spread_m,status,flags"
+             wrist_triples,tool_triples,wrist_spread_m,tool_spread_m,status,flags,\
+             wrist_residual_m,tool_residual_m,wrist_rejected,tool_rejected,sound_speed_mps,temp_est_c"
         );
+        for table in [Table::Combined, Table::Cartesian, Table::Joints] {
+            let h = header(table, Units::default());
+            let cols: Vec<&str> = h.trim_end().split(',').collect();
+            assert_eq!(cols[paper_columns(table) - 1], "flags", "{table:?}");
+        }
         let h = header(
             Table::Joints,
             Units {

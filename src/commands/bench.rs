@@ -43,6 +43,8 @@ fn live(args: &BenchArgs) -> Result<()> {
         blockages: Vec::new(),
         theta6_column: false,
         seed: 1,
+        multipath: None,
+        log_temp_error_c: 0.0,
     };
     let duration_s = args.rows as f64 / args.rate_hz;
     let mut model = CountModel::new(&rig, &settings).map_err(anyhow::Error::msg)?;

@@ -10,6 +10,7 @@ use clap::Parser;
 use crate::cli::{Cli, Command, RigArgs};
 use crate::rig::Rig;
 
+pub mod accuracy;
 pub mod bench;
 pub mod diff;
 pub mod fk;
@@ -141,6 +142,7 @@ pub fn dispatch(command: Command) -> Result<Done> {
         Command::Diff(a) => diff::run(&a),
         Command::Plot(a) => plot::run(&a).map(|()| Done::Success),
         Command::Rig => rig::run().map(|()| Done::Success),
+        Command::Accuracy(a) => accuracy::run(&a).map(|()| Done::Success),
         Command::Completions(a) => {
             let mut out = Vec::new();
             let mut cmd = <Cli as clap::CommandFactory>::command();

@@ -40,6 +40,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
     if let Some(d) = args.delimiter {
         rig.log.delimiter = d;
     }
+    if let Some(solver) = args.solver {
+        rig.sensor.solver = solver;
+    }
+    rig.sensor.fit_sound_speed |= args.fit_sound_speed;
     let start = match args.start_joints {
         Some(j) => Start::Joints(j.map(f64::to_radians)),
         None => Start::Configuration(args.start),

@@ -61,6 +61,7 @@ pub fn run(args: &SampleArgs) -> Result<()> {
         wrist: Counts(args.wrist),
         tool: Counts(args.tool),
         theta6_rad: args.theta6_deg.map(f64::to_radians),
+        rh_pct: None,
     };
     let solved = solve(&rig, &sample);
     let mut tracker = Tracker::new(&rig, Start::Configuration(args.start));

@@ -68,6 +68,14 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         blockages,
         theta6_column: args.theta6_column,
         seed: args.seed,
+        multipath: match &args.multipath {
+            Some(m) => match simulate::parse_multipath(m) {
+                Ok(m) => Some(m),
+                Err(e) => usage!("--multipath: {e}"),
+            },
+            None => None,
+        },
+        log_temp_error_c: args.log_temp_error_c,
     };
 
     let plan: Option<Vec<(f64, [f64; 6])>> = match &args.joints_csv {
@@ -78,7 +86,19 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         Some(rows) => rows.last().map_or(0.0, |r| r.0),
         None => args.duration_s,
     };
-    for t in [settings.temp_c, settings.temp_c + settings.temp_drift_c_per_s * end_s] {
+    if !args.log_temp_error_c.is_finite() {
+        usage!(
+            "--log-temp-error-c must be a finite number, found {}",
+            args.log_temp_error_c
+        );
+    }
+    let (start_c, end_c) = (settings.temp_c, settings.temp_c + settings.temp_drift_c_per_s * end_s);
+    for t in [
+        start_c,
+        end_c,
+        start_c + args.log_temp_error_c,
+        end_c + args.log_temp_error_c,
+    ] {
         if !crate::sensor::TEMPERATURE_RANGE_C.contains(&t) {
             usage!("the temperature reaches {t:.2} °C, outside the model's -100 to 200 °C");
         }

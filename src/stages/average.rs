@@ -1,10 +1,17 @@
 //! Stage 2, the Averaging Unit (AU, paper §9.2): combines the eight MUs' local sums into
 //! the two measured points (eqn 7, over the valid triples only — docs/equations.md §2), their spread,
 //! and moves them into the robot base frame (eqn 6 corrected: P_R = P_E − origin).
+//!
+//! Beyond the paper (issue 8), [`refine`] takes the eqn-7 points as the start of a
+//! Gauss–Newton fit over all valid ranges of the array (`lsq`), and the `robust` solver then
+//! rejects the receiver whose leave-one-out studentised residual shows an echo, keeping at
+//! least [`MIN_RECEIVERS`], and fits again. With the speed of sound fitted, both arrays are
+//! one problem: 16 ranges, 7 unknowns (Q, P1 and the speed).
 
-use nalgebra::Vector3;
+use nalgebra::{SMatrix, SVector, Vector3};
 
-use crate::rig::{Geometry, RECEIVERS};
+use crate::rig::{Geometry, RECEIVERS, Solver};
+use crate::sensor::Ranges;
 use crate::stages::measure::{CornerMeasurement, PointSums};
 
 /// A measured point.
@@ -18,12 +25,47 @@ pub struct Fix {
     pub spread_m: f64,
 }
 
+/// A set of receivers (0-based indices), a bit each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ReceiverSet(pub u8);
+
+impl ReceiverSet {
+    pub fn insert(&mut self, k: usize) {
+        self.0 |= 1 << k;
+    }
+    pub fn contains(self, k: usize) -> bool {
+        self.0 & (1 << k) != 0
+    }
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+    /// The receivers in increasing order.
+    pub fn iter(self) -> impl Iterator<Item = usize> {
+        (0..RECEIVERS).filter(move |&k| self.contains(k))
+    }
+}
+
 /// One array's result: how many triples it used and, if any, the point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArrayFix {
     pub triples: u8,
     pub rejected: u8,
     pub fix: Option<Fix>,
+    /// Receivers whose range the robust AU rejected as an echo (0-based); empty for the
+    /// other solvers.
+    pub rejected_receivers: ReceiverSet,
+    /// RMS range residual of the final point over the ranges it kept, metres (for the
+    /// paper's solver, of the eqn-7 point over all valid ranges).
+    pub residual_m: Option<f64>,
+    /// The residuals are more than the rig's stated count noise allows (χ² at 99.9%).
+    pub residual_excess: bool,
+}
+
+impl ArrayFix {
+    /// The (first) receiver the robust AU rejected, 0-based: what the tracker may read.
+    pub fn rejected_receiver(&self) -> Option<usize> {
+        self.rejected_receivers.iter().next()
+    }
 }
 
 /// What the AU passes on: Q (wrist array) and P1 (tool array).
@@ -31,6 +73,8 @@ pub struct ArrayFix {
 pub struct Averaged {
     pub wrist: ArrayFix,
     pub tool: ArrayFix,
+    /// The speed of sound fitted to the ranges, m/s (only with the speed fitted).
+    pub fitted_speed_mps: Option<f64>,
 }
 
 fn combine(geometry: &Geometry, base_origin_m: &Vector3<f64>, parts: impl Iterator<Item = PointSums>) -> ArrayFix {
@@ -57,10 +101,13 @@ fn combine(geometry: &Geometry, base_origin_m: &Vector3<f64>, parts: impl Iterat
         triples: n,
         rejected,
         fix,
+        rejected_receivers: ReceiverSet::default(),
+        residual_m: None,
+        residual_excess: false,
     }
 }
 
-/// The AU.
+/// The paper's AU (eqn 7).
 pub fn average(
     geometry: &Geometry,
     base_origin_m: &Vector3<f64>,
@@ -69,14 +116,472 @@ pub fn average(
     Averaged {
         wrist: combine(geometry, base_origin_m, corners.iter().map(|c| c.wrist)),
         tool: combine(geometry, base_origin_m, corners.iter().map(|c| c.tool)),
+        fitted_speed_mps: None,
     }
+}
+
+/// What the AU's refinement needs beyond the MUs' sums.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Refinement {
+    pub solver: Solver,
+    /// Standard deviation of one range, metres (count noise and rounding).
+    pub range_sigma_m: f64,
+    /// Fit the speed of sound too (a scale common to all 16 ranges).
+    pub fit_speed: bool,
+    /// The speed of sound the ranges were computed with, m/s.
+    pub speed_mps: f64,
+}
+
+/// The fewest receivers an array keeps: three ranges fix a point, a fourth checks it.
+pub const MIN_RECEIVERS: usize = 4;
+
+/// A range is rejected when its leave-one-out studentised residual exceeds the Student-t
+/// quantile for the degrees of freedom left without it, at a two-sided 1e-4 per range
+/// (about 1e-3 per array of eight: a Bonferroni bound on false rejections even when the
+/// rig understates its noise). Index: degrees of freedom, 1…4 (eight receivers, three
+/// coordinates, one range left out); from the 0.99995 column of a t table. The scale is
+/// the spread of the array's other residuals, never below the stated noise, so at the
+/// stated noise a good range would have to be a 13 σ draw; an echo 1% long at 1.5 m is
+/// some 40 σ. With five receivers (one degree of freedom) no range can be singled out.
+pub const REJECT_T_QUANTILE: [f64; 5] = [f64::INFINITY, 6366.2, 70.70, 22.20, 13.03];
+
+fn reject_threshold(dof: usize) -> f64 {
+    REJECT_T_QUANTILE.get(dof).copied().unwrap_or(REJECT_T_QUANTILE[4])
+}
+
+/// Standard normal quantile of the residual test: 99.9%, one-sided.
+const RESIDUAL_TEST_Z: f64 = 3.090;
+
+/// Gauss–Newton stops when its step moves no parameter more than this (metres; the speed
+/// ratio is dimensionless, and 1e-9 of it is far below any range's resolution too).
+const STEP_TOLERANCE: f64 = 1e-9;
+const MAX_ITERATIONS: usize = 30;
+
+/// The fitted speed must stay within this factor of the nominal one: beyond it the fit has
+/// found something other than the air (a degenerate geometry), and is not used.
+const MAX_SPEED_RATIO: f64 = 1.25;
+
+/// Upper 99.9% point of χ² with `dof` degrees of freedom (Wilson–Hilferty: within 4% of
+/// the exact quantile from 1 degree of freedom up, and above it, so the test errs towards
+/// not flagging).
+fn chi2_999(dof: f64) -> f64 {
+    let a = 2.0 / (9.0 * dof);
+    dof * (1.0 - a + RESIDUAL_TEST_Z * a.sqrt()).powi(3)
+}
+
+type Params = SVector<f64, 7>;
+type Normal = SMatrix<f64, 7, 7>;
+
+/// Observations: index `array · 8 + receiver`; `range` where valid and kept.
+type Obs = [Option<f64>; 2 * RECEIVERS];
+
+/// A converged least-squares fit of ranges (paper eqn 1 inverted: |P − R_k| = k · l_k).
+#[derive(Debug, Clone)]
+struct Fitted {
+    /// Q (0..3) and P1 (3..6) in the environment frame, and the speed ratio (6).
+    x: Params,
+    residual: [f64; 2 * RECEIVERS],
+    leverage: [f64; 2 * RECEIVERS],
+}
+
+/// The model's residual and Jacobian row for observation `i` at `x`.
+fn row(
+    positions: &[Vector3<f64>; RECEIVERS],
+    x: &Params,
+    i: usize,
+    range_m: f64,
+    fit_speed: bool,
+) -> Option<(f64, Params)> {
+    let (a, k) = (i / RECEIVERS, i % RECEIVERS);
+    let p = Vector3::new(x[3 * a], x[3 * a + 1], x[3 * a + 2]);
+    let d = p - positions[k];
+    let dist = d.norm();
+    // On a receiver the direction is undefined: no fit.
+    if dist.is_nan() || dist <= 1e-9 {
+        return None;
+    }
+    let mut j = Params::zeros();
+    for c in 0..3 {
+        j[3 * a + c] = d[c] / dist;
+    }
+    let scale = if fit_speed { x[6] } else { 1.0 };
+    if fit_speed {
+        j[6] = -range_m;
+    }
+    Some((dist - scale * range_m, j))
+}
+
+/// Gauss–Newton from `x0` over the observations `obs`; `active[a]`: array `a` is fitted.
+/// `None` on singular normal equations, a point on a receiver, or no convergence.
+fn gauss_newton(
+    positions: &[Vector3<f64>; RECEIVERS],
+    obs: &Obs,
+    active: [bool; 2],
+    fit_speed: bool,
+    x0: Params,
+) -> Option<Fitted> {
+    let params = 3 * active.iter().filter(|&&a| a).count() + usize::from(fit_speed);
+    let n = obs.iter().filter(|o| o.is_some()).count();
+    if n < params {
+        return None;
+    }
+    let inactive = |c: usize| if c < 6 { !active[c / 3] } else { !fit_speed };
+    let cost = |x: &Params| -> Option<f64> {
+        let mut c = 0.0;
+        for (i, o) in obs.iter().enumerate() {
+            if let Some(r) = o {
+                c += row(positions, x, i, *r, fit_speed)?.0.powi(2);
+            }
+        }
+        Some(c)
+    };
+    let mut x = x0;
+    let mut current = cost(&x)?;
+    let mut converged = false;
+    for _ in 0..MAX_ITERATIONS {
+        let mut jtj = Normal::zeros();
+        let mut jte = Params::zeros();
+        for (i, o) in obs.iter().enumerate() {
+            if let Some(r) = o {
+                let (e, j) = row(positions, &x, i, *r, fit_speed)?;
+                jtj += j * j.transpose();
+                jte += j * e;
+            }
+        }
+        // Parameters not in the problem: a unit diagonal, a zero step.
+        for c in 0..7 {
+            if inactive(c) {
+                jtj[(c, c)] = 1.0;
+            }
+        }
+        let step = -jtj.cholesky()?.solve(&jte);
+        // A nanometre: far below a count (0.3 mm); below it the cost is flat to rounding.
+        if step.amax() < STEP_TOLERANCE {
+            x += step;
+            converged = true;
+            break;
+        }
+        // Halve a step that does not lower the cost (far from the minimum).
+        let mut t = 1.0;
+        let mut accepted = None;
+        for _ in 0..20 {
+            let trial = x + step * t;
+            if let Some(c) = cost(&trial)
+                && c <= current
+            {
+                accepted = Some((trial, c));
+                break;
+            }
+            t *= 0.5;
+        }
+        let Some((next, c)) = accepted else {
+            // No step lowers the cost: x is the minimum to rounding.
+            converged = true;
+            break;
+        };
+        x = next;
+        current = c;
+    }
+    if !converged || !x.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // Leverages h_ii = J_i (JᵀJ)⁻¹ J_iᵀ at the solution.
+    let mut jtj = Normal::zeros();
+    let mut rows = [(0.0, Params::zeros()); 2 * RECEIVERS];
+    for (i, o) in obs.iter().enumerate() {
+        if let Some(r) = o {
+            rows[i] = row(positions, &x, i, *r, fit_speed)?;
+            jtj += rows[i].1 * rows[i].1.transpose();
+        }
+    }
+    for c in 0..7 {
+        if inactive(c) {
+            jtj[(c, c)] = 1.0;
+        }
+    }
+    let chol = jtj.cholesky()?;
+    let mut residual = [0.0; 2 * RECEIVERS];
+    let mut leverage = [0.0; 2 * RECEIVERS];
+    for (i, o) in obs.iter().enumerate() {
+        if o.is_some() {
+            let (e, j) = rows[i];
+            residual[i] = e;
+            leverage[i] = j.dot(&chol.solve(&j));
+        }
+    }
+    Some(Fitted { x, residual, leverage })
+}
+
+/// The observation whose linearised leave-one-out studentised residual most exceeds its
+/// threshold ([`REJECT_T_QUANTILE`]) among those that may go (their array keeps at least
+/// [`MIN_RECEIVERS`] without it). The scale is its own array's: a receiver that echoes for
+/// both arrays must not hide behind the other array's echo.
+fn worst(fit: &Fitted, obs: &Obs, sigma_m: f64) -> Option<usize> {
+    let mut best: Option<(usize, f64)> = None;
+    for a in 0..2 {
+        let range = a * RECEIVERS..(a + 1) * RECEIVERS;
+        let n = obs[range.clone()].iter().filter(|o| o.is_some()).count();
+        if n <= MIN_RECEIVERS {
+            continue;
+        }
+        // Three coordinates per array, one range left out.
+        let dof = n - 4;
+        let rss: f64 = range
+            .clone()
+            .filter(|&i| obs[i].is_some())
+            .map(|i| fit.residual[i].powi(2))
+            .sum();
+        for i in range.filter(|&i| obs[i].is_some()) {
+            let one_minus_h = 1.0 - fit.leverage[i];
+            // A range the fit passes through exactly (leverage 1) cannot be tested.
+            if one_minus_h.is_nan() || one_minus_h <= 1e-6 {
+                continue;
+            }
+            let e = fit.residual[i];
+            // The variance without observation i (the deletion formula), floored at the
+            // stated noise so that a row of tiny residuals does not make noise look like
+            // an echo.
+            let s2 = ((rss - e * e / one_minus_h) / dof as f64).max(sigma_m * sigma_m);
+            let excess = e.abs() / (s2 * one_minus_h).sqrt() / reject_threshold(dof);
+            if excess > 1.0 && best.is_none_or(|(_, b)| excess > b) {
+                best = Some((i, excess));
+            }
+        }
+    }
+    best.map(|(i, _)| i)
+}
+
+/// How many stated σ a range's leave-one-out prediction must miss by in the exact test:
+/// as far as the linearised test asks at eight receivers.
+pub const REJECT_SIGMAS: f64 = 13.03;
+
+/// In the exact test, the share of an array's squared residual that may remain once the
+/// range is left out: at most a quarter, i.e. the range carried most of it.
+const EXPLAINED_SHARE: f64 = 0.25;
+
+/// The exact leave-one-out test of array `a`, for an array that fails the residual test
+/// although no linearised residual stands out: a large echo can bend the fit so far that
+/// the residuals no longer point at it, and a second echo inflates the spread the first
+/// is measured against. Each range is left out in turn, the fit repeated and the range
+/// predicted; the one whose prediction misses most goes if it misses by more than
+/// [`REJECT_SIGMAS`] of the stated noise (the scale here is the stated noise, not the
+/// residuals' spread, which the other echo inflates).
+fn leave_each_out(
+    positions: &[Vector3<f64>; RECEIVERS],
+    fit: &Fitted,
+    obs: &Obs,
+    a: usize,
+    active: [bool; 2],
+    fit_speed: bool,
+    sigma_m: f64,
+) -> Option<usize> {
+    let range = a * RECEIVERS..(a + 1) * RECEIVERS;
+    let n = obs[range.clone()].iter().filter(|o| o.is_some()).count();
+    if n <= MIN_RECEIVERS {
+        return None;
+    }
+    let rss: f64 = range
+        .clone()
+        .filter(|&j| obs[j].is_some())
+        .map(|j| fit.residual[j].powi(2))
+        .sum();
+    let mut best: Option<(usize, f64)> = None;
+    for i in range.clone().filter(|&i| obs[i].is_some()) {
+        let mut without = *obs;
+        without[i] = None;
+        let Some(f) = gauss_newton(positions, &without, active, fit_speed, fit.x) else {
+            continue;
+        };
+        let Some((miss, _)) = row(positions, &f.x, i, obs[i].unwrap_or_default(), fit_speed) else {
+            continue;
+        };
+        // The range must explain the inconsistency: a scale error common to all ranges
+        // (a wrong temperature) is not an echo, and no single range carries it.
+        let rss_without: f64 = range
+            .clone()
+            .filter(|&j| without[j].is_some())
+            .map(|j| f.residual[j].powi(2))
+            .sum();
+        if rss_without > EXPLAINED_SHARE * rss {
+            continue;
+        }
+        let excess = miss.abs() / sigma_m / REJECT_SIGMAS;
+        if excess > 1.0 && best.is_none_or(|(_, b)| excess > b) {
+            best = Some((i, excess));
+        }
+    }
+    best.map(|(i, _)| i)
+}
+
+/// RMS residual and the χ² test of array `a` of a fit.
+fn array_residual(fit: &Fitted, obs: &Obs, a: usize, sigma_m: f64) -> (f64, bool) {
+    let (mut rss, mut n) = (0.0, 0usize);
+    for k in 0..RECEIVERS {
+        if obs[a * RECEIVERS + k].is_some() {
+            rss += fit.residual[a * RECEIVERS + k].powi(2);
+            n += 1;
+        }
+    }
+    let rms = if n > 0 { (rss / n as f64).sqrt() } else { 0.0 };
+    let excess = n > 3 && rss > sigma_m * sigma_m * chi2_999((n - 3) as f64);
+    (rms, excess)
+}
+
+/// RMS range residual of a point over an array's valid ranges (the paper's solver's
+/// diagnostic), with the χ² test.
+fn point_residual(
+    positions: &[Vector3<f64>; RECEIVERS],
+    p_env_m: &Vector3<f64>,
+    ranges: &Ranges,
+    sigma_m: f64,
+) -> (f64, bool) {
+    let (mut rss, mut n) = (0.0, 0usize);
+    for (k, r) in ranges.0.iter().enumerate() {
+        if let Some(r) = r {
+            rss += ((p_env_m - positions[k]).norm() - r).powi(2);
+            n += 1;
+        }
+    }
+    let rms = if n > 0 { (rss / n as f64).sqrt() } else { 0.0 };
+    (rms, n > 3 && rss > sigma_m * sigma_m * chi2_999((n - 3) as f64))
+}
+
+/// The AU beyond eqn 7 (issue 8): `paper` only adds the residual of the eqn-7 points;
+/// `lsq` refines them by Gauss–Newton over all valid ranges; `robust` also rejects echoes.
+/// Where a fit cannot be made (singular normal equations, no convergence, a speed outside
+/// 1/1.25…1.25 of the nominal), the eqn-7 points stand.
+pub fn refine(
+    geometry: &Geometry,
+    base_origin_m: &Vector3<f64>,
+    eqn7: Averaged,
+    wrist_ranges: &Ranges,
+    tool_ranges: &Ranges,
+    settings: &Refinement,
+) -> Averaged {
+    let positions = &geometry.positions_m;
+    let sigma_m = settings.range_sigma_m;
+    let mut out = eqn7;
+    let ranges = [wrist_ranges, tool_ranges];
+    // The paper's points, with their residual as a diagnostic.
+    for (a, arr) in [&mut out.wrist, &mut out.tool].into_iter().enumerate() {
+        if let Some(f) = arr.fix {
+            let (rms, excess) = point_residual(positions, &f.env_m, ranges[a], sigma_m);
+            arr.residual_m = Some(rms);
+            arr.residual_excess = excess;
+        }
+    }
+    if settings.solver == Solver::Paper {
+        return out;
+    }
+    let start = [eqn7.wrist.fix, eqn7.tool.fix];
+    // An array takes part with a start (eqn 7) and at least three ranges.
+    let valid = |a: usize| ranges[a].0.iter().filter(|r| r.is_some()).count();
+    let active = [0, 1].map(|a| start[a].is_some() && valid(a) >= 3);
+    if !active[0] && !active[1] {
+        return out;
+    }
+    let mut obs: Obs = [None; 2 * RECEIVERS];
+    for a in 0..2 {
+        if active[a] {
+            for k in 0..RECEIVERS {
+                obs[a * RECEIVERS + k] = ranges[a].0[k];
+            }
+        }
+    }
+    let mut x0 = Params::zeros();
+    for (a, f) in start.iter().enumerate() {
+        if let Some(f) = f {
+            x0.fixed_rows_mut::<3>(3 * a).copy_from(&f.env_m);
+        }
+    }
+    x0[6] = 1.0;
+    // Rejection from `obs` on, with or without the speed as an unknown.
+    let fit_all = |active: [bool; 2], fit_speed: bool, mut obs: Obs, mut rejected: [ReceiverSet; 2], mut x: Params| {
+        loop {
+            let fit = gauss_newton(positions, &obs, active, fit_speed, x)?;
+            if fit_speed && !(1.0 / MAX_SPEED_RATIO..=MAX_SPEED_RATIO).contains(&fit.x[6]) {
+                return None;
+            }
+            if settings.solver != Solver::Robust {
+                return Some((fit, obs, rejected));
+            }
+            let reject = match worst(&fit, &obs, sigma_m) {
+                Some(i) => Some(i),
+                // A large echo can bend the fit so far that the linearised residuals no
+                // longer point at it: an array that fails the residual test is tested
+                // exactly.
+                None => (0..2).filter(|&a| active[a]).find_map(|a| {
+                    if array_residual(&fit, &obs, a, sigma_m).1 {
+                        leave_each_out(positions, &fit, &obs, a, active, fit_speed, sigma_m)
+                    } else {
+                        None
+                    }
+                }),
+            };
+            let Some(i) = reject else {
+                return Some((fit, obs, rejected));
+            };
+            obs[i] = None;
+            rejected[i / RECEIVERS].insert(i % RECEIVERS);
+            // Test again after a rejection, from where this fit ended.
+            x = fit.x;
+        }
+    };
+    // At the nominal speed the two arrays are separate problems: one that cannot be fitted
+    // leaves the other's fit alone.
+    let mut x = x0;
+    let mut kept: Obs = [None; 2 * RECEIVERS];
+    let mut rejected = [ReceiverSet::default(); 2];
+    let mut fitted = [false; 2];
+    let mut stats = [(0.0, false); 2];
+    for a in 0..2 {
+        if !active[a] {
+            continue;
+        }
+        let only = [a == 0, a == 1];
+        let mut own: Obs = [None; 2 * RECEIVERS];
+        own[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&obs[a * RECEIVERS..(a + 1) * RECEIVERS]);
+        if let Some((fit, o, r)) = fit_all(only, false, own, rejected, x0) {
+            x.fixed_rows_mut::<3>(3 * a).copy_from(&fit.x.fixed_rows::<3>(3 * a));
+            kept[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&o[a * RECEIVERS..(a + 1) * RECEIVERS]);
+            rejected[a] = r[a];
+            stats[a] = array_residual(&fit, &o, a, sigma_m);
+            fitted[a] = true;
+        }
+    }
+    // With the speed fitted, both arrays are one problem, from the echoes found at the
+    // nominal speed on (a free scale would absorb part of an echo common to both arrays;
+    // the exact test's EXPLAINED_SHARE keeps a wrong temperature from looking like echoes
+    // there).
+    if settings.fit_speed
+        && fitted.iter().any(|&f| f)
+        && let Some((fit, o, r)) = fit_all(fitted, true, kept, rejected, x)
+    {
+        out.fitted_speed_mps = Some(fit.x[6] * settings.speed_mps);
+        x = fit.x;
+        kept = o;
+        rejected = r;
+        for a in (0..2).filter(|&a| fitted[a]) {
+            stats[a] = array_residual(&fit, &kept, a, sigma_m);
+        }
+    }
+    for (a, arr) in [&mut out.wrist, &mut out.tool].into_iter().enumerate() {
+        let Some(f) = arr.fix.as_mut().filter(|_| fitted[a]) else {
+            continue;
+        };
+        let env_m = Vector3::new(x[3 * a], x[3 * a + 1], x[3 * a + 2]);
+        f.env_m = env_m;
+        f.base_m = env_m - base_origin_m;
+        (arr.residual_m, arr.residual_excess) = (Some(stats[a].0), stats[a].1);
+        arr.rejected_receivers = rejected[a];
+    }
+    out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::rig::Rig;
-    use crate::sensor::Ranges;
     use crate::stages::measure::{Trilateration, measure, trilaterate};
 
     #[test]
@@ -108,6 +613,151 @@ mod tests {
         assert!((fix.env_m - mean).norm() < 1e-12);
         assert!((fix.spread_m - rms).abs() < 1e-9 && rms > 1e-4);
         assert!((fix.base_m - (mean - Vector3::new(1.0, 1.0, 1.0))).norm() < 1e-12);
+    }
+
+    /// Exact ranges from `p` (environment frame) to every receiver, then `f` applied.
+    fn ranges_from(g: &Geometry, p: Vector3<f64>, f: impl Fn(usize, f64) -> Option<f64>) -> Ranges {
+        Ranges(std::array::from_fn(|k| f(k, (p - g.positions_m[k]).norm())))
+    }
+
+    fn refined(rig: &Rig, wrist: &Ranges, tool: &Ranges, solver: Solver, fit_speed: bool) -> Averaged {
+        let corners = measure(&rig.geometry, wrist, tool, 0.005);
+        let eqn7 = average(&rig.geometry, &rig.base_origin_m, &corners);
+        let settings = Refinement {
+            solver,
+            range_sigma_m: rig.sensor.range_sigma_m(343.0),
+            fit_speed,
+            speed_mps: 343.0,
+        };
+        refine(&rig.geometry, &rig.base_origin_m, eqn7, wrist, tool, &settings)
+    }
+
+    /// Gauss–Newton converges to far below a count (0.3 mm): 1 µm is ample.
+    const EXACT_M: f64 = 1e-6;
+
+    #[test]
+    fn least_squares_on_exact_ranges_is_exact_and_the_robust_au_rejects_nothing() {
+        let rig = Rig::default();
+        let (q, p1) = (Vector3::new(1.3, 0.4, 1.6), Vector3::new(1.35, 0.45, 1.55));
+        let w = ranges_from(&rig.geometry, q, |_, d| Some(d));
+        let t = ranges_from(&rig.geometry, p1, |_, d| Some(d));
+        for solver in [Solver::Lsq, Solver::Robust] {
+            let a = refined(&rig, &w, &t, solver, false);
+            assert!((a.wrist.fix.unwrap().env_m - q).norm() < EXACT_M);
+            assert!((a.tool.fix.unwrap().env_m - p1).norm() < EXACT_M);
+            assert!(a.wrist.rejected_receivers.is_empty() && a.tool.rejected_receivers.is_empty());
+            assert!(a.wrist.residual_m.unwrap() < EXACT_M && !a.wrist.residual_excess);
+            assert_eq!(a.fitted_speed_mps, None);
+        }
+    }
+
+    #[test]
+    fn an_echo_is_rejected_by_the_robust_au_and_only_by_it() {
+        let rig = Rig::default();
+        let q = Vector3::new(0.7, 1.2, 0.9);
+        // Receiver 4 (index 3) 3% long, and for the tool array also receiver 7, 1% long:
+        // after the first rejection the test runs again.
+        let w = ranges_from(&rig.geometry, q, |k, d| Some(if k == 3 { d * 1.03 } else { d }));
+        let t = ranges_from(&rig.geometry, q, |k, d| {
+            Some(match k {
+                3 => d * 1.03,
+                6 => d * 1.01,
+                _ => d,
+            })
+        });
+        let robust = refined(&rig, &w, &t, Solver::Robust, false);
+        assert_eq!(robust.wrist.rejected_receivers.iter().collect::<Vec<_>>(), vec![3]);
+        assert_eq!(robust.wrist.rejected_receiver(), Some(3));
+        assert_eq!(robust.tool.rejected_receivers.iter().collect::<Vec<_>>(), vec![3, 6]);
+        assert!((robust.wrist.fix.unwrap().env_m - q).norm() < EXACT_M);
+        assert!((robust.tool.fix.unwrap().env_m - q).norm() < EXACT_M);
+        assert!(!robust.wrist.residual_excess);
+        let lsq = refined(&rig, &w, &t, Solver::Lsq, false);
+        assert!(lsq.wrist.rejected_receivers.is_empty());
+        assert!((lsq.wrist.fix.unwrap().env_m - q).norm() > 5e-3);
+        assert!(lsq.wrist.residual_excess);
+        // The paper's AU keeps eqn 7 and only reports the residual.
+        let paper = refined(&rig, &w, &t, Solver::Paper, false);
+        let corners = measure(&rig.geometry, &w, &t, 0.005);
+        let eqn7 = average(&rig.geometry, &rig.base_origin_m, &corners);
+        assert_eq!(paper.wrist.fix, eqn7.wrist.fix);
+        assert!(paper.wrist.rejected_receivers.is_empty() && paper.wrist.residual_excess);
+    }
+
+    #[test]
+    fn at_least_four_receivers_are_kept() {
+        let rig = Rig::default();
+        let q = Vector3::new(1.1, 0.8, 1.2);
+        // Five receivers hear, two of them with echoes: with five no range can be singled
+        // out (one degree of freedom), so nothing is rejected and the residual says so.
+        let w = ranges_from(&rig.geometry, q, |k, d| match k {
+            0..=2 => None,
+            3 => Some(d * 1.05),
+            _ => Some(d),
+        });
+        let a = refined(&rig, &w, &w, Solver::Robust, false);
+        assert!(a.wrist.rejected_receivers.0.count_ones() as usize <= 5 - MIN_RECEIVERS);
+        assert!(a.wrist.fix.is_some());
+    }
+
+    #[test]
+    fn the_speed_of_sound_is_recovered_from_ranges_at_the_wrong_speed() {
+        let rig = Rig::default();
+        let (q, p1) = (Vector3::new(1.3, 0.4, 1.6), Vector3::new(1.35, 0.45, 1.55));
+        // The true speed is 1% above the nominal 343 m/s: every range reads 1% short.
+        let w = ranges_from(&rig.geometry, q, |_, d| Some(d / 1.01));
+        let t = ranges_from(&rig.geometry, p1, |_, d| Some(d / 1.01));
+        let a = refined(&rig, &w, &t, Solver::Robust, true);
+        let c = a.fitted_speed_mps.unwrap();
+        assert!((c - 343.0 * 1.01).abs() < 1e-6, "{c}");
+        assert!((a.wrist.fix.unwrap().env_m - q).norm() < EXACT_M);
+        assert!(a.wrist.rejected_receivers.is_empty());
+        // Without the fit the scale error shows in the residual.
+        assert!(refined(&rig, &w, &t, Solver::Robust, false).wrist.residual_excess);
+    }
+
+    #[test]
+    fn degenerate_inputs_give_the_eqn_7_points_or_none_never_nan() {
+        let rig = Rig::default();
+        let none = Ranges([None; 8]);
+        let a = refined(&rig, &none, &none, Solver::Robust, true);
+        assert!(a.wrist.fix.is_none() && a.fitted_speed_mps.is_none());
+        // Three receivers of one face: exactly determined, nothing to test.
+        let q = Vector3::new(1.0, 1.0, 1.0);
+        let three = ranges_from(&rig.geometry, q, |k, d| (k < 3).then_some(d));
+        let a = refined(&rig, &three, &none, Solver::Robust, true);
+        if let Some(f) = a.wrist.fix {
+            assert!(f.env_m.iter().all(|v| v.is_finite()));
+        }
+        assert!(a.wrist.rejected_receivers.is_empty());
+        // Absurd ranges: whatever comes out is finite.
+        let wild = Ranges([
+            Some(1e-12),
+            Some(1e6),
+            Some(3.0),
+            Some(0.1),
+            Some(5.0),
+            Some(1e-3),
+            Some(2.0),
+            Some(7.0),
+        ]);
+        for solver in [Solver::Lsq, Solver::Robust] {
+            let a = refined(&rig, &wild, &wild, solver, true);
+            for f in [a.wrist.fix, a.tool.fix].into_iter().flatten() {
+                assert!(f.env_m.iter().all(|v| v.is_finite()));
+            }
+            assert!(a.wrist.residual_m.is_none_or(f64::is_finite));
+            assert!(a.fitted_speed_mps.is_none_or(f64::is_finite));
+        }
+    }
+
+    #[test]
+    fn the_chi_square_quantile_is_close_to_the_table() {
+        // χ²(0.999) from a table: 1 dof 10.83, 5 dof 20.52, 13 dof 34.53.
+        for (dof, table) in [(1.0, 10.83), (5.0, 20.52), (13.0, 34.53)] {
+            let q = chi2_999(dof);
+            assert!(q >= table && (q - table) / table < 0.04, "{dof}: {q}");
+        }
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! | stage | module | in → out |
 //! |---|---|---|
 //! | MU  | [`measure`]  | [`Ranges`] of both arrays → [`CornerMeasurement`](measure::CornerMeasurement) ×8 |
-//! | AU  | [`average`]  | corner sums → [`Averaged`](average::Averaged): Q and P1 in the base frame |
+//! | AU  | [`average`]  | corner sums (and ranges) → [`Averaged`](average::Averaged): Q and P1 in the base frame |
 //! | IJU | [`arm`]      | Q → [`ArmSolutions`](arm::ArmSolutions): θ1–θ3, four configurations |
 //! | RU  | [`rotation`] | Q, P1, θ1–θ3 → [`Orientation`](rotation::Orientation): R_T6 |
 //! | FJU | [`wrist`]    | θ1–θ3, R_T6 → [`WristSolution`](wrist::WristSolution) ×2: θ4–θ6 |
@@ -31,11 +31,16 @@ pub struct Sample {
     pub tool: Counts,
     /// θ6 from an encoder, radians, when the log has it.
     pub theta6_rad: Option<f64>,
+    /// Relative humidity, %, when the log has it (else the rig's).
+    pub rh_pct: Option<f64>,
 }
 
 /// Everything the five stages compute for one sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solved {
+    /// The speed of sound the ranges were computed with (eqn 2 or Cramer at the sample's
+    /// air), m/s.
+    pub sound_speed_mps: f64,
     pub wrist_ranges: Ranges,
     pub tool_ranges: Ranges,
     /// MU outputs.
@@ -50,17 +55,61 @@ pub struct Solved {
     pub wrists: [Option<[wrist::WristSolution; 2]>; 4],
 }
 
-/// MU → AU → IJU → RU → FJU for one sample.
-pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
-    let wrist_ranges = sensor::ranges(&rig.sensor, sample.temp_c, &sample.wrist);
-    let tool_ranges = sensor::ranges(&rig.sensor, sample.temp_c, &sample.tool);
+/// What MU and AU compute for one sample: the measured points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Located {
+    /// The speed of sound the ranges were computed with (eqn 2 or Cramer at the sample's
+    /// air), m/s.
+    pub sound_speed_mps: f64,
+    pub wrist_ranges: Ranges,
+    pub tool_ranges: Ranges,
+    pub corners: [measure::CornerMeasurement; RECEIVERS],
+    pub averaged: average::Averaged,
+}
+
+/// MU → AU for one sample: counts → ranges (eqns 1–2) → the MUs' triples → Q and P1.
+pub fn locate(rig: &Rig, sample: &Sample) -> Located {
+    let sound_speed_mps = rig.sensor.speed_mps(sample.temp_c, sample.rh_pct);
+    let wrist_ranges = sensor::ranges_at(&rig.sensor, sound_speed_mps, &sample.wrist);
+    let tool_ranges = sensor::ranges_at(&rig.sensor, sound_speed_mps, &sample.tool);
     let corners = measure::measure(
         &rig.geometry,
         &wrist_ranges,
         &tool_ranges,
         rig.thresholds.range_tolerance_m,
     );
-    let averaged = average::average(&rig.geometry, &rig.base_origin_m, &corners);
+    let eqn7 = average::average(&rig.geometry, &rig.base_origin_m, &corners);
+    let averaged = average::refine(
+        &rig.geometry,
+        &rig.base_origin_m,
+        eqn7,
+        &wrist_ranges,
+        &tool_ranges,
+        &average::Refinement {
+            solver: rig.sensor.solver,
+            range_sigma_m: rig.sensor.range_sigma_m(sound_speed_mps),
+            fit_speed: rig.sensor.fit_sound_speed,
+            speed_mps: sound_speed_mps,
+        },
+    );
+    Located {
+        sound_speed_mps,
+        wrist_ranges,
+        tool_ranges,
+        corners,
+        averaged,
+    }
+}
+
+/// MU → AU → IJU → RU → FJU for one sample.
+pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
+    let Located {
+        sound_speed_mps,
+        wrist_ranges,
+        tool_ranges,
+        corners,
+        averaged,
+    } = locate(rig, sample);
     let arm = averaged
         .wrist
         .fix
@@ -70,6 +119,7 @@ pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
         _ => ([None; 4], [None; 4]),
     };
     Solved {
+        sound_speed_mps,
         wrist_ranges,
         tool_ranges,
         corners,

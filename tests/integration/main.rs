@@ -16,5 +16,6 @@ mod rig_file;
 mod robustness;
 mod safety;
 mod shell;
+mod solvers;
 mod tracking;
 mod tracking_eval;

@@ -63,7 +63,20 @@ fn the_per_corner_estimates_of_figure_18_come_back_from_its_counts() {
 
 #[test]
 fn the_selected_point_and_joints_of_figure_18() {
-    let t = Table::parse(&ok(&["run", "--rig", RIG, "--start", "right,below,noflip", LOG], None));
+    // The paper's AU (eqn 7): the figure is the paper's method's result.
+    let t = Table::parse(&ok(
+        &[
+            "run",
+            "--rig",
+            RIG,
+            "--solver",
+            "paper",
+            "--start",
+            "right,below,noflip",
+            LOG,
+        ],
+        None,
+    ));
     for (k, axis) in ["x", "y", "z"].iter().enumerate() {
         let got = t.num(0, &format!("wrist_{axis}_m")).unwrap() * 1000.0;
         assert!((got - PRINTED_Q[k]).abs() < 1.0, "{axis}: {got}");

@@ -2,7 +2,7 @@
 
 use proptest::prelude::*;
 use ulmd::pipeline::{Exec, format_rows, process_log};
-use ulmd::rig::Rig;
+use ulmd::rig::{Rig, Solver, SoundSpeed};
 use ulmd::select::{Start, Tracker, TrackerKind};
 use ulmd::sensor::Counts;
 use ulmd::stages::Sample;
@@ -16,15 +16,24 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
     #[test]
     fn arbitrary_counts_never_give_nan(
-        rows in prop::collection::vec((prop::array::uniform8(count()), prop::array::uniform8(count()), -50.0f64..60.0, prop::option::of(-400.0f64..400.0)), 1..20)
+        rows in prop::collection::vec((prop::array::uniform8(count()), prop::array::uniform8(count()), -50.0f64..60.0, prop::option::of(-400.0f64..400.0), prop::option::of(0.0f64..100.0)), 1..20),
+        variant in 0usize..4,
     ) {
-        let rig = Rig::default();
-        let samples: Vec<Sample> = rows.iter().enumerate().map(|(i, (w, t, temp, th6))| Sample {
+        // Every AU: the paper's, least squares, robust, robust with the speed fitted and
+        // Cramer's speed of sound.
+        let mut rig = Rig::default();
+        rig.sensor.solver = [Solver::Paper, Solver::Lsq, Solver::Robust, Solver::Robust][variant];
+        if variant == 3 {
+            rig.sensor.fit_sound_speed = true;
+            rig.sensor.sound_speed = SoundSpeed::Cramer;
+        }
+        let samples: Vec<Sample> = rows.iter().enumerate().map(|(i, (w, t, temp, th6, rh))| Sample {
             time_s: i as f64,
             temp_c: *temp,
             wrist: Counts(*w),
             tool: Counts(*t),
             theta6_rad: th6.map(f64::to_radians),
+            rh_pct: *rh,
         }).collect();
         for kind in [TrackerKind::Smooth, TrackerKind::Nearest] {
             let out = process_log(&rig, &samples, Tracker::with(&rig, Start::default(), kind, 1.0), Exec::Sequential);
@@ -32,7 +41,7 @@ proptest! {
             let text = String::from_utf8(format_rows(&out, Table::Combined, Units::default(), Exec::Sequential)).unwrap();
             prop_assert!(!text.to_lowercase().contains("nan") && !text.contains("inf"), "{}", text);
             for line in text.lines() {
-                prop_assert_eq!(line.split(',').count(), 25);
+                prop_assert_eq!(line.split(',').count(), 31);
             }
         }
     }

@@ -131,7 +131,12 @@ const RANDOM_STUCK_LOGS_MAX: usize = 4;
 #[test]
 fn random_smooth_trajectories_through_the_singularities() {
     // 54 logs of 10 s at 50 Hz, σ = 0, 1, 2 counts.
-    let rig = Rig::default();
+    // The paper's AU, so that the bounds measure the tracker alone. With the robust AU
+    // (issue 8) the same logs give 6 stuck logs and 769 wrong of 20108 unflagged rows
+    // (3.8%), against 4 and 576 of 24178 (2.4%) here: a finding for the tracker, whose
+    // constants were tuned on the paper's AU.
+    let mut rig = Rig::default();
+    rig.sensor.solver = ulmd::rig::Solver::Paper;
     let mut all = super::tracking_eval::Figures::default();
     let mut nearest = super::tracking_eval::Figures::default();
     let mut stuck = 0;

@@ -46,6 +46,8 @@ pub fn samples(
         blockages: Vec::new(),
         theta6_column: false,
         seed,
+        multipath: None,
+        log_temp_error_c: 0.0,
     };
     let mut model = CountModel::new(rig, &settings).unwrap();
     let mut text = log_header(&rig.log, false);
