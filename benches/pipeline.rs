@@ -4,7 +4,7 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use ulmd::pipeline::{Exec, format_rows, process_log, solve_block};
-use ulmd::rig::Rig;
+use ulmd::rig::{Rig, Solver};
 use ulmd::select::{Start, Tracker, TrackerKind};
 use ulmd::simulate::{CountModel, Settings, TruthSample, sweep, times};
 use ulmd::stages::{self, Sample, arm, average, measure, rotation, wrist};
@@ -51,6 +51,40 @@ fn stages_bench(c: &mut Criterion) {
     g.bench_function("AU", |b| {
         b.iter(|| average::average(&rig.geometry, &rig.base_origin_m, black_box(&corners)))
     });
+    // Issue 8: the AU's refinement on top of eqn 7, per solver; and with an echo planted
+    // (receiver 3 +3%), where the robust AU rejects and fits again.
+    let eqn7 = average::average(&rig.geometry, &rig.base_origin_m, &corners);
+    let c = rig.sensor.speed_mps(s.temp_c, None);
+    let mut echo = wr;
+    echo.0[2] = echo.0[2].map(|r| r * 1.03);
+    let echo_corners = measure::measure(&rig.geometry, &echo, &tr, 0.005);
+    let echo_eqn7 = average::average(&rig.geometry, &rig.base_origin_m, &echo_corners);
+    for (name, solver, fit_speed, w, start) in [
+        ("AU refine: paper (residual only)", Solver::Paper, false, &wr, &eqn7),
+        ("AU refine: lsq", Solver::Lsq, false, &wr, &eqn7),
+        ("AU refine: robust", Solver::Robust, false, &wr, &eqn7),
+        ("AU refine: robust + fitted speed", Solver::Robust, true, &wr, &eqn7),
+        ("AU refine: robust, one echo", Solver::Robust, false, &echo, &echo_eqn7),
+    ] {
+        let settings = average::Refinement {
+            solver,
+            range_sigma_m: rig.sensor.range_sigma_m(c),
+            fit_speed,
+            speed_mps: c,
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                average::refine(
+                    &rig.geometry,
+                    &rig.base_origin_m,
+                    black_box(*start),
+                    black_box(w),
+                    &tr,
+                    &settings,
+                )
+            })
+        });
+    }
     g.bench_function("IJU", |b| {
         b.iter(|| arm::solve_arm(&rig.robot, &rig.thresholds, black_box(&q)))
     });
@@ -60,9 +94,14 @@ fn stages_bench(c: &mut Criterion) {
     g.bench_function("FJU", |b| {
         b.iter(|| wrist::solve_wrist(black_box(&arms.candidates[0]), &o.rotation))
     });
-    g.bench_function("solve (all five, both arrays, 4 arm x 2 wrist)", |b| {
-        b.iter(|| stages::solve(&rig, black_box(&s)))
-    });
+    for solver in [Solver::Paper, Solver::Robust] {
+        let mut r = rig.clone();
+        r.sensor.solver = solver;
+        g.bench_function(
+            format!("solve (all five, both arrays, 4 arm x 2 wrist), {}", solver.as_str()),
+            |b| b.iter(|| stages::solve(&r, black_box(&s))),
+        );
+    }
     g.finish();
 }
 

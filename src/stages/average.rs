@@ -152,9 +152,10 @@ fn reject_threshold(dof: usize) -> f64 {
 /// Standard normal quantile of the residual test: 99.9%, one-sided.
 const RESIDUAL_TEST_Z: f64 = 3.090;
 
-/// Gauss–Newton stops when its step moves no parameter more than this (metres; the speed
-/// ratio is dimensionless, and 1e-9 of it is far below any range's resolution too).
-const STEP_TOLERANCE: f64 = 1e-9;
+/// Gauss–Newton stops when its step moves no parameter more than this: 0.1 µm, three
+/// thousand times below a count's 0.3 mm (the speed ratio is dimensionless; 1e-7 of it is
+/// 0.03 mm/s, 1e-4 °C).
+const STEP_TOLERANCE: f64 = 1e-7;
 const MAX_ITERATIONS: usize = 30;
 
 /// The fitted speed must stay within this factor of the nominal one: beyond it the fit has
@@ -170,7 +171,6 @@ fn chi2_999(dof: f64) -> f64 {
 }
 
 type Params = SVector<f64, 7>;
-type Normal = SMatrix<f64, 7, 7>;
 
 /// Observations: index `array · 8 + receiver`; `range` where valid and kept.
 type Obs = [Option<f64>; 2 * RECEIVERS];
@@ -221,41 +221,67 @@ fn gauss_newton(
     x0: Params,
 ) -> Option<Fitted> {
     let params = 3 * active.iter().filter(|&&a| a).count() + usize::from(fit_speed);
-    let n = obs.iter().filter(|o| o.is_some()).count();
-    if n < params {
+    if obs.iter().filter(|o| o.is_some()).count() < params {
         return None;
     }
-    let inactive = |c: usize| if c < 6 { !active[c / 3] } else { !fit_speed };
-    let cost = |x: &Params| -> Option<f64> {
-        let mut c = 0.0;
+    // One array at the nominal speed: three unknowns, a 3 × 3 system (the common case; a
+    // quarter of the work of the general one).
+    if !fit_speed && active[0] != active[1] {
+        let a = usize::from(active[1]);
+        let p0: Vector3<f64> = x0.fixed_rows::<3>(3 * a).into();
+        let point_row = |p: &Vector3<f64>, i: usize, range_m: f64| {
+            let d = p - positions[i % RECEIVERS];
+            let dist = d.norm();
+            // On a receiver the direction is undefined: no fit.
+            (dist > 1e-9).then(|| (dist - range_m, d / dist))
+        };
+        let mut own = [None; 2 * RECEIVERS];
+        own[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&obs[a * RECEIVERS..(a + 1) * RECEIVERS]);
+        let (p, residual, leverage) = least_squares(&own, p0, point_row, Vector3::zeros())?;
+        let mut x = x0;
+        x.fixed_rows_mut::<3>(3 * a).copy_from(&p);
+        return Some(Fitted { x, residual, leverage });
+    }
+    // Parameters not in the problem: a unit diagonal, a zero step.
+    let pad = Params::from_fn(|c, _| {
+        let inactive = if c < 6 { !active[c / 3] } else { !fit_speed };
+        if inactive { 1.0 } else { 0.0 }
+    });
+    let (x, residual, leverage) = least_squares(obs, x0, |x, i, r| row(positions, x, i, r, fit_speed), pad)?;
+    Some(Fitted { x, residual, leverage })
+}
+
+/// Damped Gauss–Newton for `N` unknowns: `row(x, i, range)` gives observation `i`'s
+/// residual and Jacobian row; `pad` is added to the normal matrix's diagonal. Returns the
+/// solution, the residuals and the leverages h_ii = J_i (JᵀJ)⁻¹ J_iᵀ there.
+#[allow(clippy::type_complexity)]
+fn least_squares<const N: usize>(
+    obs: &Obs,
+    x0: SVector<f64, N>,
+    row: impl Fn(&SVector<f64, N>, usize, f64) -> Option<(f64, SVector<f64, N>)>,
+    pad: SVector<f64, N>,
+) -> Option<(SVector<f64, N>, [f64; 2 * RECEIVERS], [f64; 2 * RECEIVERS])> {
+    // The normal equations and the cost at x, in one pass over the ranges.
+    let eval = |x: &SVector<f64, N>| -> Option<(SMatrix<f64, N, N>, SVector<f64, N>, f64)> {
+        let mut jtj = SMatrix::<f64, N, N>::from_diagonal(&pad);
+        let mut jte = SVector::<f64, N>::zeros();
+        let mut cost = 0.0;
         for (i, o) in obs.iter().enumerate() {
             if let Some(r) = o {
-                c += row(positions, x, i, *r, fit_speed)?.0.powi(2);
-            }
-        }
-        Some(c)
-    };
-    let mut x = x0;
-    let mut current = cost(&x)?;
-    let mut converged = false;
-    for _ in 0..MAX_ITERATIONS {
-        let mut jtj = Normal::zeros();
-        let mut jte = Params::zeros();
-        for (i, o) in obs.iter().enumerate() {
-            if let Some(r) = o {
-                let (e, j) = row(positions, &x, i, *r, fit_speed)?;
+                let (e, j) = row(x, i, *r)?;
                 jtj += j * j.transpose();
                 jte += j * e;
+                cost += e * e;
             }
         }
-        // Parameters not in the problem: a unit diagonal, a zero step.
-        for c in 0..7 {
-            if inactive(c) {
-                jtj[(c, c)] = 1.0;
-            }
-        }
+        Some((jtj, jte, cost))
+    };
+    let mut x = x0;
+    let (mut jtj, mut jte, mut current) = eval(&x)?;
+    let mut converged = false;
+    for _ in 0..MAX_ITERATIONS {
         let step = -jtj.cholesky()?.solve(&jte);
-        // A nanometre: far below a count (0.3 mm); below it the cost is flat to rounding.
+        // Far below a count (0.3 mm): the last step is taken without a line search.
         if step.amax() < STEP_TOLERANCE {
             x += step;
             converged = true;
@@ -263,53 +289,39 @@ fn gauss_newton(
         }
         // Halve a step that does not lower the cost (far from the minimum).
         let mut t = 1.0;
-        let mut accepted = None;
+        let mut accepted = false;
         for _ in 0..20 {
             let trial = x + step * t;
-            if let Some(c) = cost(&trial)
-                && c <= current
+            if let Some((j2, e2, c2)) = eval(&trial)
+                && c2 <= current
             {
-                accepted = Some((trial, c));
+                (x, jtj, jte, current) = (trial, j2, e2, c2);
+                accepted = true;
                 break;
             }
             t *= 0.5;
         }
-        let Some((next, c)) = accepted else {
+        if !accepted {
             // No step lowers the cost: x is the minimum to rounding.
             converged = true;
             break;
-        };
-        x = next;
-        current = c;
+        }
     }
     if !converged || !x.iter().all(|v| v.is_finite()) {
         return None;
     }
-    // Leverages h_ii = J_i (JᵀJ)⁻¹ J_iᵀ at the solution.
-    let mut jtj = Normal::zeros();
-    let mut rows = [(0.0, Params::zeros()); 2 * RECEIVERS];
-    for (i, o) in obs.iter().enumerate() {
-        if let Some(r) = o {
-            rows[i] = row(positions, &x, i, *r, fit_speed)?;
-            jtj += rows[i].1 * rows[i].1.transpose();
-        }
-    }
-    for c in 0..7 {
-        if inactive(c) {
-            jtj[(c, c)] = 1.0;
-        }
-    }
+    // The leverages from the last normal matrix (at most STEP_TOLERANCE from x).
     let chol = jtj.cholesky()?;
     let mut residual = [0.0; 2 * RECEIVERS];
     let mut leverage = [0.0; 2 * RECEIVERS];
     for (i, o) in obs.iter().enumerate() {
-        if o.is_some() {
-            let (e, j) = rows[i];
+        if let Some(r) = o {
+            let (e, j) = row(&x, i, *r)?;
             residual[i] = e;
             leverage[i] = j.dot(&chol.solve(&j));
         }
     }
-    Some(Fitted { x, residual, leverage })
+    Some((x, residual, leverage))
 }
 
 /// The observation whose linearised leave-one-out studentised residual most exceeds its
