@@ -8,7 +8,8 @@ use ulmd::rig::{Rig, Solver};
 use ulmd::select::{Start, Tracker, TrackerKind};
 use ulmd::simulate::{CountModel, Settings, TruthSample, sweep, times};
 use ulmd::stages::{self, Sample, arm, average, measure, rotation, wrist};
-use ulmd::trajectory::{Table, Units};
+use ulmd::table::Format;
+use ulmd::trajectory::{Layout, Table, Units};
 
 fn samples(rig: &Rig, n: usize) -> Vec<Sample> {
     let settings = Settings {
@@ -122,7 +123,13 @@ fn block_bench(c: &mut Criterion) {
     let rows = process_log(&rig, &block, Tracker::new(&rig, Start::default()), Exec::Sequential);
     for (name, exec) in [("sequential", Exec::Sequential), ("parallel", Exec::Parallel)] {
         g.bench_function(format!("format, {name}"), |b| {
-            b.iter(|| format_rows(black_box(&rows), Table::Combined, Units::default(), exec))
+            b.iter(|| {
+                format_rows(
+                    black_box(&rows),
+                    &Layout::new(Table::Combined, Units::default(), Format::Csv),
+                    exec,
+                )
+            })
         });
     }
     g.finish();

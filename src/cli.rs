@@ -85,6 +85,9 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// One sample from the command line, laid out like the paper's Figure 18.
     ///
+    /// With --format csv|tsv|jsonl the sample is a row of run's table, in run's units;
+    /// with --input every row of a count log is one (each solved on its own).
+    ///
     /// Example:
     ///   ulmd sample --wrist 7540,6062,4898,6641,6294,4417,2600,5183 \
     ///     --tool 7796,6212,4818,6738,6561,4567,2341,5260 --temp-c 20
@@ -298,6 +301,10 @@ pub struct RunArgs {
     pub lag: f64,
     #[command(flatten)]
     pub units: UnitArgs,
+    /// Output format: csv, tsv, or jsonl (one JSON object per row, the CSV header's names
+    /// as keys, empty fields as null).
+    #[arg(long, value_enum, default_value_t = FormatArg::Csv)]
+    pub format: FormatArg,
     /// The logs have no header: columns are time_s, temp_c, wrist1..8, tool1..8 [, theta6_deg].
     #[arg(long, visible_alias = "no-headers")]
     pub no_header: bool,
@@ -414,11 +421,21 @@ pub struct SimulateArgs {
 #[derive(Debug, Args)]
 pub struct SampleArgs {
     /// The wrist array's eight counts, receivers 1..8 (0 for no echo).
-    #[arg(long, value_name = "N1,..,N8", value_parser = parse_counts)]
-    pub wrist: [u32; 8],
+    #[arg(long, value_name = "N1,..,N8", value_parser = parse_counts, required_unless_present = "input", conflicts_with = "input")]
+    pub wrist: Option<[u32; 8]>,
     /// The tool array's eight counts, receivers 1..8 (0 for no echo).
-    #[arg(long, value_name = "N1,..,N8", value_parser = parse_counts)]
-    pub tool: [u32; 8],
+    #[arg(long, value_name = "N1,..,N8", value_parser = parse_counts, required_unless_present = "input", conflicts_with = "input")]
+    pub tool: Option<[u32; 8]>,
+    /// A count log (`-` for stdin): every row solved on its own from --start, one output
+    /// row each (with a table --format).
+    #[arg(long, value_name = "FILE")]
+    pub input: Option<String>,
+    /// Output: the paper's Figure 18 layout (millimetres, degrees), or a table with
+    /// run's columns.
+    #[arg(long, value_enum, default_value_t = SampleFormat::Figure18)]
+    pub format: SampleFormat,
+    #[command(flatten)]
+    pub units: UnitArgs,
     /// Air temperature, °C (default: the rig's).
     #[arg(long, value_name = "C", allow_hyphen_values = true)]
     pub temp_c: Option<f64>,
@@ -430,6 +447,17 @@ pub struct SampleArgs {
     pub start: Configuration,
     #[command(flatten)]
     pub rig: RigArgs,
+}
+
+/// Output of `sample`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SampleFormat {
+    /// Laid out like the paper's Figure 18.
+    #[value(name = "figure18")]
+    Figure18,
+    Csv,
+    Tsv,
+    Jsonl,
 }
 
 /// Output format of a table.

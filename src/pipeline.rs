@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use crate::rig::Rig;
 use crate::select::{self, Observation, Outcome, Tracker};
 use crate::stages::{self, Sample};
-use crate::trajectory::{self, Row, Table, Units};
+use crate::trajectory::{Layout, Row};
 
 /// How a block is computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -119,12 +119,12 @@ pub fn process_log(rig: &Rig, samples: &[Sample], tracker: Tracker, exec: Exec) 
     rows
 }
 
-/// Formats rows as CSV lines of `table`.
-pub fn format_rows(rows: &[Row], table: Table, units: Units, exec: Exec) -> Vec<u8> {
+/// Formats rows as lines of a table laid out by `layout`.
+pub fn format_rows(rows: &[Row], layout: &Layout, exec: Exec) -> Vec<u8> {
     let one = |chunk: &[Row]| {
-        let mut out = Vec::with_capacity(chunk.len() * 200);
+        let mut out = Vec::with_capacity(chunk.len() * 256);
         for r in chunk {
-            trajectory::write_row(&mut out, table, units, r);
+            layout.row(&mut out, r);
         }
         out
     };

@@ -59,6 +59,51 @@ impl Writer {
         if self.format == Format::Tsv { b'\t' } else { b',' }
     }
 
+    /// Starts a row.
+    #[inline]
+    pub fn start(&self, out: &mut Vec<u8>) {
+        if self.format == Format::Jsonl {
+            out.push(b'{');
+        }
+    }
+
+    /// Before field `k`: the separator, and for JSON the key.
+    #[inline]
+    pub fn field(&self, out: &mut Vec<u8>, k: usize) {
+        let json = self.format == Format::Jsonl;
+        if k > 0 {
+            out.push(if json { b',' } else { self.separator() });
+        }
+        if json {
+            out.extend_from_slice(self.keys[k].as_bytes());
+        }
+    }
+
+    /// No value: nothing, or JSON's null.
+    #[inline]
+    pub fn empty(&self, out: &mut Vec<u8>) {
+        if self.format == Format::Jsonl {
+            out.extend_from_slice(b"null");
+        }
+    }
+
+    /// Around a text value: JSON's quotes.
+    #[inline]
+    pub fn quote(&self, out: &mut Vec<u8>) {
+        if self.format == Format::Jsonl {
+            out.push(b'"');
+        }
+    }
+
+    /// Ends a row.
+    #[inline]
+    pub fn end(&self, out: &mut Vec<u8>) {
+        if self.format == Format::Jsonl {
+            out.push(b'}');
+        }
+        out.push(b'\n');
+    }
+
     /// The header line (with its newline); nothing for JSON lines.
     pub fn header(&self, out: &mut Vec<u8>) {
         if self.format == Format::Jsonl {
@@ -76,38 +121,24 @@ impl Writer {
     /// One row (with its newline); `cells` in the order of the names.
     pub fn row(&self, out: &mut Vec<u8>, cells: &[Cell]) {
         debug_assert_eq!(cells.len(), self.names.len());
-        let json = self.format == Format::Jsonl;
-        if json {
-            out.push(b'{');
-        }
+        self.start(out);
         for (k, c) in cells.iter().enumerate() {
-            if k > 0 {
-                out.push(if json { b',' } else { self.separator() });
-            }
-            if json {
-                out.extend_from_slice(self.keys[k].as_bytes());
-            }
+            self.field(out, k);
             match *c {
-                Cell::Empty if json => out.extend_from_slice(b"null"),
-                Cell::Empty => {}
+                Cell::Empty => self.empty(out),
                 Cell::Fixed(v, d) if v.is_finite() => push_fixed(out, v, d),
                 // Never a NaN in a table: a value that is not a number is no value.
-                Cell::Fixed(..) if json => out.extend_from_slice(b"null"),
-                Cell::Fixed(..) => {}
+                Cell::Fixed(..) => self.empty(out),
                 Cell::Int(n) => out.extend_from_slice(n.to_string().as_bytes()),
                 Cell::Bool(b) => out.extend_from_slice(if b { b"true" } else { b"false" }),
-                Cell::Text(t) if json => {
-                    out.push(b'"');
+                Cell::Text(t) => {
+                    self.quote(out);
                     out.extend_from_slice(t.as_bytes());
-                    out.push(b'"');
+                    self.quote(out);
                 }
-                Cell::Text(t) => out.extend_from_slice(t.as_bytes()),
             }
         }
-        if json {
-            out.push(b'}');
-        }
-        out.push(b'\n');
+        self.end(out);
     }
 }
 

@@ -161,6 +161,20 @@ impl Flags {
     }
 }
 
+impl Flags {
+    /// Appends the flags' names, `;`-separated, in [`FLAG_NAMES`] order.
+    pub fn write(self, out: &mut Vec<u8>) {
+        let mut first = true;
+        for k in self.indices() {
+            if !first {
+                out.push(b';');
+            }
+            out.extend_from_slice(FLAG_NAMES[k].as_bytes());
+            first = false;
+        }
+    }
+}
+
 impl fmt::Display for Flags {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let mut first = true;
@@ -320,40 +334,233 @@ impl Row {
     }
 }
 
-/// The header line of a table (with its newline).
-pub fn header(table: Table, units: Units) -> String {
-    let (l, _, _) = units.length();
-    let (a, _, _) = units.angle();
-    let mut cols: Vec<String> = vec!["time_s".into()];
-    if table != Table::Joints {
-        for p in ["wrist", "tool"] {
-            for x in ["x", "y", "z"] {
-                cols.push(format!("{p}_{x}_{l}"));
+/// What a column of an output table holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Field {
+    Time,
+    Wrist(usize),
+    Tool(usize),
+    Euler(usize),
+    Theta(usize),
+    Shoulder,
+    Elbow,
+    WristLabel,
+    WristTriples,
+    ToolTriples,
+    WristSpread,
+    ToolSpread,
+    Status,
+    Flags,
+    WristResidual,
+    ToolResidual,
+    WristRejected,
+    ToolRejected,
+    SoundSpeed,
+    TempEst,
+}
+
+/// Which tables a column is in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum In {
+    All,
+    /// The combined table and the Cartesian one.
+    Cartesian,
+    /// The combined table and the joints one.
+    Joints,
+}
+
+/// Every column, in order, and the tables it is in: the one list the header, the CSV and
+/// TSV rows and the JSON objects all come from. The paper's 25 come first; issue 8's
+/// columns follow them, so the paper's keep their places (`--solver paper` reproduces
+/// them byte for byte).
+const COLUMNS: [(Field, In); 31] = [
+    (Field::Time, In::All),
+    (Field::Wrist(0), In::Cartesian),
+    (Field::Wrist(1), In::Cartesian),
+    (Field::Wrist(2), In::Cartesian),
+    (Field::Tool(0), In::Cartesian),
+    (Field::Tool(1), In::Cartesian),
+    (Field::Tool(2), In::Cartesian),
+    (Field::Euler(0), In::Cartesian),
+    (Field::Euler(1), In::Cartesian),
+    (Field::Euler(2), In::Cartesian),
+    (Field::Theta(0), In::Joints),
+    (Field::Theta(1), In::Joints),
+    (Field::Theta(2), In::Joints),
+    (Field::Theta(3), In::Joints),
+    (Field::Theta(4), In::Joints),
+    (Field::Theta(5), In::Joints),
+    (Field::Shoulder, In::Joints),
+    (Field::Elbow, In::Joints),
+    (Field::WristLabel, In::Joints),
+    (Field::WristTriples, In::Cartesian),
+    (Field::ToolTriples, In::Cartesian),
+    (Field::WristSpread, In::Cartesian),
+    (Field::ToolSpread, In::Cartesian),
+    (Field::Status, In::All),
+    (Field::Flags, In::All),
+    (Field::WristResidual, In::Cartesian),
+    (Field::ToolResidual, In::Cartesian),
+    (Field::WristRejected, In::Cartesian),
+    (Field::ToolRejected, In::Cartesian),
+    (Field::SoundSpeed, In::Cartesian),
+    (Field::TempEst, In::Cartesian),
+];
+
+fn name(field: Field, units: Units) -> String {
+    let (l, a) = (units.length_suffix(), units.angle_suffix());
+    const XYZ: [&str; 3] = ["x", "y", "z"];
+    match field {
+        Field::Time => "time_s".into(),
+        Field::Wrist(k) => format!("wrist_{}_{l}", XYZ[k]),
+        Field::Tool(k) => format!("tool_{}_{l}", XYZ[k]),
+        Field::Euler(k) => format!("{}_{a}", ["phi", "gamma", "psi"][k]),
+        Field::Theta(k) => format!("theta{}_{a}", k + 1),
+        Field::Shoulder => "shoulder".into(),
+        Field::Elbow => "elbow".into(),
+        Field::WristLabel => "wrist".into(),
+        Field::WristTriples => "wrist_triples".into(),
+        Field::ToolTriples => "tool_triples".into(),
+        Field::WristSpread => format!("wrist_spread_{l}"),
+        Field::ToolSpread => format!("tool_spread_{l}"),
+        Field::Status => "status".into(),
+        Field::Flags => "flags".into(),
+        Field::WristResidual => format!("wrist_residual_{l}"),
+        Field::ToolResidual => format!("tool_residual_{l}"),
+        Field::WristRejected => "wrist_rejected".into(),
+        Field::ToolRejected => "tool_rejected".into(),
+        Field::SoundSpeed => "sound_speed_mps".into(),
+        Field::TempEst => "temp_est_c".into(),
+    }
+}
+
+/// How a table is written: its columns, units and format.
+#[derive(Debug, Clone)]
+pub struct Layout {
+    fields: Vec<Field>,
+    writer: crate::table::Writer,
+    length: (f64, usize),
+    angle: (f64, usize),
+}
+
+impl Layout {
+    pub fn new(table: Table, units: Units, format: crate::table::Format) -> Layout {
+        let fields: Vec<Field> = COLUMNS
+            .iter()
+            .filter(|(_, t)| {
+                matches!(
+                    (t, table),
+                    (In::All, _)
+                        | (_, Table::Combined)
+                        | (In::Cartesian, Table::Cartesian)
+                        | (In::Joints, Table::Joints)
+                )
+            })
+            .map(|(f, _)| *f)
+            .collect();
+        let names = fields.iter().map(|f| name(*f, units)).collect();
+        Layout {
+            fields,
+            writer: crate::table::Writer::new(format, names),
+            length: units.length_scale(),
+            angle: units.angle_scale(),
+        }
+    }
+
+    /// The column names, in order.
+    pub fn names(&self) -> &[String] {
+        self.writer.names()
+    }
+
+    /// The header (with its newline); nothing for JSON lines.
+    pub fn header(&self, out: &mut Vec<u8>) {
+        self.writer.header(out);
+    }
+
+    /// Appends one row (with its newline).
+    pub fn row(&self, out: &mut Vec<u8>, row: &Row) {
+        let w = &self.writer;
+        let ((ls, ld), (asc, ad)) = (self.length, self.angle);
+        let num = |out: &mut Vec<u8>, v: Option<f64>, scale: f64, d: usize| match v {
+            Some(v) if v.is_finite() => push_fixed(out, v * scale, d),
+            _ => w.empty(out),
+        };
+        let text = |out: &mut Vec<u8>, s: Option<&str>| match s {
+            Some(s) => {
+                w.quote(out);
+                out.extend_from_slice(s.as_bytes());
+                w.quote(out);
+            }
+            None => w.empty(out),
+        };
+        let receivers = |out: &mut Vec<u8>, set: ReceiverSet| {
+            // An empty set is an empty field (null), like any value that is not there.
+            if set.iter().next().is_none() {
+                return w.empty(out);
+            }
+            w.quote(out);
+            for (k, r) in set.iter().enumerate() {
+                if k > 0 {
+                    out.push(b';');
+                }
+                push_uint(out, (r + 1) as u64);
+            }
+            w.quote(out);
+        };
+        w.start(out);
+        for (k, f) in self.fields.iter().enumerate() {
+            w.field(out, k);
+            match *f {
+                Field::Time => num(out, Some(row.time_s), 1.0, 6),
+                Field::Wrist(i) => num(out, row.wrist_m.map(|p| p[i]), ls, ld),
+                Field::Tool(i) => num(out, row.tool_m.map(|p| p[i]), ls, ld),
+                Field::Euler(i) => num(out, row.euler_rad.map(|e| e[i]), asc, ad),
+                Field::Theta(i) => num(out, row.theta_rad[i], asc, ad),
+                Field::Shoulder => text(out, row.shoulder.map(Shoulder::as_str)),
+                Field::Elbow => text(out, row.elbow.map(Elbow::as_str)),
+                Field::WristLabel => text(out, row.wrist.map(Wrist::as_str)),
+                Field::WristTriples => push_uint(out, u64::from(row.wrist_triples)),
+                Field::ToolTriples => push_uint(out, u64::from(row.tool_triples)),
+                Field::WristSpread => num(out, row.wrist_spread_m, ls, ld),
+                Field::ToolSpread => num(out, row.tool_spread_m, ls, ld),
+                Field::Status => text(out, Some(row.status.as_str())),
+                Field::Flags => {
+                    w.quote(out);
+                    row.flags.write(out);
+                    w.quote(out);
+                }
+                Field::WristResidual => num(out, row.wrist_residual_m, ls, ld),
+                Field::ToolResidual => num(out, row.tool_residual_m, ls, ld),
+                Field::WristRejected => receivers(out, row.wrist_rejected),
+                Field::ToolRejected => receivers(out, row.tool_rejected),
+                Field::SoundSpeed => num(out, Some(row.sound_speed_mps), 1.0, 3),
+                Field::TempEst => num(out, row.temp_est_c, 1.0, 3),
             }
         }
-        for e in ["phi", "gamma", "psi"] {
-            cols.push(format!("{e}_{a}"));
+        w.end(out);
+    }
+}
+
+/// Appends a whole number.
+fn push_uint(out: &mut Vec<u8>, mut n: u64) {
+    let mut digits = [0u8; 20];
+    let mut len = 0;
+    loop {
+        digits[len] = b'0' + (n % 10) as u8;
+        n /= 10;
+        len += 1;
+        if n == 0 {
+            break;
         }
     }
-    if table != Table::Cartesian {
-        for k in 1..=6 {
-            cols.push(format!("theta{k}_{a}"));
-        }
-        cols.extend(["shoulder", "elbow", "wrist"].map(String::from));
-    }
-    if table != Table::Joints {
-        cols.extend(["wrist_triples".to_string(), "tool_triples".to_string()]);
-        cols.extend([format!("wrist_spread_{l}"), format!("tool_spread_{l}")]);
-    }
-    cols.extend(["status", "flags"].map(String::from));
-    // Issue 8's columns come after all of the paper's, so the paper's keep their places.
-    if table != Table::Joints {
-        cols.extend([format!("wrist_residual_{l}"), format!("tool_residual_{l}")]);
-        cols.extend(["wrist_rejected", "tool_rejected", "sound_speed_mps", "temp_est_c"].map(String::from));
-    }
-    let mut s = cols.join(",");
-    s.push('\n');
-    s
+    out.extend(digits[..len].iter().rev());
+}
+
+/// The header line of a table in CSV (with its newline).
+pub fn header(table: Table, units: Units) -> String {
+    let mut out = Vec::new();
+    Layout::new(table, units, crate::table::Format::Csv).header(&mut out);
+    String::from_utf8(out).unwrap_or_default()
 }
 
 /// Appends `v` with `decimals` decimals (round half away from zero of v·10^decimals);
@@ -394,65 +601,9 @@ pub fn push_fixed(out: &mut Vec<u8>, v: f64, decimals: usize) {
     }
 }
 
-fn push_opt(out: &mut Vec<u8>, v: Option<f64>, scale: f64, decimals: usize) {
-    out.push(b',');
-    if let Some(v) = v {
-        push_fixed(out, v * scale, decimals);
-    }
-}
-
-fn push_label(out: &mut Vec<u8>, s: Option<&str>) {
-    out.push(b',');
-    if let Some(s) = s {
-        out.extend_from_slice(s.as_bytes());
-    }
-}
-
-/// Appends one row of `table` (with its newline).
+/// Appends one row of `table` in CSV (with its newline).
 pub fn write_row(out: &mut Vec<u8>, table: Table, units: Units, row: &Row) {
-    let (_, ls, ld) = units.length();
-    let (_, asc, ad) = units.angle();
-    push_fixed(out, row.time_s, 6);
-    if table != Table::Joints {
-        for p in [row.wrist_m, row.tool_m] {
-            for k in 0..3 {
-                push_opt(out, p.map(|p| p[k]), ls, ld);
-            }
-        }
-        for k in 0..3 {
-            push_opt(out, row.euler_rad.map(|e| e[k]), asc, ad);
-        }
-    }
-    if table != Table::Cartesian {
-        for t in row.theta_rad {
-            push_opt(out, t, asc, ad);
-        }
-        push_label(out, row.shoulder.map(Shoulder::as_str));
-        push_label(out, row.elbow.map(Elbow::as_str));
-        push_label(out, row.wrist.map(Wrist::as_str));
-    }
-    if table != Table::Joints {
-        let _ = write!(out, ",{},{}", row.wrist_triples, row.tool_triples);
-        push_opt(out, row.wrist_spread_m, ls, ld);
-        push_opt(out, row.tool_spread_m, ls, ld);
-    }
-    let _ = write!(out, ",{},{}", row.status.as_str(), row.flags);
-    if table != Table::Joints {
-        push_opt(out, row.wrist_residual_m, ls, ld);
-        push_opt(out, row.tool_residual_m, ls, ld);
-        for set in [row.wrist_rejected, row.tool_rejected] {
-            out.push(b',');
-            for (k, r) in set.iter().enumerate() {
-                if k > 0 {
-                    out.push(b';');
-                }
-                let _ = write!(out, "{}", r + 1);
-            }
-        }
-        push_opt(out, Some(row.sound_speed_mps), 1.0, 3);
-        push_opt(out, row.temp_est_c, 1.0, 3);
-    }
-    out.push(b'\n');
+    Layout::new(table, units, crate::table::Format::Csv).row(out, row);
 }
 
 /// Columns of the paper's table (`--solver paper` reproduces them byte for byte); issue 8's

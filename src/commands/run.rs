@@ -23,7 +23,8 @@ use crate::pipeline::{Exec, Selection, format_rows, solve_block};
 use crate::rig::Rig;
 use crate::select::{Start, Tracker};
 use crate::stages::Sample;
-use crate::trajectory::{FLAG_NAMES, Row, Status, Table, Units, header};
+use crate::table::Format;
+use crate::trajectory::{FLAG_NAMES, Layout, Row, Status, Table, Units};
 
 /// What every log of a run shares.
 struct Job<'a> {
@@ -31,6 +32,7 @@ struct Job<'a> {
     rig: Rig,
     start: Start,
     units: Units,
+    format: Format,
     exec: Exec,
 }
 
@@ -66,6 +68,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         rig,
         start,
         units: args.units.units(),
+        format: args.format.into(),
         exec,
     };
     let pool = match args.threads {
@@ -109,9 +112,9 @@ fn single(job: &Job, logs: &[Source], t0: Instant) -> Result<()> {
         guard.output(p);
     }
     guard.check()?;
-    let mut sinks: Vec<(Table, Output)> = Vec::new();
+    let mut sinks: Vec<(Layout, Output)> = Vec::new();
     for (table, p) in &requested {
-        sinks.push((*table, Output::create(p)?));
+        sinks.push((Layout::new(*table, job.units, job.format), Output::create(p)?));
     }
     let mut counts = Counts::default();
     let progress = Progress::new(args.quiet);
@@ -120,8 +123,10 @@ fn single(job: &Job, logs: &[Source], t0: Instant) -> Result<()> {
             let reader = log::open(source, &job.rig, args.no_header)?;
             // The header once the first log has opened, so a missing log writes nothing.
             if k == 0 {
-                for (table, out) in &mut sinks {
-                    out.put(header(*table, job.units).as_bytes())?;
+                for (layout, out) in &mut sinks {
+                    let mut h = Vec::new();
+                    layout.header(&mut h);
+                    out.put(&h)?;
                 }
             }
             progress.start(reader.input_len());
@@ -192,6 +197,7 @@ fn batch(job: &Job, logs: &[Source], dir: &Path, t0: Instant) -> Result<()> {
         rig: job.rig.clone(),
         start: job.start,
         units: job.units,
+        format: job.format,
         exec: if logs.len() == 1 { job.exec } else { Exec::Sequential },
     };
     let progress = Progress::new(true);
@@ -201,8 +207,11 @@ fn batch(job: &Job, logs: &[Source], dir: &Path, t0: Instant) -> Result<()> {
         .with_max_len(1)
         .map(|(source, out)| {
             let reader = log::open(source, &one_job.rig, args.no_header)?;
-            let mut sinks = vec![(Table::Combined, Output::create(out)?)];
-            sinks[0].1.put(header(Table::Combined, one_job.units).as_bytes())?;
+            let layout = Layout::new(Table::Combined, one_job.units, one_job.format);
+            let mut h = Vec::new();
+            layout.header(&mut h);
+            let mut sinks = vec![(layout, Output::create(out)?)];
+            sinks[0].1.put(&h)?;
             let mut counts = Counts::default();
             solve_log(&one_job, reader, &mut sinks, &mut counts, &progress)?;
             for (_, o) in sinks {
@@ -291,18 +300,18 @@ enum Msg {
 fn solve_log(
     job: &Job,
     mut reader: log::LogReader<crate::input::Stream>,
-    sinks: &mut [(Table, Output)],
+    sinks: &mut [(Layout, Output)],
     counts: &mut Counts,
     progress: &Progress,
 ) -> Result<()> {
-    let (rig, exec, units, block) = (&job.rig, job.exec, job.units, job.args.block_size);
+    let (rig, exec, block) = (&job.rig, job.exec, job.args.block_size);
     let mut selection = Selection::new(Tracker::with(rig, job.start, job.args.tracker, job.args.lag));
     // Writes decided rows; `live`: hand them on now.
     let mut emit = |rows: Vec<Row>, live: bool| -> Result<()> {
         counts.add(&rows);
         progress.rows(counts.rows);
-        for (table, out) in sinks.iter_mut().filter(|(_, o)| o.alive()) {
-            out.put(&format_rows(&rows, *table, units, exec_for(rows.len(), exec)))?;
+        for (layout, out) in sinks.iter_mut().filter(|(_, o)| o.alive()) {
+            out.put(&format_rows(&rows, layout, exec_for(rows.len(), exec)))?;
             if live {
                 out.flush()?;
             }

@@ -8,14 +8,16 @@ use anyhow::Result;
 
 use super::usage;
 
-use crate::cli::SampleArgs;
+use crate::cli::{SampleArgs, SampleFormat};
+use crate::input::Source;
 use crate::rig::{RECEIVERS, Rig};
 use crate::select::{Outcome, Start, Tracker, observe};
 use crate::sensor::Ranges;
 use crate::sensor::{Counts, TEMPERATURE_RANGE_C};
 use crate::stages::average::ArrayFix;
-use crate::stages::{Sample, solve};
-use crate::trajectory::Row;
+use crate::stages::{Sample, Solved, solve};
+use crate::table::Format;
+use crate::trajectory::{Layout, Row, Table};
 
 fn mm(v: Option<f64>) -> String {
     v.map_or_else(|| "-".to_string(), |x| format!("{:.1}", x * 1000.0))
@@ -49,27 +51,70 @@ fn why_no_fix(rig: &Rig, ranges: &Ranges, fix: &ArrayFix) -> String {
     }
 }
 
+/// One sample, solved on its own: its stage outputs, selection outcome and row.
+fn solve_one(rig: &Rig, start: Start, sample: &Sample) -> (Solved, Outcome, Row) {
+    let solved = solve(rig, sample);
+    let mut tracker = Tracker::new(rig, start);
+    let mut outcomes = Vec::with_capacity(1);
+    tracker.push(observe(rig, sample, &solved), &mut outcomes);
+    tracker.finish(&mut outcomes);
+    let outcome = outcomes.first().copied().unwrap_or(Outcome::NoWristFix);
+    let row = Row::new(rig, sample, &solved, &outcome);
+    (solved, outcome, row)
+}
+
 pub fn run(args: &SampleArgs) -> Result<()> {
     let rig = super::load_rig(&args.rig)?;
+    let start = Start::Configuration(args.start);
+    let format = match args.format {
+        SampleFormat::Figure18 => None,
+        SampleFormat::Csv => Some(Format::Csv),
+        SampleFormat::Tsv => Some(Format::Tsv),
+        SampleFormat::Jsonl => Some(Format::Jsonl),
+    };
+    if let Some(path) = &args.input {
+        let Some(format) = format else {
+            usage!("--input gives a table: add --format csv, tsv or jsonl");
+        };
+        if args.temp_c.is_some() || args.theta6_deg.is_some() {
+            usage!("with --input, the temperature and θ6 come from the log's columns");
+        }
+        let layout = Layout::new(Table::Combined, args.units.units(), format);
+        let mut out = super::Chunked(Vec::new());
+        layout.header(&mut out.0);
+        let mut reader = crate::log::open(&Source::from_arg(path), &rig, false)?;
+        let mut samples = Vec::new();
+        while reader.read_block(&mut samples, 1024)? > 0 {
+            for s in samples.drain(..) {
+                layout.row(&mut out.0, &solve_one(&rig, start, &s).2);
+            }
+            out.maybe_flush()?;
+        }
+        return out.done();
+    }
     let temp_c = args.temp_c.unwrap_or(rig.sensor.temperature_c);
     if !TEMPERATURE_RANGE_C.contains(&temp_c) {
         usage!("--temp-c must be within -100 to 200 °C, found {temp_c}");
     }
+    let (Some(wrist), Some(tool)) = (args.wrist, args.tool) else {
+        usage!("give --wrist and --tool, or --input");
+    };
     let sample = Sample {
         time_s: 0.0,
         temp_c,
-        wrist: Counts(args.wrist),
-        tool: Counts(args.tool),
+        wrist: Counts(wrist),
+        tool: Counts(tool),
         theta6_rad: args.theta6_deg.map(f64::to_radians),
         rh_pct: None,
     };
-    let solved = solve(&rig, &sample);
-    let mut tracker = Tracker::new(&rig, Start::Configuration(args.start));
-    let mut outcomes = Vec::with_capacity(1);
-    tracker.push(observe(&rig, &sample, &solved), &mut outcomes);
-    tracker.finish(&mut outcomes);
-    let outcome = outcomes.first().copied().unwrap_or(Outcome::NoWristFix);
-    let row = Row::new(&rig, &sample, &solved, &outcome);
+    let (solved, outcome, row) = solve_one(&rig, start, &sample);
+    if let Some(format) = format {
+        let layout = Layout::new(Table::Combined, args.units.units(), format);
+        let mut out = Vec::new();
+        layout.header(&mut out);
+        layout.row(&mut out, &row);
+        return super::print(&out);
+    }
 
     let mut s = String::new();
     let rule = "-".repeat(78);
@@ -84,8 +129,8 @@ pub fn run(args: &SampleArgs) -> Result<()> {
     }
     s += "\n";
     for (name, counts, ranges) in [
-        ("Wrist", &args.wrist, &solved.wrist_ranges),
-        ("Tool", &args.tool, &solved.tool_ranges),
+        ("Wrist", &wrist, &solved.wrist_ranges),
+        ("Tool", &tool, &solved.tool_ranges),
     ] {
         let _ = write!(s, "{name:<8}");
         for n in counts {

@@ -94,3 +94,40 @@ fn a_batch_writes_one_output_per_log_and_names_the_bad_one() {
     }
     assert!(!results.join("corrupt.csv").exists());
 }
+
+#[test]
+fn csv_tsv_and_json_lines_hold_the_same_table() {
+    let log = fixture("reach");
+    let csv = String::from_utf8(ulmd(&["run", "-q", &log], None).stdout).unwrap();
+    let tsv = String::from_utf8(ulmd(&["run", "-q", &log, "--format", "tsv"], None).stdout).unwrap();
+    assert_eq!(
+        tsv,
+        csv.replace(',', "\t"),
+        "TSV is the CSV with tabs (no field holds a comma)"
+    );
+    let jsonl = String::from_utf8(ulmd(&["run", "-q", &log, "--format", "jsonl"], None).stdout).unwrap();
+    let mut lines = csv.lines();
+    let names: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(jsonl.lines().count(), rows.len(), "one object per row, no header");
+    for (line, row) in jsonl.lines().zip(&rows) {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}"));
+        let obj = v.as_object().unwrap();
+        assert_eq!(obj.keys().map(String::as_str).collect::<Vec<_>>().len(), names.len());
+        for (name, field) in names.iter().zip(row.split(',')) {
+            let got = &obj[*name];
+            if field.is_empty() {
+                assert!(got.is_null(), "{name}: {got} for an empty field");
+            } else if let Ok(x) = field.parse::<f64>() {
+                assert_eq!(got.as_f64(), Some(x), "{name}: a number as a number");
+            } else {
+                assert_eq!(got.as_str(), Some(field), "{name}");
+            }
+        }
+    }
+    // The separate tables come from the same list of columns.
+    let joints =
+        String::from_utf8(ulmd(&["run", "-q", &log, "--joints", "-", "--format", "jsonl"], None).stdout).unwrap();
+    let first: serde_json::Value = serde_json::from_str(joints.lines().next().unwrap()).unwrap();
+    assert!(first.get("theta1_deg").is_some() && first.get("wrist_x_m").is_none());
+}

@@ -366,3 +366,31 @@ fn fk_and_ik_read_many_poses_and_speak_runs_units_and_formats() {
 fn combined_text(log: &str) -> String {
     ok(&["run", "-q"], Some(log.as_bytes()))
 }
+
+#[test]
+fn sample_as_a_table_is_runs_row_for_that_sample() {
+    let log = ok(&["simulate", "--duration-s", "0.05"], None);
+    let one: String = log.lines().take(2).map(|l| format!("{l}\n")).collect();
+    let f: Vec<&str> = log.lines().nth(1).unwrap().split(',').collect();
+    let (wrist, tool) = (f[2..10].join(","), f[10..18].join(","));
+    for format in ["csv", "tsv", "jsonl"] {
+        let run = ok(
+            &["run", "-q", "--format", format, "--units", "mm"],
+            Some(one.as_bytes()),
+        );
+        let sample = ok(
+            &[
+                "sample", "--wrist", &wrist, "--tool", &tool, "--temp-c", f[1], "--format", format, "--units", "mm",
+            ],
+            None,
+        );
+        assert_eq!(sample, run, "{format}");
+    }
+    // Many samples from a log: one row each, under run's header.
+    let many = ok(&["sample", "--input", "-", "--format", "csv"], Some(log.as_bytes()));
+    assert_eq!(many.lines().count(), log.lines().count());
+    assert_eq!(
+        many.lines().next(),
+        ok(&["run", "-q"], Some(log.as_bytes())).lines().next()
+    );
+}

@@ -6,7 +6,8 @@ use ulmd::rig::{Rig, Solver, SoundSpeed};
 use ulmd::select::{Start, Tracker, TrackerKind};
 use ulmd::sensor::Counts;
 use ulmd::stages::Sample;
-use ulmd::trajectory::{Table, Units};
+use ulmd::table::Format;
+use ulmd::trajectory::{Layout, Table, Units};
 
 fn count() -> impl Strategy<Value = u32> {
     prop_oneof![Just(0u32), 1u32..20_000, Just(65535u32), any::<u32>()]
@@ -38,7 +39,7 @@ proptest! {
         for kind in [TrackerKind::Smooth, TrackerKind::Nearest] {
             let out = process_log(&rig, &samples, Tracker::with(&rig, Start::default(), kind, 1.0), Exec::Sequential);
             prop_assert_eq!(out.len(), samples.len());
-            let text = String::from_utf8(format_rows(&out, Table::Combined, Units::default(), Exec::Sequential)).unwrap();
+            let text = String::from_utf8(format_rows(&out, &Layout::new(Table::Combined, Units::default(), Format::Csv), Exec::Sequential)).unwrap();
             prop_assert!(!text.to_lowercase().contains("nan") && !text.contains("inf"), "{}", text);
             for line in text.lines() {
                 prop_assert_eq!(line.split(',').count(), 31);
