@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use crate::rig::Rig;
 use crate::select::{self, Observation, Outcome, Tracker};
 use crate::stages::{self, Sample};
-use crate::trajectory::{Layout, Row};
+use crate::trajectory::{Layout, Measured, Row};
 
 /// How a block is computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,13 +29,23 @@ pub enum Exec {
 /// the samples waiting for the smoother's lag.
 pub const DEFAULT_BLOCK: usize = 4096;
 
-/// A block of samples whose five stages have run but whose joints are not yet selected.
+/// A block of samples whose five stages have run but whose joints are not yet selected:
+/// what selection needs of each sample ([`select::observe`]) and what its row takes from
+/// the stages ([`Measured`]). The stages' whole output is not kept.
 #[derive(Debug)]
 pub struct SolvedBlock {
-    pub samples: Vec<Sample>,
-    pub solved: Vec<stages::Solved>,
-    /// What selection needs of each sample ([`select::observe`]).
     pub observations: Vec<Observation>,
+    pub measured: Vec<Measured>,
+}
+
+impl SolvedBlock {
+    pub fn len(&self) -> usize {
+        self.measured.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.measured.is_empty()
+    }
 }
 
 /// MU → AU → IJU → RU → FJU and the candidates for every sample of a block (pure: any
@@ -43,18 +53,13 @@ pub struct SolvedBlock {
 pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
     let one = |s: &Sample| {
         let solved = stages::solve(rig, s);
-        let obs = select::observe(rig, s, &solved);
-        (solved, obs)
+        (select::observe(rig, s, &solved), Measured::new(rig, s, &solved))
     };
-    let (solved, observations) = match exec {
+    let (observations, measured) = match exec {
         Exec::Sequential => samples.iter().map(one).unzip(),
         Exec::Parallel => samples.par_iter().with_min_len(64).map(one).unzip(),
     };
-    SolvedBlock {
-        samples,
-        solved,
-        observations,
-    }
+    SolvedBlock { observations, measured }
 }
 
 /// Selection over one log: solved blocks in, decided rows out, in sample order. The
@@ -63,7 +68,7 @@ pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
 #[derive(Debug)]
 pub struct Selection {
     tracker: Tracker,
-    waiting: VecDeque<(Sample, stages::Solved)>,
+    waiting: VecDeque<Measured>,
     outcomes: Vec<Outcome>,
 }
 
@@ -79,13 +84,9 @@ impl Selection {
     /// Feeds a block to the tracker; returns the rows decided so far (possibly from
     /// earlier blocks, possibly none).
     pub fn push_block(&mut self, rig: &Rig, block: SolvedBlock, exec: Exec) -> Vec<Row> {
-        let SolvedBlock {
-            samples,
-            solved,
-            observations,
-        } = block;
-        for ((s, sol), obs) in samples.into_iter().zip(solved).zip(observations) {
-            self.waiting.push_back((s, sol));
+        let SolvedBlock { observations, measured } = block;
+        self.waiting.extend(measured);
+        for obs in observations {
             self.tracker.push(obs, &mut self.outcomes);
         }
         self.rows(rig, exec)
@@ -101,13 +102,25 @@ impl Selection {
     /// are independent again.
     fn rows(&mut self, rig: &Rig, exec: Exec) -> Vec<Row> {
         let n = self.outcomes.len().min(self.waiting.len());
-        let done: Vec<(Sample, stages::Solved)> = self.waiting.drain(..n).collect();
-        let outcomes: Vec<Outcome> = self.outcomes.drain(..n).collect();
-        let row = |k: usize| Row::new(rig, &done[k].0, &done[k].1, &outcomes[k]);
-        match exec {
-            Exec::Sequential => (0..n).map(row).collect(),
-            Exec::Parallel => (0..n).into_par_iter().with_min_len(64).map(row).collect(),
-        }
+        let (done, _) = self.waiting.as_slices();
+        let rows = if done.len() >= n {
+            rows_of(rig, &done[..n], &self.outcomes[..n], exec)
+        } else {
+            self.waiting.make_contiguous();
+            rows_of(rig, &self.waiting.as_slices().0[..n], &self.outcomes[..n], exec)
+        };
+        self.waiting.drain(..n);
+        self.outcomes.drain(..n);
+        rows
+    }
+}
+
+/// The rows of decided samples (forward kinematics for the orientation), independent again.
+fn rows_of(rig: &Rig, measured: &[Measured], outcomes: &[Outcome], exec: Exec) -> Vec<Row> {
+    let row = |(m, o): (&Measured, &Outcome)| m.select(rig, o);
+    match exec {
+        Exec::Sequential => measured.iter().zip(outcomes).map(row).collect(),
+        Exec::Parallel => measured.par_iter().zip(outcomes).with_min_len(64).map(row).collect(),
     }
 }
 

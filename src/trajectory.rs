@@ -226,6 +226,33 @@ impl Row {
     /// chose. A row that cannot be solved keeps its time, triple counts, status and flags;
     /// its other numeric fields are empty.
     pub fn new(rig: &Rig, sample: &Sample, solved: &Solved, outcome: &Outcome) -> Row {
+        Measured::new(rig, sample, solved).select(rig, outcome)
+    }
+}
+
+/// What a row takes from the five stages, before selection: all of it but the joints,
+/// labels and the flags selection adds. Computed beside the stages (in parallel), so
+/// that only this, not the stages' whole output, waits for the tracker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measured {
+    row: Row,
+    /// The wrist fix and the IJU's singularity flags, when Q was in reach.
+    located: Option<Located>,
+    /// The tool fix.
+    tool: Option<(Vector3<f64>, f64)>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Located {
+    wrist_m: Vector3<f64>,
+    spread_m: f64,
+    shoulder_singular: bool,
+    elbow_singular: bool,
+}
+
+impl Measured {
+    /// The row's measured part.
+    pub fn new(rig: &Rig, sample: &Sample, solved: &Solved) -> Measured {
         let av = &solved.averaged;
         let paper = rig.sensor.solver == Solver::Paper;
         let mut flags = Flags::default();
@@ -263,7 +290,7 @@ impl Row {
             rig.sensor.sound_speed == SoundSpeed::Cramer
                 && !sensor::CRAMER_TEMPERATURE_RANGE_C.contains(&sample.temp_c),
         );
-        let mut row = Row {
+        let row = Row {
             time_s: sample.time_s,
             wrist_m: None,
             tool_m: None,
@@ -285,23 +312,39 @@ impl Row {
             sound_speed_mps,
             temp_est_c,
         };
-        let chosen = match outcome {
-            Outcome::NoWristFix => return row,
-            Outcome::Unreachable(_) => {
+        let located = match (av.wrist.fix, &solved.arm) {
+            (Some(q), Some(Ok(arms))) => Some(Located {
+                wrist_m: q.base_m,
+                spread_m: q.spread_m,
+                shoulder_singular: arms.shoulder_singular,
+                elbow_singular: arms.elbow_singular,
+            }),
+            _ => None,
+        };
+        Measured {
+            row,
+            located,
+            tool: av.tool.fix.map(|p1| (p1.base_m, p1.spread_m)),
+        }
+    }
+
+    /// The whole row, with what selection chose.
+    pub fn select(self, rig: &Rig, outcome: &Outcome) -> Row {
+        let mut row = self.row;
+        let (chosen, q) = match (outcome, self.located) {
+            (Outcome::Solved(c), Some(q)) => (c, q),
+            (Outcome::Unreachable(_), _) => {
                 row.flags.set(Flags::UNREACHABLE, true);
                 return row;
             }
-            Outcome::Solved(c) => c,
-        };
-        let (q, arms) = match (av.wrist.fix, &solved.arm) {
-            (Some(q), Some(Ok(arms))) => (q, arms),
+            // No wrist fix: nothing was solved.
             _ => return row,
         };
-        row.wrist_m = Some(q.base_m);
+        row.wrist_m = Some(q.wrist_m);
         row.wrist_spread_m = Some(q.spread_m);
-        if let Some(p1) = av.tool.fix {
-            row.tool_m = Some(p1.base_m);
-            row.tool_spread_m = Some(p1.spread_m);
+        if let Some((p1, spread)) = self.tool {
+            row.tool_m = Some(p1);
+            row.tool_spread_m = Some(spread);
         }
         row.theta_rad = chosen.theta_rad;
         row.shoulder = Some(chosen.shoulder);
@@ -314,10 +357,10 @@ impl Row {
         let notes = chosen.notes;
         row.flags.set(
             Flags::SHOULDER_SINGULAR,
-            arms.shoulder_singular || notes.shoulder_ambiguous,
+            q.shoulder_singular || notes.shoulder_ambiguous,
         );
         row.flags
-            .set(Flags::ELBOW_SINGULAR, arms.elbow_singular || notes.elbow_ambiguous);
+            .set(Flags::ELBOW_SINGULAR, q.elbow_singular || notes.elbow_ambiguous);
         row.flags
             .set(Flags::WRIST_SINGULAR, chosen.wrist_singular || notes.wrist_ambiguous);
         row.flags.set(Flags::JOINT_LIMIT, !chosen.feasible);

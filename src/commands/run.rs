@@ -402,7 +402,7 @@ fn solve_log(
                     next
                 };
                 if idle {
-                    let ex = exec_for(next.samples.len(), exec);
+                    let ex = exec_for(next.len(), exec);
                     emit(selection.push_block(rig, next, ex), true)?;
                 } else {
                     pending = Some(next);
