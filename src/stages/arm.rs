@@ -118,8 +118,9 @@ pub fn solve_arm(robot: &Robot, thresholds: &Thresholds, q_m: &Vector3<f64>) -> 
         let shoulder = if s == 0 { Shoulder::Right } else { Shoulder::Left };
         // Eqn 51 (+k4) and eqn 55 (−k4). Eqn 51 gives k6 ≤ 0: "above" for a right
         // shoulder, "below" for a left one (docs/equations.md §2).
+        let phi2 = pz.atan2(k2); // the same for both elbows
         for (e, sign) in [1.0, -1.0].into_iter().enumerate() {
-            let t2 = pz.atan2(k2) + sign * k4;
+            let t2 = phi2 + sign * k4;
             let (s2, c2) = t2.sin_cos();
             let k5 = c2 * k2 + s2 * pz - a2; // eqn 57
             let k6 = c2 * pz - s2 * k2; // eqn 58 corrected

@@ -52,6 +52,11 @@ fn frame3(arm: &ArmSolution, r: &Matrix3<f64>) -> Frame3 {
 
 fn with_theta4(f: &Frame3, theta4: f64, wrist: Wrist) -> WristSolution {
     let (s4, c4) = theta4.sin_cos();
+    with_sin_cos4(f, theta4, s4, c4, wrist)
+}
+
+/// Eqns 64–74 for a θ4 whose sine and cosine are known.
+fn with_sin_cos4(f: &Frame3, theta4: f64, s4: f64, c4: f64, wrist: Wrist) -> WristSolution {
     let k10 = -c4 * f.k9 - s4 * f.k7; // eqn 65
     let theta5 = k10.atan2(f.k11); // eqn 64
     let k18 = c4 * f.k17 - s4 * f.k15; // eqn 74
@@ -69,10 +74,28 @@ fn with_theta4(f: &Frame3, theta4: f64, wrist: Wrist) -> WristSolution {
 /// Noflip is eqn 59 (S5 ≤ 0), flip eqn 63 (S5 ≥ 0): (θ4 + 180°, −θ5, θ6 + 180°).
 pub fn solve_wrist(arm: &ArmSolution, rotation: &Matrix3<f64>) -> [WristSolution; 2] {
     let f = frame3(arm, rotation);
-    [
-        with_theta4(&f, f.k7.atan2(f.k9), Wrist::NoFlip),   // eqn 59
-        with_theta4(&f, (-f.k7).atan2(-f.k9), Wrist::Flip), // eqn 63
-    ]
+    let theta4 = f.k7.atan2(f.k9); // eqn 59
+    // θ4's sine and cosine are (k7, k9) normalised: no sincos of the angle just taken.
+    let r = f.k7.hypot(f.k9);
+    let (s4, c4) = if r > 0.0 {
+        (f.k7 / r, f.k9 / r)
+    } else {
+        theta4.sin_cos()
+    };
+    let noflip = with_sin_cos4(&f, theta4, s4, c4, Wrist::NoFlip);
+    // Eqn 63 negates k7 and k9, so S4, C4, k10 (S5), k12 and k13 all change sign: the
+    // flip is (θ4 + π, −θ5, θ6 + π), not a second solve.
+    let [t4, t5, t6] = noflip.theta_rad;
+    let flip = WristSolution {
+        wrist: Wrist::Flip,
+        theta_rad: [
+            wrap_pi(t4 + std::f64::consts::PI),
+            wrap_pi(-t5),
+            wrap_pi(t6 + std::f64::consts::PI),
+        ],
+        s5: -noflip.s5,
+    };
+    [noflip, flip]
 }
 
 /// The FJU with θ4 held (inside the wrist threshold, docs/design.md §3): θ5 and θ6 from eqns
