@@ -1,4 +1,4 @@
-//! `ulmd accuracy` (issue 8): a seeded Monte Carlo of the wrist-point error of each AU
+//! `ulmd accuracy`: a seeded Monte Carlo of the wrist-point error of each AU
 //! solver under the conditions a lab meets — Gaussian count noise, the arm shadowing
 //! receivers 3, 6 and 7 (Figure 19), one receiver's range long by multipath, and a wrong
 //! logged temperature. The counts come from the forward model (forward kinematics →
@@ -42,7 +42,7 @@ impl Condition {
     }
 }
 
-/// The conditions of issue 8's table, in its order.
+/// The conditions of the README's accuracy table, in its order.
 pub const ISSUE_CONDITIONS: [Condition; 5] = [
     Condition::Gaussian,
     Condition::Outlier { fraction: 0.03 },

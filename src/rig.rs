@@ -35,7 +35,7 @@ pub enum SoundSpeed {
     Fixed(f64),
 }
 
-/// How the AU turns the MUs' estimates and the ranges into Q and P1 (issue 8).
+/// How the AU turns the MUs' estimates and the ranges into Q and P1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Solver {
     /// Eqn 7 as the start, Gauss–Newton over all valid ranges, then the receiver whose

@@ -192,7 +192,7 @@ mod tests {
     }
 
     /// Published value: NPL's speed-of-sound calculator (Cramer 1993 with Davis 1992), as
-    /// quoted in issue 8: 343.99 m/s at 20 °C, 50% RH, 101.325 kPa, 400 ppm CO₂ (printed to
+    /// published: 343.99 m/s at 20 °C, 50% RH, 101.325 kPa, 400 ppm CO₂ (printed to
     /// 0.01 m/s, so within 0.005).
     const NPL_20C_50RH_MPS: f64 = 343.99;
     const PRINTED_HALF_ULP_MPS: f64 = 0.005;

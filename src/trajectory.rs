@@ -209,7 +209,7 @@ pub struct Row {
     pub tool_spread_m: Option<f64>,
     pub status: Status,
     pub flags: Flags,
-    /// RMS range residual of the AU's final fit, metres (issue 8).
+    /// RMS range residual of the AU's final fit, metres.
     pub wrist_residual_m: Option<f64>,
     pub tool_residual_m: Option<f64>,
     /// Receivers the robust AU rejected.
@@ -413,7 +413,7 @@ enum In {
 }
 
 /// Every column, in order, and the tables it is in: the one list the header, the CSV and
-/// TSV rows and the JSON objects all come from. The paper's 25 come first; issue 8's
+/// TSV rows and the JSON objects all come from. The paper's 25 come first; the robust AU's
 /// columns follow them, so the paper's keep their places (`--solver paper` reproduces
 /// them byte for byte).
 const COLUMNS: [(Field, In); 31] = [
@@ -649,7 +649,7 @@ pub fn write_row(out: &mut Vec<u8>, table: Table, units: Units, row: &Row) {
     Layout::new(table, units, crate::table::Format::Csv).row(out, row);
 }
 
-/// Columns of the paper's table (`--solver paper` reproduces them byte for byte); issue 8's
+/// Columns of the paper's table (`--solver paper` reproduces them byte for byte); the robust AU's
 /// columns follow them.
 pub fn paper_columns(table: Table) -> usize {
     match table {

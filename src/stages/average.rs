@@ -2,7 +2,7 @@
 //! the two measured points (eqn 7, over the valid triples only — docs/equations.md §2), their spread,
 //! and moves them into the robot base frame (eqn 6 corrected: P_R = P_E − origin).
 //!
-//! Beyond the paper (issue 8), [`refine`] takes the eqn-7 points as the start of a
+//! Beyond the paper, [`refine`] takes the eqn-7 points as the start of a
 //! Gauss–Newton fit over all valid ranges of the array (`lsq`), and the `robust` solver then
 //! rejects the receiver whose leave-one-out studentised residual shows an echo, keeping at
 //! least [`MIN_RECEIVERS`], and fits again. With the speed of sound fitted, both arrays are
@@ -458,7 +458,7 @@ fn point_residual(
     (rms, n > 3 && rss > sigma_m * sigma_m * chi2_999((n - 3) as f64))
 }
 
-/// The AU beyond eqn 7 (issue 8): `paper` only adds the residual of the eqn-7 points;
+/// The AU beyond eqn 7: `paper` only adds the residual of the eqn-7 points;
 /// `lsq` refines them by Gauss–Newton over all valid ranges; `robust` also rejects echoes.
 /// Where a fit cannot be made (singular normal equations, no convergence, a speed outside
 /// 1/1.25…1.25 of the nominal), the eqn-7 points stand.
