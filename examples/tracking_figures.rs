@@ -11,7 +11,7 @@
 #[path = "../tests/integration/tracking_eval.rs"]
 mod tracking_eval;
 
-use tracking_eval::{Figures, figures, random_trajectory, sampled, samples, track};
+use tracking_eval::{Figures, figures, random_trajectory, sampled, samples, track_lag};
 use ulmd::rig::Rig;
 use ulmd::select::TrackerKind;
 
@@ -20,12 +20,17 @@ fn main() {
     let logs: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
     let duration_s: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20.0);
     let rig = Rig::default();
+    // The smoother's lag, seconds (TRACKING_LAG; default the tool's).
+    let lag_s: f64 = std::env::var("TRACKING_LAG")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(ulmd::select::smooth::DEFAULT_LAG_S);
     if let Ok(d) = std::env::var("TRACKING_DETAIL") {
         let v: Vec<f64> = d.split(',').map(|x| x.parse().unwrap()).collect();
         let f = random_trajectory(&rig, 1000 + v[2] as u64);
         let traj = sampled(&f, v[0], duration_s);
         let s = samples(&rig, &traj, v[1], v[2] as u64, &|_, _| {});
-        let rows = track(&rig, &traj, &s, TrackerKind::Smooth);
+        let rows = track_lag(&rig, &traj, &s, TrackerKind::Smooth, lag_s);
         for (k, (row, (t, j))) in rows.iter().zip(&traj).enumerate() {
             let verdict = tracking_eval::verdict(&rig, row, j);
             let c = ulmd::kinematics::configuration_of(&rig.robot, j);
@@ -45,7 +50,9 @@ fn main() {
         }
         return;
     }
-    println!("{logs} logs of {duration_s} s per cell; wrong % of unflagged rows / logs stuck (>= 25 wrong ok rows)");
+    println!(
+        "lag {lag_s} s; {logs} logs of {duration_s} s per cell; wrong % of unflagged rows / logs stuck (>= 25 wrong ok rows)"
+    );
     println!("| rate | σ | nearest | smooth |");
     println!("|---|---|---|---|");
     let mut totals = [Figures::default(), Figures::default()];
@@ -57,7 +64,7 @@ fn main() {
                 let traj = sampled(&f, rate_hz, duration_s);
                 let s = samples(&rig, &traj, sigma, seed, &|_, _| {});
                 for (k, kind) in [TrackerKind::Nearest, TrackerKind::Smooth].into_iter().enumerate() {
-                    let rows = track(&rig, &traj, &s, kind);
+                    let rows = track_lag(&rig, &traj, &s, kind, lag_s);
                     cell[k].add(&figures(&rig, &rows, &traj));
                 }
             }

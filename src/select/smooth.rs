@@ -29,11 +29,19 @@
 //! beyond it costs that label [`LIMIT_PENALTY`].
 //!
 //! **Viterbi.** cost_s(B) = min_A [cost_{s−1}(A) + bridge(A → B)] + penalty_s(B), with a
-//! back-pointer per label. A row is decided once samples up to the lag after it are in
-//! (and the [`CLASSIFY_ROWS`] rows its zone test looks at): its segment's label is the
-//! one on the best path back from the newest segment, and is then fixed; a gap row takes
-//! the candidate nearest the cubic between the decided ends (θ4 held on it inside the
-//! wrist threshold). Decisions depend on the sequence of samples only.
+//! back-pointer per label. A row is decided as soon as a sample at or after its time
+//! plus the lag is in (`--lag 0`: on its own arrival), never later: its segment's label
+//! is the one on the best path back from the newest segment, and is then fixed; a gap
+//! row takes the candidate nearest the cubic between the decided ends (θ4 held on it
+//! inside the wrist threshold). Decisions depend on the sequence of samples only.
+//!
+//! **Causal decisions.** A row whose class is not yet known when it is due (its zone
+//! test looks at up to [`CLASSIFY_ROWS`] rows after it and a clean run waits for
+//! [`MIN_SEGMENT_S`]; at lag 0, every row) is decided from the rows up to it: the
+//! candidate nearest the decided path carried on at its velocity (the local quadratic
+//! fit of the decided rows that steer, over [`FIT_WINDOW_S`]), with the same hysteresis
+//! and ambiguity flags as a gap row. A segment that such a row later joins keeps the
+//! label written.
 //!
 //! **Re-acquisition.** When a bridge would need more than [`REACQUIRE_ACCEL_DEG_S2`]
 //! (rms), a gap lasts longer than [`MAX_BRIDGE_S`], time runs backwards, or the decided
@@ -126,6 +134,10 @@ pub const AMBIGUITY_SIGMAS: f64 = 3.0;
 /// is a jump: the segment is split there and the labels bridged.
 pub const SPLIT_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
 
+/// A sample is due once a sample this little (seconds) short of its time plus the lag is
+/// in: sample times are decimal fractions, and t + lag rounds.
+pub const LAG_EPSILON_S: f64 = 1e-9;
+
 /// At most this many samples wait for a decision, whatever their times (bounded memory).
 pub const MAX_PENDING_ROWS: usize = 1 << 16;
 
@@ -169,6 +181,10 @@ struct PendingRow {
     near_elbow: bool,
     near_wrist: bool,
     spread_outlier: bool,
+    /// The row steers the path (and so the causal prediction once decided).
+    steering: bool,
+    /// The label written, when the row was decided before its class was known.
+    emitted_label: Option<u8>,
 }
 
 impl PendingRow {
@@ -244,6 +260,18 @@ pub struct Smoother {
     /// The greedy rule for rows far from any decided end, kept in step with what was
     /// written.
     fallback: Nearest,
+    /// The decided path of the rows that steer, within FIT_WINDOW_S of the newest: what
+    /// a row decided before its class is known is predicted from.
+    history: VecDeque<Decided>,
+}
+
+/// A decided row of the path: its time, joints (degrees; `None` unknown or assumed) and
+/// S5².
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Decided {
+    time_s: f64,
+    theta_deg: [Option<f64>; 6],
+    s5_sq: f64,
 }
 
 impl Smoother {
@@ -273,6 +301,7 @@ impl Smoother {
             reacquire_next: false,
             gap_state: None,
             fallback: Nearest::new(rig, start),
+            history: VecDeque::new(),
         }
     }
 
@@ -294,6 +323,8 @@ impl Smoother {
             near_elbow: false,
             near_wrist: false,
             spread_outlier: false,
+            steering: false,
+            emitted_label: None,
             obs,
         };
         row.spread_outlier = row.obs.reliability.steers && spread_outlier(row.obs.spread_m, self.typical_spread_m);
@@ -326,6 +357,7 @@ impl Smoother {
         }
         let has_all = solved && row.obs.candidates.len() == LABELS;
         let steering = steers(&row.obs, self.typical_spread_m);
+        row.steering = steering;
         if steering {
             self.typical_spread_m = Some(update_typical_spread(self.typical_spread_m, row.obs.spread_m));
         }
@@ -383,6 +415,7 @@ impl Smoother {
         // last decision.
         self.chain_from_start = self.last.is_none();
         self.segments.clear();
+        self.history.clear();
     }
 
     fn row(&self, r: u64) -> &PendingRow {
@@ -516,9 +549,209 @@ impl Smoother {
         });
         self.count_violations(id, first);
         self.row_mut(first).class = Class::Node(id);
+        self.pin(id, first);
         for r in first + 1..first + len as u64 {
             self.extend(id, r);
         }
+    }
+
+    /// A segment whose row `r` was already written (decided causally) keeps its label.
+    fn pin(&mut self, id: u64, r: u64) {
+        let Some(l) = self.row(r).emitted_label else { return };
+        let Some(k) = self.seg_pos(id) else { return };
+        if self.segments[k].committed.is_none() {
+            self.segments[k].committed = Some(usize::from(l));
+            self.dirty = true;
+        }
+    }
+
+    /// Adds a decided row to the path the causal prediction is fitted to.
+    fn remember(&mut self, t: f64, c: &Candidate) {
+        let theta_deg = std::array::from_fn(|j| {
+            c.theta_rad[j]
+                .filter(|_| j < 5 || !c.theta6_assumed)
+                .map(f64::to_degrees)
+        });
+        self.history.push_back(Decided {
+            time_s: t,
+            theta_deg,
+            s5_sq: c.s5 * c.s5,
+        });
+        while self.history.front().is_some_and(|d| t - d.time_s > FIT_WINDOW_S) {
+            self.history.pop_front();
+        }
+    }
+
+    /// The decided path carried on to time `t`: the local quadratic fit of the decided
+    /// rows (the last FIT_WINDOW_S), its value and velocity at the newest, extrapolated
+    /// at that velocity; with the spread of the prediction. `None` without a decided
+    /// past near enough.
+    fn predict(&self, t: f64) -> Option<([f64; 6], [bool; 6], [f64; 6])> {
+        let newest = self.history.back()?;
+        let t_eval = newest.time_s;
+        if !(t >= t_eval && t - t_eval <= MAX_BRIDGE_S) {
+            return None;
+        }
+        let n = self.history.len();
+        let idx: Vec<usize> = if n > FIT_MAX_ROWS {
+            (0..FIT_MAX_ROWS).map(|k| k * (n - 1) / (FIT_MAX_ROWS - 1)).collect()
+        } else {
+            (0..n).collect()
+        };
+        let taus: Vec<f64> = idx
+            .iter()
+            .map(|&k| (self.history[k].time_s - t_eval) / FIT_WINDOW_S)
+            .collect();
+        let kernel: Vec<f64> = taus
+            .iter()
+            .map(|x| (1.0 - x.abs().min(1.0).powi(3)).powi(3).max(1e-3))
+            .collect();
+        let plain = fit_weights(&taus, Some(&kernel));
+        let wk: Vec<f64> = idx
+            .iter()
+            .zip(&kernel)
+            .map(|(&k, w)| w * self.history[k].s5_sq)
+            .collect();
+        let wrist = fit_weights(&taus, Some(&wk));
+        let dt = (t - t_eval).min(FIT_WINDOW_S);
+        let mut pos = [0.0; 6];
+        let mut known = [false; 6];
+        let mut sd = [0.0; 6];
+        for j in 0..6 {
+            if newest.theta_deg[j].is_none() {
+                continue;
+            }
+            let ((alpha, beta, gamma), w) = if j == 3 || j == 5 {
+                (&wrist, &wk)
+            } else {
+                (&plain, &kernel)
+            };
+            let mut prev: Option<f64> = None;
+            let mut ys = [0.0; FIT_MAX_ROWS];
+            let (mut p, mut v, mut c2) = (0.0, 0.0, 0.0);
+            for (m, &k) in idx.iter().enumerate() {
+                let x = self.history[k].theta_deg[j].or(prev).unwrap_or(0.0);
+                let y = match prev {
+                    Some(q) => q + wrap_deg(x - q),
+                    None => x,
+                };
+                prev = Some(y);
+                ys[m] = y;
+                p += alpha[m] * y;
+                c2 += gamma[m] * y;
+                if let Some(b) = beta {
+                    v += b[m] * y;
+                }
+            }
+            let m = idx.len();
+            let mut row_sd = 0.0;
+            if m > 3 {
+                let wsum: f64 = w.iter().sum();
+                let ss: f64 = (0..m)
+                    .map(|k| w[k] * (ys[k] - p - v * taus[k] - c2 * taus[k] * taus[k]).powi(2))
+                    .sum();
+                row_sd = (ss / wsum.max(1e-300) * m as f64 / (m - 3) as f64).sqrt();
+            }
+            let vel = if beta.is_some() { v / FIT_WINDOW_S } else { 0.0 };
+            pos[j] = p + vel * dt;
+            known[j] = true;
+            // One row's scatter, growing with the extrapolation.
+            sd[j] = row_sd * (1.0 + dt / FIT_WINDOW_S);
+        }
+        Some((pos, known, sd))
+    }
+
+    /// Row `r` decided from the rows up to it: the candidate nearest the decided path
+    /// carried on at its velocity (the greedy rule without a decided past).
+    fn emit_causal(&mut self, r: u64) -> Outcome {
+        match self.row(r).obs.kind {
+            Kind::NoWristFix => return Outcome::NoWristFix,
+            Kind::Unreachable(u) => return Outcome::Unreachable(u),
+            Kind::Solved => {}
+        }
+        if self.row(r).obs.candidates.is_empty() {
+            return Outcome::NoWristFix;
+        }
+        let t = self.row(r).obs.time_s;
+        let current = self.last.map(|c| c.label());
+        let mut chosen = match (self.predict(t), current) {
+            (Some((pos, known, sd)), Some(current)) => {
+                let hold4 = known[3].then_some(pos[3]);
+                self.nearest_to_curve(r, &pos, &known, &sd, current, hold4)
+            }
+            _ => {
+                let row = &self.rows[(r - self.base) as usize];
+                match self.fallback.select(&row.obs) {
+                    Outcome::Solved(c) => c,
+                    _ => row.obs.candidates[0],
+                }
+            }
+        };
+        chosen.notes.spread_outlier = self.row(r).spread_outlier;
+        if let (Some(t6), Some(r6)) = (chosen.theta_rad[5], self.last.and_then(|l| l.theta_rad[5])) {
+            chosen.theta_rad[5] = Some(super::fit_to_limits(t6, self.limits[5], Some(r6)).0);
+        }
+        Outcome::Solved(chosen)
+    }
+
+    /// The candidate of row `r` nearest a curve point (`pos`, spread `sd`, degrees), with
+    /// hysteresis: it keeps `current` unless another label is nearer by more than the
+    /// curve's noise; θ4 held at `hold4` inside the wrist threshold; in a zone, another
+    /// label within noise flags the row ambiguous.
+    fn nearest_to_curve(
+        &self,
+        r: u64,
+        pos: &[f64; 6],
+        known: &[bool; 6],
+        sd: &[f64; 6],
+        current: usize,
+        hold4: Option<f64>,
+    ) -> Candidate {
+        let row = self.row(r);
+        let noise_of = |c: &Candidate| -> f64 {
+            (0..6)
+                .filter(|&j| known[j])
+                .map(|j| weight(j, c.s5 * c.s5) * sd[j] * sd[j])
+                .sum()
+        };
+        let mut label = current;
+        let held_d = row.cand(label).map_or(f64::INFINITY, |c| curve_distance(c, pos, known));
+        let mut best = (held_d, label);
+        for o in &row.obs.candidates {
+            let d = curve_distance(o, pos, known);
+            if d < best.0 {
+                best = (d, o.label());
+            }
+        }
+        if best.1 != label
+            && (held_d.is_infinite()
+                || best.0
+                    < held_d
+                        - AMBIGUITY_SIGMAS
+                            * AMBIGUITY_SIGMAS
+                            * noise_of(row.cand(best.1).unwrap_or(&row.obs.candidates[0])))
+        {
+            label = best.1;
+        }
+        let mut c = *row.cand(label).unwrap_or(&row.obs.candidates[0]);
+        if c.wrist_singular
+            && let Some(h) = hold4
+        {
+            c = c.held(h.to_radians(), &self.limits);
+        }
+        if row.near_shoulder || row.near_elbow || row.near_wrist {
+            let noise = noise_of(&c);
+            let dc = curve_distance(&c, pos, known);
+            for o in &row.obs.candidates {
+                let d = o.label() ^ c.label();
+                if d != 0 && curve_distance(o, pos, known) - dc < AMBIGUITY_SIGMAS * AMBIGUITY_SIGMAS * noise {
+                    c.notes.shoulder_ambiguous |= d & 4 != 0;
+                    c.notes.elbow_ambiguous |= d & 2 != 0;
+                    c.notes.wrist_ambiguous |= d & 1 != 0 && c.wrist.is_some();
+                }
+            }
+        }
+        c
     }
 
     fn count_violations(&mut self, id: u64, r: u64) {
@@ -539,6 +772,7 @@ impl Smoother {
     fn extend(&mut self, id: u64, r: u64) {
         let t = self.row(r).obs.time_s;
         self.row_mut(r).class = Class::Node(id);
+        self.pin(id, r);
         self.count_violations(id, r);
         let Some(k) = self.seg_pos(id) else { return };
         let seg = &mut self.segments[k];
@@ -907,19 +1141,29 @@ impl Smoother {
 
     /// Emits every due row.
     fn decide(&mut self, out: &mut Vec<Outcome>, all: bool) {
-        while self.emitted < self.classified {
+        while self.emitted < self.next {
             let r = self.emitted;
             let t = self.row(r).obs.time_s;
-            let due = all
-                || self.newest_time_s >= t + self.lag_s && self.next >= r + 1 + CLASSIFY_ROWS
-                || self.rows.len() > MAX_PENDING_ROWS;
+            let due = all || self.newest_time_s >= t + self.lag_s - LAG_EPSILON_S || self.rows.len() > MAX_PENDING_ROWS;
             if !due {
                 break;
             }
-            let outcome = self.emit(r);
+            // Exactly the lag: a row whose class is not known yet (its zone test wants
+            // rows that are not in) is decided causally.
+            let outcome = if r < self.classified {
+                self.emit(r)
+            } else {
+                self.emit_causal(r)
+            };
             if let Outcome::Solved(c) = &outcome {
                 self.last = Some(*c);
                 self.fallback.follow(c);
+                if r >= self.classified {
+                    self.row_mut(r).emitted_label = Some(c.label() as u8);
+                }
+                if self.row(r).steering {
+                    self.remember(t, c);
+                }
             }
             out.push(outcome);
             self.row_mut(r).emitted = true;
@@ -931,7 +1175,8 @@ impl Smoother {
     /// Drops rows and segments no longer needed.
     fn retire(&mut self) {
         while let Some(front) = self.rows.front() {
-            if !front.emitted {
+            // A row not yet classified is still needed by the zone test.
+            if !front.emitted || self.base >= self.classified {
                 break;
             }
             let needed = match front.class {
@@ -1062,63 +1307,13 @@ impl Smoother {
                 // label of the row before it (at first the decided label before the gap)
                 // unless another is nearer by more than the curve's noise — branches
                 // that are close inside a zone do not flicker.
-                let noise_of = |c: &Candidate| -> f64 {
-                    (0..6)
-                        .filter(|&j| known[j])
-                        .map(|j| weight(j, c.s5 * c.s5) * sd[j] * sd[j])
-                        .sum()
-                };
                 let key = (before.map(|k| self.segments[k].id), after.map(|k| self.segments[k].id));
                 let current = match self.gap_state {
                     Some((k, l)) if k.0 == key.0 => Some(l),
                     _ => a.map(|x| x.0).or(b.map(|x| x.0)),
                 };
-                let mut label = current.unwrap_or(0);
-                let held_d = row
-                    .cand(label)
-                    .map_or(f64::INFINITY, |c| curve_distance(c, &pos, &known));
-                let mut best = (held_d, label);
-                for o in &row.obs.candidates {
-                    let d = curve_distance(o, &pos, &known);
-                    if d < best.0 {
-                        best = (d, o.label());
-                    }
-                }
-                if best.1 != label
-                    && (held_d.is_infinite()
-                        || best.0
-                            < held_d
-                                - AMBIGUITY_SIGMAS
-                                    * AMBIGUITY_SIGMAS
-                                    * noise_of(row.cand(best.1).unwrap_or(&row.obs.candidates[0])))
-                {
-                    label = best.1;
-                }
-                let mut c = *row.cand(label).unwrap_or(&row.obs.candidates[0]);
-                if c.wrist_singular
-                    && let Some(h) = hold4
-                {
-                    c = c.held(h.to_radians(), &self.limits);
-                }
-                new_gap_state = Some((key, label));
-                // In a zone, another label's candidate within noise of the curve makes
-                // the branch ambiguous.
-                if row.near_shoulder || row.near_elbow || row.near_wrist {
-                    let noise: f64 = (0..6)
-                        .filter(|&j| known[j])
-                        .map(|j| weight(j, c.s5 * c.s5) * sd[j] * sd[j])
-                        .sum();
-                    let dc = curve_distance(&c, &pos, &known);
-                    for o in &row.obs.candidates {
-                        let d = o.label() ^ c.label();
-                        if d != 0 && curve_distance(o, &pos, &known) - dc < AMBIGUITY_SIGMAS * AMBIGUITY_SIGMAS * noise
-                        {
-                            c.notes.shoulder_ambiguous |= d & 4 != 0;
-                            c.notes.elbow_ambiguous |= d & 2 != 0;
-                            c.notes.wrist_ambiguous |= d & 1 != 0 && c.wrist.is_some();
-                        }
-                    }
-                }
+                let c = self.nearest_to_curve(r, &pos, &known, &sd, current.unwrap_or(0), hold4);
+                new_gap_state = Some((key, c.label()));
                 c
             }
             // Far from any decided end (a long zone, a blackout, the start): the greedy

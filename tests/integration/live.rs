@@ -8,9 +8,9 @@ use std::time::Duration;
 
 use crate::common::{bin, ok};
 
-/// Decide each sample from the samples up to it: the greedy rule has no lag (the smoother
-/// waits for `--lag` seconds and the few rows its zone test looks at).
-const LAG_0: &[&str] = &["--tracker", "nearest"];
+/// Decide each sample from the samples up to it: the default tracker (the smoother) with
+/// no lag.
+const LAG_0: &[&str] = &["--lag", "0"];
 
 /// How long a row may take to come out before the test calls it stuck.
 const PATIENCE: Duration = Duration::from_secs(10);
@@ -112,24 +112,56 @@ fn a_slowly_fed_run_writes_the_same_bytes_as_a_file() {
     assert_eq!(out, ok(&["run"], Some(log.as_bytes())));
 }
 
+/// The lagged test's rate, Hz, and lag in samples: `--lag` = LAG_ROWS / RATE_HZ seconds.
+const RATE_HZ: f64 = 50.0;
+const LAG_ROWS: usize = 5;
+
+/// How long the test waits for a row that must not come out yet.
+const SETTLE: Duration = Duration::from_millis(5);
+
 #[test]
-fn the_smoother_writes_each_row_once_its_lag_has_passed() {
-    // 20 Hz, --lag 0.25 s: row i is decided once 5 rows after it are in, and the rows its
-    // zone test looks at (widening, and a clean run long enough to be a segment: 0.2 s).
-    let log = ok(&["simulate", "--duration-s", "2", "--noise-counts", "0.5"], None);
-    let behind = 5 + 5 + 4;
-    let args = ["--lag", "0.25", "--threads", "1"];
-    let out = feed(&args, &log, |i, rx, got| {
-        if i >= behind {
-            // The header and rows 0 ..= i − behind.
+fn with_a_lag_of_k_samples_row_i_leaves_between_rows_i_k_and_i_k_2() {
+    // 50 Hz, --lag 0.1 s = 5 samples: row i is written after row i + 5 goes in and
+    // before row i + 7 does (exactly the lag: the zone test waits for nothing more).
+    let rate = RATE_HZ.to_string();
+    let log = ok(
+        &[
+            "simulate",
+            "--duration-s",
+            "2",
+            "--rate-hz",
+            &rate,
+            "--noise-counts",
+            "0.5",
+            "--demo",
+            "reach",
+        ],
+        None,
+    );
+    let lag = (LAG_ROWS as f64 / RATE_HZ).to_string();
+    let k = LAG_ROWS;
+    let args = ["--lag", lag.as_str(), "--threads", "1"];
+    let out = feed(&args, &log, |j, rx, got| {
+        // Row j is in: rows 0 ..= j − k − 1 must be out (row i leaves before row
+        // i + k + 2 goes in); row j − k may be; row j − k + 1 must not be (row i leaves
+        // after row i + k goes in).
+        let must = j.saturating_sub(k);
+        if must > 0 {
             assert!(
-                wait_for(rx, got, i - behind + 2),
-                "row {} not out after row {i}",
-                i - behind
+                wait_for(rx, got, must + 1),
+                "row {} not out after row {j} went in",
+                must - 1
             );
         }
+        std::thread::sleep(SETTLE);
         got.extend(rx.try_iter());
-        assert!(got.len() <= i + 2, "ahead of the input");
+        let rows_out = got.len().saturating_sub(1);
+        assert!(
+            rows_out <= (j + 1).saturating_sub(k),
+            "after row {j} went in, {rows_out} rows are out: row {} left before row {} went in",
+            rows_out.saturating_sub(1),
+            rows_out.saturating_sub(1) + k
+        );
     });
-    assert_eq!(out, ok(&["run", "--lag", "0.25"], Some(log.as_bytes())));
+    assert_eq!(out, ok(&["run", "--lag", &lag], Some(log.as_bytes())));
 }

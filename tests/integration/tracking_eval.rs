@@ -65,13 +65,13 @@ pub fn samples(
 
 /// Runs the pipeline with a tracker started from the true first joints.
 pub fn track(rig: &Rig, traj: &[(f64, Joints)], samples: &[Sample], kind: TrackerKind) -> Vec<Row> {
+    track_lag(rig, traj, samples, kind, ulmd::select::smooth::DEFAULT_LAG_S)
+}
+
+/// [`track`] with the smoother's lag, seconds.
+pub fn track_lag(rig: &Rig, traj: &[(f64, Joints)], samples: &[Sample], kind: TrackerKind, lag_s: f64) -> Vec<Row> {
     let start = Start::Joints(traj[0].1);
-    process_log(
-        rig,
-        samples,
-        Tracker::with(rig, start, kind, ulmd::select::smooth::DEFAULT_LAG_S),
-        Exec::Sequential,
-    )
+    process_log(rig, samples, Tracker::with(rig, start, kind, lag_s), Exec::Sequential)
 }
 
 /// How a row's labels compare with the truth.
