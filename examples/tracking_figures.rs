@@ -65,7 +65,17 @@ fn main() {
                 let s = samples(&rig, &traj, sigma, seed, &|_, _| {});
                 for (k, kind) in [TrackerKind::Nearest, TrackerKind::Smooth].into_iter().enumerate() {
                     let rows = track_lag(&rig, &traj, &s, kind, lag_s);
-                    cell[k].add(&figures(&rig, &rows, &traj));
+                    let f = figures(&rig, &rows, &traj);
+                    if k == 1 && (f.stuck_logs > 0 || f.wrong_unflagged > 0) {
+                        // Which logs to look at (TRACKING_DETAIL=rate,σ,seed).
+                        eprintln!(
+                            "smooth {rate_hz},{sigma},{seed}: {} wrong of {} unflagged{}",
+                            f.wrong_unflagged,
+                            f.unflagged,
+                            if f.stuck_logs > 0 { ", stuck" } else { "" }
+                        );
+                    }
+                    cell[k].add(&f);
                 }
             }
             println!(

@@ -130,6 +130,10 @@ const REACQUIRE_POSE_WEIGHT: f64 = 1e-3;
 /// path.
 pub const AMBIGUITY_SIGMAS: f64 = 3.0;
 
+/// … plus this fraction of the best bridge's own cost: the cubic is a model, and a path
+/// it fits badly (two crossings inside one gap) cannot tell labels apart by less.
+pub const AMBIGUITY_MODEL_FRACTION: f64 = 1.0;
+
 /// Inside a segment, a label's θ1–θ3 moving by more than this between two rows (radians)
 /// is a jump: the segment is split there and the labels bridged.
 pub const SPLIT_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
@@ -217,6 +221,8 @@ struct Segment {
     back: [u8; LABELS],
     committed: Option<usize>,
     ambiguous: Notes,
+    /// Which zones (shoulder, elbow, wrist bits as in a label) the gap before it holds.
+    zones_before: usize,
 }
 
 /// The smoother's state over one log.
@@ -263,6 +269,10 @@ pub struct Smoother {
     /// The decided path of the rows that steer, within FIT_WINDOW_S of the newest: what
     /// a row decided before its class is known is predicted from.
     history: VecDeque<Decided>,
+    /// The last row in a shoulder or elbow zone, until a segment after it is scored.
+    arm_uncertain_since: Option<u64>,
+    /// The zones of the gap rows since the last segment (label bits).
+    gap_zones: usize,
 }
 
 /// A decided row of the path: its time, joints (degrees; `None` unknown or assumed) and
@@ -302,6 +312,8 @@ impl Smoother {
             gap_state: None,
             fallback: Nearest::new(rig, start),
             history: VecDeque::new(),
+            arm_uncertain_since: None,
+            gap_zones: 0,
         }
     }
 
@@ -338,11 +350,16 @@ impl Smoother {
         }
         if solved {
             // The wrist zone of the arm configuration being tracked: another arm
-            // configuration's wrist singularity is no reason to stop steering.
-            let arm = self.arm_hint(&row);
-            let s5 = row
-                .cand(arm)
-                .map_or(1.0, |c| if c.wrist.is_some() { c.s5.abs() } else { 1.0 });
+            // configuration's wrist singularity is no reason to stop steering. After a
+            // shoulder or elbow zone, until a segment beyond it is scored, the arm is
+            // not known: every arm configuration's wrist zone counts.
+            let s5 = if self.arm_uncertain_since.is_some() {
+                row.obs.s5_abs_min
+            } else {
+                let arm = self.arm_hint(&row);
+                row.cand(arm)
+                    .map_or(1.0, |c| if c.wrist.is_some() { c.s5.abs() } else { 1.0 })
+            };
             let k = [row.obs.k2_abs_m, row.obs.k6_abs_m, s5];
             let (prev, prev_rate) = self.prev_k.unwrap_or((k, [0.0; 3]));
             let mut rate = [0.0; 3];
@@ -354,6 +371,9 @@ impl Smoother {
             row.near_elbow = near(1, ZONE_K_M);
             row.near_wrist = near(2, ZONE_S5.max(self.wrist_sin));
             self.prev_k = Some((k, rate));
+            if row.near_shoulder || row.near_elbow {
+                self.arm_uncertain_since = Some(self.next);
+            }
         }
         let has_all = solved && row.obs.candidates.len() == LABELS;
         let steering = steers(&row.obs, self.typical_spread_m);
@@ -449,6 +469,7 @@ impl Smoother {
             self.end_run();
             self.close_open();
             self.row_mut(r).class = Class::Gap;
+            self.note_gap_zones(r);
             self.classified = r + 1;
             return;
         }
@@ -498,6 +519,7 @@ impl Smoother {
         if let Some((first, len)) = self.run.take() {
             for r in first..first + len as u64 {
                 self.row_mut(r).class = Class::Gap;
+                self.note_gap_zones(r);
             }
             self.classified = first + len as u64;
         }
@@ -546,6 +568,7 @@ impl Smoother {
             back: [0; LABELS],
             committed: None,
             ambiguous: Notes::default(),
+            zones_before: std::mem::take(&mut self.gap_zones),
         });
         self.count_violations(id, first);
         self.row_mut(first).class = Class::Node(id);
@@ -553,6 +576,12 @@ impl Smoother {
         for r in first + 1..first + len as u64 {
             self.extend(id, r);
         }
+    }
+
+    fn note_gap_zones(&mut self, r: u64) {
+        let row = self.row(r);
+        self.gap_zones |=
+            usize::from(row.near_shoulder) << 2 | usize::from(row.near_elbow) << 1 | usize::from(row.near_wrist);
     }
 
     /// A segment whose row `r` was already written (decided causally) keeps its label.
@@ -960,6 +989,9 @@ impl Smoother {
             let s = &self.segments[k];
             (s.first, s.last, s.t_first)
         };
+        if self.arm_uncertain_since.is_some_and(|u| first > u) {
+            self.arm_uncertain_since = None;
+        }
         let start = self.fit(first, last, t_first, true);
         let prev_end = if k > 0 { self.segments[k - 1].end } else { None };
         let mut reacquire = self.segments[k].reacquire || prev_end.is_none();
@@ -1069,6 +1101,14 @@ impl Smoother {
                     back[b] = arg as u8;
                 }
             }
+            let carried = if k > 0 {
+                let a = self.segments[k - 1].ambiguous;
+                usize::from(a.shoulder_ambiguous) << 2
+                    | usize::from(a.elbow_ambiguous) << 1
+                    | usize::from(a.wrist_ambiguous)
+            } else {
+                0
+            };
             let seg = &mut self.segments[k];
             for (c, &v) in cost.iter_mut().zip(&seg.violations) {
                 *c = (*c + LIMIT_PENALTY * f64::from(v)).min(EXCLUDED);
@@ -1081,25 +1121,34 @@ impl Smoother {
                 }
             }
             if seg.committed.is_none() {
-                // Ambiguity: the best label and the next best within noise of each other
-                // after a bridge.
-                let mut order: [usize; LABELS] = std::array::from_fn(|l| l);
-                order.sort_by(|&x, &y| cost[x].total_cmp(&cost[y]));
-                let (b1, b2) = (order[0], order[1]);
-                seg.ambiguous = Notes::default();
-                let yardstick = seg
-                    .noise
-                    .as_ref()
-                    .map_or(0.0, |n| n[usize::from(back[b1])][b1] + n[usize::from(back[b2])][b2]);
-                if seg.bridge.is_some()
-                    && !seg.reacquire
-                    && cost[b2] - cost[b1] < AMBIGUITY_SIGMAS * AMBIGUITY_SIGMAS * yardstick
-                {
-                    let d = b1 ^ b2;
-                    seg.ambiguous.shoulder_ambiguous = d & 4 != 0;
-                    seg.ambiguous.elbow_ambiguous = d & 2 != 0;
-                    seg.ambiguous.wrist_ambiguous = d & 1 != 0;
+                // Ambiguity: the best label and any other within noise of it after a
+                // bridge (what noise makes of both bridges, plus a fraction of the best
+                // bridge's own cost: the cubic is a model).
+                let b1 = argmin(&cost);
+                let mut amb = 0usize;
+                if let (Some(noise), Some(br), false) = (&seg.noise, &seg.bridge, seg.reacquire) {
+                    let n1 = noise[usize::from(back[b1])][b1];
+                    let bridge_best = br[usize::from(back[b1])][b1];
+                    for b in (0..LABELS).filter(|&b| b != b1) {
+                        let yardstick = n1 + noise[usize::from(back[b])][b];
+                        if cost[b] - cost[b1]
+                            < AMBIGUITY_SIGMAS * AMBIGUITY_SIGMAS * yardstick + AMBIGUITY_MODEL_FRACTION * bridge_best
+                        {
+                            amb |= b ^ b1;
+                        }
+                    }
                 }
+                // A branch left ambiguous before stays so until a zone of its kind is
+                // bridged again: the mirror path explains the data as well as ever.
+                if seg.bridge.is_some() && !seg.reacquire {
+                    amb |= carried & !seg.zones_before;
+                }
+                seg.ambiguous = Notes {
+                    shoulder_ambiguous: amb & 4 != 0,
+                    elbow_ambiguous: amb & 2 != 0,
+                    wrist_ambiguous: amb & 1 != 0,
+                    ..Notes::default()
+                };
             }
             seg.cost = cost;
             seg.back = back;
@@ -1161,7 +1210,10 @@ impl Smoother {
                 if r >= self.classified {
                     self.row_mut(r).emitted_label = Some(c.label() as u8);
                 }
-                if self.row(r).steering {
+                // Rows in a zone do not steer the prediction either: across a zone it is
+                // carried on from the clean rows before it, like a bridge.
+                let row = self.row(r);
+                if row.steering && !(row.near_shoulder || row.near_elbow || row.near_wrist) {
                     self.remember(t, c);
                 }
             }
