@@ -295,8 +295,8 @@ pub struct RunArgs {
     /// rule (each sample the candidate nearest the previous one), for comparison.
     #[arg(long, value_name = "smooth|nearest", default_value = "smooth", value_parser = parse_tracker)]
     pub tracker: TrackerKind,
-    /// The smoother decides a sample once the samples up to this many seconds after it
-    /// are in (0 to 60).
+    /// The smoother decides (and writes) a sample as soon as a sample this many seconds
+    /// after it is in; 0: each sample on its own arrival (0 to 60).
     #[arg(long, value_name = "SECONDS", default_value_t = crate::select::smooth::DEFAULT_LAG_S, value_parser = parse_lag)]
     pub lag: f64,
     #[command(flatten)]

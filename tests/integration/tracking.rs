@@ -3,7 +3,7 @@
 //! for contrast, the greedy rule it replaced), labels compared with the true
 //! configuration row by row (`tracking_eval`).
 
-use super::tracking_eval::{Verdict, figures, random_trajectory, sampled, samples, track, verdict};
+use super::tracking_eval::{Verdict, figures, random_trajectory, sampled, samples, track, track_lag, verdict};
 use ulmd::kinematics::Joints;
 use ulmd::rig::Rig;
 use ulmd::select::TrackerKind;
@@ -75,6 +75,7 @@ fn passes_through_each_singularity_end_on_the_true_branch() {
     }
     // The issue asks for every one of the 270; one (the elbow at 20 Hz, σ = 2) still ends
     // on the mirror branch.
+    eprintln!("scenario misses: {smooth_wrong:?}");
     assert!(smooth_wrong.len() <= SCENARIO_MISSES_MAX, "{smooth_wrong:?}");
     // The greedy rule cannot tell a pass from a turn-back: the same logs catch it.
     assert!(nearest_wrong > 0, "the greedy rule passed every scenario");
@@ -120,13 +121,17 @@ fn single_row_outliers_never_change_the_branch() {
 }
 
 /// Wrong-branch rows among the unflagged rows of random smooth trajectories through the
-/// singularities, percent, that the smoother stays under. The issue asks < 1% and no
-/// stuck log; this smoother reaches 2.4% and 4 of 54 on these logs (the greedy rule
-/// 15%): the bound records where it is, so that a regression fails.
-const RANDOM_WRONG_PCT_MAX: f64 = 3.0;
+/// singularities, percent, that the smoother (default lag) stays under: the issue's 1%.
+const RANDOM_WRONG_PCT_MAX: f64 = 1.0;
 
-/// Logs of the 54 stuck on a wrong branch that the smoother stays under (see above).
-const RANDOM_STUCK_LOGS_MAX: usize = 4;
+/// The smoother flags more rows than the greedy rule (ambiguity), but most stay
+/// unflagged: at least this fraction of the rows.
+const RANDOM_UNFLAGGED_MIN_FRACTION: f64 = 0.8;
+
+/// At `--lag 0` the smoother decides each row from the rows up to it and still beats the
+/// greedy rule: at most this fraction of its wrong-row rate (measured 12.1% against
+/// 15.7% on these logs; on the figures' 20-s logs 4.9% against 14.9%).
+const LAG_0_VS_NEAREST_MAX: f64 = 0.9;
 
 #[test]
 fn random_smooth_trajectories_through_the_singularities() {
@@ -139,24 +144,45 @@ fn random_smooth_trajectories_through_the_singularities() {
     rig.sensor.solver = ulmd::rig::Solver::Paper;
     let mut all = super::tracking_eval::Figures::default();
     let mut nearest = super::tracking_eval::Figures::default();
-    let mut stuck = 0;
+    let mut lag0 = super::tracking_eval::Figures::default();
+    let mut stuck = Vec::new();
+    let mut rows_total = 0;
     for sigma in [0.0, 1.0, 2.0] {
         for seed in 0..18 {
             let f = random_trajectory(&rig, 5000 + seed);
             let traj = sampled(&f, 50.0, 10.0);
             let s = samples(&rig, &traj, sigma, seed, &|_, _| {});
+            rows_total += traj.len();
             let rows = track(&rig, &traj, &s, TrackerKind::Smooth);
             let fig = figures(&rig, &rows, &traj);
-            stuck += fig.stuck_logs;
+            if fig.stuck_logs > 0 {
+                stuck.push(format!("σ = {sigma} seed {seed}"));
+            }
             all.add(&fig);
             nearest.add(&figures(&rig, &track(&rig, &traj, &s, TrackerKind::Nearest), &traj));
+            lag0.add(&figures(
+                &rig,
+                &track_lag(&rig, &traj, &s, TrackerKind::Smooth, 0.0),
+                &traj,
+            ));
         }
     }
+    eprintln!(
+        "smooth {:.2}% of {} unflagged, {} stuck; lag 0 {:.2}%, {} stuck; nearest {:.2}%, {} stuck",
+        all.wrong_pct(),
+        all.unflagged,
+        all.stuck_logs,
+        lag0.wrong_pct(),
+        lag0.stuck_logs,
+        nearest.wrong_pct(),
+        nearest.stuck_logs
+    );
     assert_eq!(all.logs, 54);
-    assert!(stuck <= RANDOM_STUCK_LOGS_MAX, "{stuck} logs stuck on a wrong branch");
+    // None of the 54 stuck on a wrong branch (the issue).
+    assert!(stuck.is_empty(), "stuck on a wrong branch: {stuck:?}");
     assert!(
-        all.unflagged > 54 * 500 * 8 / 10,
-        "most rows unflagged: {}",
+        all.unflagged as f64 > RANDOM_UNFLAGGED_MIN_FRACTION * rows_total as f64,
+        "most rows unflagged: {} of {rows_total}",
         all.unflagged
     );
     assert!(
@@ -165,6 +191,12 @@ fn random_smooth_trajectories_through_the_singularities() {
         all.wrong_pct(),
         all.unflagged
     );
-    // The same logs catch the greedy rule.
+    // The same logs catch the greedy rule, and the causal smoother beats it.
     assert!(nearest.wrong_pct() > 5.0, "nearest: {:.2}%", nearest.wrong_pct());
+    assert!(
+        lag0.wrong_pct() < LAG_0_VS_NEAREST_MAX * nearest.wrong_pct(),
+        "--lag 0: {:.2}% against nearest's {:.2}%",
+        lag0.wrong_pct(),
+        nearest.wrong_pct()
+    );
 }
