@@ -194,8 +194,11 @@ pub struct Reliability {
     /// A triple's spheres missed each other beyond the tolerance, |P1 − Q| is off the
     /// tool length by more than it, or a fix's spread is far above its noise.
     pub inconsistent_ranges: bool,
+    /// The robust AU rejected a receiver's range as an echo (issue 7: a row with a
+    /// rejected receiver does not steer the path; its own candidate is still reported).
+    pub receiver_rejected: bool,
     /// The row may steer the path: both fixes, an orientation for every arm
-    /// configuration and nothing inconsistent.
+    /// configuration, nothing inconsistent and no receiver rejected.
     pub steers: bool,
 }
 
@@ -211,9 +214,11 @@ pub fn reliability(rig: &Rig, solved: &Solved) -> Reliability {
         inconsistent |= (offset - rig.tool_length_m).abs() > rig.thresholds.range_tolerance_m;
     }
     let solved_all = matches!(solved.arm, Some(Ok(_))) && solved.wrists.iter().all(Option::is_some);
+    let receiver_rejected = av.wrist.rejected_receiver().is_some() || av.tool.rejected_receiver().is_some();
     Reliability {
         inconsistent_ranges: inconsistent,
-        steers: solved_all && !inconsistent,
+        receiver_rejected,
+        steers: solved_all && !inconsistent && !receiver_rejected,
     }
 }
 

@@ -49,6 +49,7 @@ fn obs(t: f64, joints: impl Fn(usize) -> [f64; 6], k2_m: f64, k6_m: f64, outside
         candidates,
         reliability: Reliability {
             inconsistent_ranges: false,
+            receiver_rejected: false,
             steers: true,
         },
         k2_abs_m: k2_m,
@@ -191,6 +192,7 @@ fn a_row_that_does_not_steer_is_bridged_and_keeps_its_own_candidate() {
     let bad = &mut observations[70];
     bad.reliability = Reliability {
         inconsistent_ranges: true,
+        receiver_rejected: false,
         steers: false,
     };
     for c in &mut bad.candidates {
