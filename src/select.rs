@@ -260,6 +260,35 @@ pub struct Observation {
     pub encoder: bool,
     /// The larger rms spread of the two fixes, metres (0 without them).
     pub spread_m: f64,
+    /// Index into `candidates` per label (the wrist-less candidate for both wrists;
+    /// `u8::MAX`: none), so that the tracker finds a label's candidate without reading
+    /// the others ([`Observation::index_candidates`]).
+    pub by_label: [u8; 8],
+    /// Bit l set: label l's candidate lies beyond the soft joint limits.
+    pub beyond_tolerance: u8,
+}
+
+impl Observation {
+    /// Fills `by_label` and `beyond_tolerance` from `candidates`.
+    pub fn index_candidates(&mut self) {
+        self.by_label = [u8::MAX; 8];
+        self.beyond_tolerance = 0;
+        for (k, c) in self.candidates.iter().enumerate() {
+            let l = c.label();
+            let labels = if c.wrist.is_none() { [l, l | 1] } else { [l, l] };
+            for l in labels {
+                self.by_label[l] = u8::try_from(k).unwrap_or(u8::MAX);
+                if !c.within_tolerance {
+                    self.beyond_tolerance |= 1 << l;
+                }
+            }
+        }
+    }
+
+    /// The candidate of label `l`, if any.
+    pub fn candidate(&self, l: usize) -> Option<&Candidate> {
+        self.candidates.get(usize::from(*self.by_label.get(l)?))
+    }
 }
 
 /// Whether a sample was solved.
@@ -286,6 +315,8 @@ pub fn observe(rig: &Rig, sample: &Sample, solved: &Solved) -> Observation {
             .flatten()
             .map(|f| f.spread_m)
             .fold(0.0, f64::max),
+        by_label: [u8::MAX; 8],
+        beyond_tolerance: 0,
     };
     match &solved.arm {
         None => {}
@@ -308,6 +339,7 @@ pub fn observe(rig: &Rig, sample: &Sample, solved: &Solved) -> Observation {
             }
         }
     }
+    obs.index_candidates();
     obs
 }
 

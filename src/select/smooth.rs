@@ -176,8 +176,6 @@ enum Class {
 #[derive(Debug, Clone)]
 struct PendingRow {
     obs: Observation,
-    /// Index into `obs.candidates` per label (the wrist-less candidate for both wrists).
-    by_label: [u8; LABELS],
     class: Class,
     emitted: bool,
     /// The raw zone tests (for ambiguity flags of gap rows).
@@ -193,7 +191,7 @@ struct PendingRow {
 
 impl PendingRow {
     fn cand(&self, label: usize) -> Option<&Candidate> {
-        self.obs.candidates.get(usize::from(self.by_label[label]))
+        self.obs.candidate(label)
     }
 }
 
@@ -328,7 +326,6 @@ impl Smoother {
         let increasing = obs.time_s > self.newest_time_s;
         self.newest_time_s = self.newest_time_s.max(obs.time_s);
         let mut row = PendingRow {
-            by_label: [u8::MAX; LABELS],
             class: Class::Pending,
             emitted: false,
             near_shoulder: false,
@@ -341,13 +338,6 @@ impl Smoother {
         };
         row.spread_outlier = row.obs.reliability.steers && spread_outlier(row.obs.spread_m, self.typical_spread_m);
         let solved = row.obs.kind == Kind::Solved;
-        for (k, c) in row.obs.candidates.iter().enumerate() {
-            let l = c.label();
-            row.by_label[l] = k as u8;
-            if c.wrist.is_none() {
-                row.by_label[l | 1] = k as u8;
-            }
-        }
         if solved {
             // The wrist zone of the arm configuration being tracked: another arm
             // configuration's wrist singularity is no reason to stop steering. After a
@@ -480,7 +470,7 @@ impl Smoother {
         {
             let (id, last, committed) = (seg.id, seg.last, seg.committed);
             let jump = self.jumps(last, r);
-            let stuck = committed.is_some_and(|l| self.row(r).cand(l).is_some_and(|c| !c.within_tolerance));
+            let stuck = committed.is_some_and(|l| self.row(r).obs.beyond_tolerance & (1 << l) != 0);
             if !jump && !stuck {
                 self.extend(id, r);
                 self.classified = r + 1;
@@ -786,7 +776,7 @@ impl Smoother {
     fn count_violations(&mut self, id: u64, r: u64) {
         let mut v = [0u32; LABELS];
         for (l, x) in v.iter_mut().enumerate() {
-            *x = u32::from(self.row(r).cand(l).is_some_and(|c| !c.within_tolerance));
+            *x = u32::from(self.row(r).obs.beyond_tolerance & (1 << l) != 0);
         }
         let Some(k) = self.seg_pos(id) else { return };
         let seg = &mut self.segments[k];

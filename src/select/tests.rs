@@ -43,7 +43,7 @@ fn obs(t: f64, joints: impl Fn(usize) -> [f64; 6], k2_m: f64, k6_m: f64, outside
             }
         })
         .collect();
-    Observation {
+    let mut o = Observation {
         time_s: t,
         kind: Kind::Solved,
         candidates,
@@ -57,7 +57,11 @@ fn obs(t: f64, joints: impl Fn(usize) -> [f64; 6], k2_m: f64, k6_m: f64, outside
         s5_abs_min: 0.7,
         encoder: false,
         spread_m: 0.001,
-    }
+        by_label: [u8::MAX; 8],
+        beyond_tolerance: 0,
+    };
+    o.index_candidates();
+    o
 }
 
 /// Eight well separated branches about a smooth path: label l's joints are the path's
