@@ -266,6 +266,9 @@ pub struct Observation {
     pub by_label: [u8; 8],
     /// Bit l set: label l's candidate lies beyond the soft joint limits.
     pub beyond_tolerance: u8,
+    /// θ1–θ3 of the four arm configurations (label / 2), radians; NaN where there is no
+    /// candidate (every comparison with it is false).
+    pub arm_theta_rad: [[f64; 3]; 4],
 }
 
 impl Observation {
@@ -282,6 +285,10 @@ impl Observation {
                     self.beyond_tolerance |= 1 << l;
                 }
             }
+        }
+        for (arm, theta) in self.arm_theta_rad.iter_mut().enumerate() {
+            let c = self.candidates.get(usize::from(self.by_label[2 * arm]));
+            *theta = std::array::from_fn(|j| c.and_then(|c| c.theta_rad[j]).unwrap_or(f64::NAN));
         }
     }
 
@@ -317,6 +324,7 @@ pub fn observe(rig: &Rig, sample: &Sample, solved: &Solved) -> Observation {
             .fold(0.0, f64::max),
         by_label: [u8::MAX; 8],
         beyond_tolerance: 0,
+        arm_theta_rad: [[f64::NAN; 3]; 4],
     };
     match &solved.arm {
         None => {}

@@ -517,21 +517,18 @@ impl Smoother {
 
     /// Whether some label's θ1–θ3 jump between rows `a` and `b`.
     fn jumps(&self, a: u64, b: u64) -> bool {
-        let (ra, rb) = (self.row(a), self.row(b));
-        // θ1–θ3 are the same for both wrist labels: the even labels cover the arm.
-        (0..LABELS).step_by(2).any(|l| match (ra.cand(l), rb.cand(l)) {
-            (Some(x), Some(y)) => (0..3).any(|j| match (x.theta_rad[j], y.theta_rad[j]) {
+        let (ra, rb) = (&self.row(a).obs.arm_theta_rad, &self.row(b).obs.arm_theta_rad);
+        // θ1–θ3 are the same for both wrist labels: one per arm configuration (NaN, no
+        // candidate: never a jump).
+        ra.iter().zip(rb).any(|(x, y)| {
+            (0..3).any(|j| {
                 // Both inside (or near) their limits: within two turns of each other.
-                (Some(p), Some(q)) => {
-                    let mut d = (q - p).abs();
-                    while d > std::f64::consts::PI {
-                        d = (d - std::f64::consts::TAU).abs();
-                    }
-                    d > SPLIT_RAD
+                let mut d = (y[j] - x[j]).abs();
+                while d > std::f64::consts::PI {
+                    d = (d - std::f64::consts::TAU).abs();
                 }
-                _ => false,
-            }),
-            _ => false,
+                d > SPLIT_RAD
+            })
         })
     }
 

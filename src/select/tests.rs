@@ -59,6 +59,7 @@ fn obs(t: f64, joints: impl Fn(usize) -> [f64; 6], k2_m: f64, k6_m: f64, outside
         spread_m: 0.001,
         by_label: [u8::MAX; 8],
         beyond_tolerance: 0,
+        arm_theta_rad: [[f64::NAN; 3]; 4],
     };
     o.index_candidates();
     o
@@ -202,6 +203,7 @@ fn a_row_that_does_not_steer_is_bridged_and_keeps_its_own_candidate() {
     for c in &mut bad.candidates {
         c.theta_rad[0] = c.theta_rad[0].map(|x| x + 25f64.to_radians());
     }
+    bad.index_candidates();
     let mut t = Tracker::with(&rig, start_label(0), TrackerKind::Smooth, 1.0);
     let out = run(&mut t, observations.clone());
     assert!(labels(&out).iter().all(|&l| l == 0));
