@@ -32,7 +32,7 @@ use crate::stages::{Sample, Solved};
 /// is inside.
 pub const LIMIT_SLACK_RAD: f64 = 1e-9;
 
-/// Soft joint limits (the feasibility study of issue 7, measure 2): a candidate this far past a limit (radians) is still
+/// Soft joint limits (docs/tracking.md §2, measure 2): a candidate this far past a limit (radians) is still
 /// a possible place for the arm — noise puts a true path that touches a limit just past
 /// it — flagged `joint_limit`; farther, it is out of the lattice. 3°.
 pub const LIMIT_TOLERANCE_RAD: f64 = 3.0 * PI / 180.0;
@@ -194,7 +194,7 @@ pub struct Reliability {
     /// A triple's spheres missed each other beyond the tolerance, |P1 − Q| is off the
     /// tool length by more than it, or a fix's spread is far above its noise.
     pub inconsistent_ranges: bool,
-    /// The robust AU rejected a receiver's range as an echo (issue 7: a row with a
+    /// The robust AU rejected a receiver's range as an echo (docs/tracking.md: a row with a
     /// rejected receiver does not steer the path; its own candidate is still reported).
     pub receiver_rejected: bool,
     /// The row may steer the path: both fixes, an orientation for every arm
@@ -202,7 +202,7 @@ pub struct Reliability {
     pub steers: bool,
 }
 
-/// What one row says about its own reliability (the feasibility study of issue 7, measure 3: rows without a fix or with
+/// What one row says about its own reliability (docs/tracking.md §2, measure 3: rows without a fix or with
 /// inconsistent ranges are bridged). Whether its spread is far above the noise needs the
 /// rows before it: [`steers`].
 pub fn reliability(rig: &Rig, solved: &Solved) -> Reliability {

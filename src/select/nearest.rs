@@ -7,7 +7,7 @@
 //! than the nearest one is another branch ([`BRANCH_JUMP_RAD`]); and a change of elbow
 //! branch is charged ([`ELBOW_BRANCH_CHANGE_RAD`]).
 //!
-//! Its limits (issue 7): at a singularity two branches meet and position continuity
+//! Its limits (docs/tracking.md): at a singularity two branches meet and position continuity
 //! cannot tell a pass-through from a turn-back; once on a wrong branch nothing brings it
 //! back; one bad row can move it onto another branch for good; and its thresholds are
 //! per sample, so they mean different things at different rates.

@@ -1,5 +1,5 @@
-//! The fixed-lag smoother over the candidate lattice (issue 7, after a feasibility study
-//! quoted there).
+//! The fixed-lag smoother over the candidate lattice (after the study in
+//! docs/tracking.md).
 //!
 //! **Lattice.** Each solved sample has up to eight candidates, one per label (shoulder ×
 //! elbow × wrist). Away from the singularities every label's candidate moves smoothly
@@ -7,7 +7,7 @@
 //! only where branches meet — at the shoulder axis (|k2| → 0), the stretched or folded
 //! elbow (|k6| → 0) and the wrist (S5 → 0).
 //!
-//! **Segments and bridges** (the feasibility study of issue 7, measure 3). Rows that steer ([`super::reliability`]) and
+//! **Segments and bridges** (docs/tracking.md §2, measure 3). Rows that steer ([`super::reliability`]) and
 //! lie outside the singular zones — |k2|, |k6| ≥ [`ZONE_K_M`] and every |S5| ≥
 //! [`ZONE_S5`], each widened by the local rate of change ([`ZONE_RATE_FACTOR`]) and by
 //! [`ZONE_WIDEN_ROWS`] rows — form clean segments (runs shorter than [`MIN_RUN_ROWS`]
@@ -17,14 +17,14 @@
 //! above the noise), are gaps: one acceleration term spans each gap.
 //!
 //! **Cost: joint acceleration.** At each end of a segment every label's track is fitted
-//! locally by a quadratic in time over [`FIT_WINDOW_S`] (the feasibility study of issue 7, measure 4: windows in time,
+//! locally by a quadratic in time over [`FIT_WINDOW_S`] (docs/tracking.md §2, measure 4: windows in time,
 //! only inside the segment), giving its position p and velocity v. Across a gap of
 //! duration T from (p0, v0) to (p1, v1) the cost is the integral of the squared
 //! acceleration of the cubic joining them, Σⱼ wⱼ (12 dⱼ² − 12 dⱼ eⱼ T + 4 eⱼ² T²) / T³,
 //! dⱼ = p1 − p0 − v0·T (wrapped), eⱼ = v1 − v0, in (deg/s²)²·s: a path that passes
-//! through a singularity at steady speed beats one that reverses. Weights (the feasibility study of issue 7, measure 1)
+//! through a singularity at steady speed beats one that reverses. Weights (docs/tracking.md §2, measure 1)
 //! are [`JOINT_WEIGHTS`], θ4 (and θ6) times sin²θ5; θ6 counts only from an encoder.
-//! Joint limits are constraints with a soft tolerance (the feasibility study of issue 7, measure 2,
+//! Joint limits are constraints with a soft tolerance (docs/tracking.md §2, measure 2,
 //! [`super::LIMIT_TOLERANCE_RAD`]): every row of a segment whose candidate of a label is
 //! beyond it costs that label [`LIMIT_PENALTY`].
 //!
@@ -94,7 +94,7 @@ pub const MIN_SEGMENT_S: f64 = 0.2;
 /// clean run also waits for MIN_SEGMENT_S).
 pub const CLASSIFY_ROWS: u64 = (ZONE_WIDEN_ROWS + MIN_RUN_ROWS) as u64;
 
-/// The local fit at each end of a segment spans this much time, seconds (the feasibility study of issue 7, measure 4:
+/// The local fit at each end of a segment spans this much time, seconds (docs/tracking.md §2, measure 4:
 /// ±0.5 s; 0.2 s was clearly worse).
 pub const FIT_WINDOW_S: f64 = 0.5;
 
