@@ -65,8 +65,10 @@ pub enum Command {
     /// Count logs → Cartesian and joint trajectories (the main job).
     ///
     /// Reads each LOG (or stdin for `-` or none) and writes one CSV row per sample, in
-    /// order, to stdout (or -o). Rows that cannot be solved keep their place with empty
-    /// numeric fields and status no_fix.
+    /// order, to stdout (or -o). Rows leave as soon as they are decided (--lag after their
+    /// sample): on a live pipe each row is written and flushed then; files named with -o,
+    /// --cartesian or --joints appear whole at the end. Rows that cannot be solved keep
+    /// their place with empty numeric fields and status no_fix.
     ///
     /// Examples:
     ///   ulmd run fixtures/clean_sweep/log.csv
@@ -265,7 +267,9 @@ pub struct RunArgs {
     /// configuration; their rows are written one after another under one header.
     #[arg(value_name = "LOG")]
     pub logs: Vec<String>,
-    /// Write the combined table here instead of stdout (`-` for stdout).
+    /// Write the combined table here instead of stdout (`-` for stdout). A regular file is
+    /// written to a temporary file and appears whole when the run ends; stdout, pipes and
+    /// devices get each row as soon as it is decided.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
     /// Also write the Cartesian trajectory (Q, P1, orientation) here. Without -o the
