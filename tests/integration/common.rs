@@ -28,6 +28,24 @@ pub fn ulmd(args: &[&str], stdin: Option<&[u8]>) -> Output {
     child.wait_with_output().unwrap()
 }
 
+/// Runs `ulmd args…`, reads the first line of its stdout and closes the pipe, as
+/// `| head -1` would; returns that line and how the process ended.
+pub fn first_line_then_close(args: &[&str]) -> (String, Output) {
+    use std::io::{BufRead, BufReader};
+    let mut child = Command::new(bin())
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("ulmd runs");
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    // The reader is dropped here.
+    (first, child.wait_with_output().unwrap())
+}
+
 /// Runs and insists on success; returns stdout.
 pub fn ok(args: &[&str], stdin: Option<&[u8]>) -> String {
     let out = ulmd(args, stdin);

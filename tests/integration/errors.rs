@@ -1,10 +1,9 @@
 //! Bad input: exit 1 and a message naming the file, line and column; usage errors exit 2;
 //! a closed stdout ends quietly with 0; file outputs appear whole or not at all.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
-use super::common::{bin, ok, path_str, scratch, ulmd};
+use super::common::{bin, first_line_then_close, ok, path_str, scratch, ulmd};
 
 const HEADER: &str = "time_s,temp_c,wrist1,wrist2,wrist3,wrist4,wrist5,wrist6,wrist7,wrist8,tool1,tool2,tool3,tool4,tool5,tool6,tool7,tool8";
 
@@ -185,18 +184,7 @@ fn a_closed_stdout_ends_quietly_with_0() {
         ],
         None,
     );
-    let mut child = Command::new(bin())
-        .args(["run", path_str(&log)])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut first = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut first)
-        .unwrap();
-    // The reader is dropped here, as `head -1` would.
-    let out = child.wait_with_output().unwrap();
+    let (first, out) = first_line_then_close(&["run", path_str(&log)]);
     assert!(first.starts_with("time_s,"));
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(String::from_utf8_lossy(&out.stderr), "");

@@ -2,12 +2,12 @@
 //! outputs are whole or the run fails, reading is bounded, diff follows diff(1), the
 //! one-off commands say what is true, the repository documents itself.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::{bin, ok, path_str, scratch, ulmd};
+use crate::common::{bin, first_line_then_close, ok, path_str, scratch, ulmd};
 
 fn log_text() -> String {
     ok(&["simulate", "--duration-s", "1"], None)
@@ -172,18 +172,7 @@ fn stdout_closing_early_ends_only_the_stdout_table() {
         None,
     );
     let joints = dir.join("j.csv");
-    let mut child = Command::new(bin())
-        .args(["run", path_str(&log), "-o", "-", "--joints", path_str(&joints)])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut first = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut first)
-        .unwrap();
-    // The reader is gone now.
-    let out = child.wait_with_output().unwrap();
+    let (first, out) = first_line_then_close(&["run", path_str(&log), "-o", "-", "--joints", path_str(&joints)]);
     assert!(first.starts_with("time_s,"));
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let rows = std::fs::read_to_string(&joints).unwrap().lines().count();
