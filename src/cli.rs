@@ -160,13 +160,21 @@ pub enum Command {
     Completions(CompletionsArgs),
     /// Prints the manual page (roff), e.g. `ulmd man > ulmd.1; man ./ulmd.1`.
     Man,
-    /// Measures this machine: `--live`, the latency of a live pipe into `ulmd run`.
+    /// Measures this machine: a stage table like the paper's Table 8, or with `--live`
+    /// the latency of a live pipe into `ulmd run`.
     ///
-    /// A feeder writes a simulated log into a child `ulmd run` one row at a time at
-    /// --rate-hz; each output row is timestamped as it arrives. The latency of a row is
-    /// the time from its last byte entering stdin to its row leaving stdout.
+    /// The table: a simulated log (the sweep demo, 1 count of noise) goes through each
+    /// step of `ulmd run` on its own, on one thread; each step's median ns a sample is
+    /// printed beside the paper's T800 figures, then `ulmd run`'s rows/s on the same log
+    /// (a temporary file, output to /dev/null) on one thread and on all.
+    ///
+    /// --live: a feeder writes a simulated log into a child `ulmd run` one row at a time
+    /// at --rate-hz; each output row is timestamped as it arrives. The latency of a row
+    /// is the time from its last byte entering stdin to its row leaving stdout.
     ///
     /// Examples:
+    ///   ulmd bench
+    ///   ulmd bench --solver paper --rows 1000000
     ///   ulmd bench --live --rate-hz 1000 -- --lag 0
     ///   ulmd bench --live --rate-hz 100 --rows 500
     #[command(verbatim_doc_comment)]
@@ -186,16 +194,26 @@ pub enum Command {
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
-    /// Measure the latency of a live pipe.
+    /// Measure the latency of a live pipe instead of the stage table.
     #[arg(long)]
     pub live: bool,
-    /// Rows a second fed into `ulmd run`.
-    #[arg(long, value_name = "HZ", default_value_t = 1000.0)]
-    pub rate_hz: f64,
-    /// Rows to feed.
-    #[arg(long, value_name = "N", default_value_t = 2000)]
-    pub rows: usize,
-    /// Arguments for `ulmd run` (after `--`).
+    /// Sample rate of the simulated log, Hz; with --live, the rows a second fed into
+    /// `ulmd run` [default: 20000; --live: 1000].
+    #[arg(long, value_name = "HZ")]
+    pub rate_hz: Option<f64>,
+    /// Samples in the simulated log [default: 200000; --live: 2000].
+    #[arg(long, value_name = "N")]
+    pub rows: Option<usize>,
+    /// Timed runs of each step (and of `ulmd run`); the median is reported.
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    pub repeat: usize,
+    /// The AU solver measured (default: the built-in rig's, robust).
+    #[arg(long, value_name = "SOLVER", value_parser = parse_solver)]
+    pub solver: Option<crate::rig::Solver>,
+    /// Threads of the second `ulmd run` measurement. Default: all cores.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// With --live: arguments for `ulmd run` (after `--`).
     #[arg(last = true, value_name = "RUN_ARGS")]
     pub run_args: Vec<String>,
 }

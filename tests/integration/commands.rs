@@ -394,3 +394,49 @@ fn sample_as_a_table_is_runs_row_for_that_sample() {
         ok(&["run", "-q"], Some(log.as_bytes())).lines().next()
     );
 }
+
+#[test]
+fn bench_prints_a_stage_table_beside_the_papers_figures() {
+    let text = ok(&["bench", "--rows", "1000", "--repeat", "1", "--threads", "2"], None);
+    let paper = [
+        ("MU", "103.32"),
+        ("AU", "117.72"),
+        ("IJU", "229.55"),
+        ("RU", "100.90"),
+        ("FJU", "64.10"),
+    ];
+    let mut total = 0.0;
+    for step in ["parse", "MU", "AU", "IJU", "RU", "FJU", "selection", "format"] {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("| {step} ")))
+            .unwrap_or_else(|| panic!("no {step} row in\n{text}"));
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        let ns: f64 = cells[2].parse().unwrap();
+        assert!(ns > 0.0 && ns.is_finite(), "{line}");
+        total += ns;
+        let want = paper.iter().find(|(p, _)| *p == step).map_or("—", |(_, us)| us);
+        assert_eq!(cells[3], want, "{line}");
+    }
+    // The total is the sum of the steps (each printed rounded to a nanosecond).
+    let line = text.lines().find(|l| l.starts_with("| total ")).unwrap();
+    let printed: f64 = line.split('|').nth(2).unwrap().trim().parse().unwrap();
+    assert!((printed - total).abs() <= 8.0, "{printed} vs {total}");
+    for threads in ["1 thread:", "2 threads:"] {
+        let line = text
+            .lines()
+            .find(|l| l.contains(threads))
+            .unwrap_or_else(|| panic!("{text}"));
+        let rate: f64 = line
+            .split(": ")
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(rate > 0.0, "{line}");
+    }
+    assert!(text.contains("0.23 ms"), "{text}");
+}

@@ -57,9 +57,10 @@ pub fn ok(args: &[&str], stdin: Option<&[u8]>) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
-/// A fresh scratch directory for one test.
+/// A fresh scratch directory for one test, under cargo's scratch space in `target/`
+/// (emptied at the next run of the same test, so nothing collects in /tmp).
 pub fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("ulmd-test-{}-{name}", std::process::id()));
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("ulmd-test-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir

@@ -1,0 +1,351 @@
+//! `ulmd bench`: a stage table like the paper's Table 8. A simulated log is run through
+//! each step of `ulmd run` on its own, one thread, every sample, the step's inputs made
+//! by the steps before it; each step is timed over the whole log several times and the
+//! median taken. Then the whole `ulmd run` is timed as a child process on the same log
+//! (written to a temporary file, output to /dev/null), on one thread and on all.
+
+use std::hint::black_box;
+use std::io::Write;
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+
+use crate::cli::BenchArgs;
+use crate::commands::usage;
+use crate::log::LogReader;
+use crate::rig::Rig;
+use crate::select::{self, Outcome, Tracker};
+use crate::sensor::{self, Ranges};
+use crate::stages::{Sample, Solved, arm, average, measure, rotation, wrist};
+use crate::table::Format;
+use crate::trajectory::{Layout, Measured, Table, Units};
+
+/// Samples without `--rows`.
+const DEFAULT_ROWS: usize = 200_000;
+/// The simulated sample rate without `--rate-hz`.
+const DEFAULT_RATE_HZ: f64 = 20_000.0;
+/// Count noise of the simulated log, counts (σ).
+const NOISE_COUNTS: f64 = 1.0;
+
+/// The paper's Table 8 (§10.2): each stage's time on a T800 with its communications,
+/// microseconds a sample. MU is one corner's unit (eight run side by side).
+const PAPER_US: [(&str, f64); 5] = [
+    ("MU", 103.32),
+    ("AU", 117.72),
+    ("IJU", 229.55),
+    ("RU", 100.90),
+    ("FJU", 64.10),
+];
+
+/// The paper's pipeline period: one sample every 0.230 ms (§10.2).
+const PAPER_PERIOD_MS: f64 = 0.230;
+
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let rows = args.rows.unwrap_or(DEFAULT_ROWS);
+    let rate_hz = args.rate_hz.unwrap_or(DEFAULT_RATE_HZ);
+    if !(1000..=100_000_000).contains(&rows) {
+        usage!("--rows must be from 1000 to 100000000, found {rows}");
+    }
+    if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 1e6) {
+        usage!("--rate-hz must be from 0 to 1e6, found {rate_hz}");
+    }
+    if args.repeat == 0 {
+        usage!("--repeat must be at least 1");
+    }
+    let mut rig = Rig::default();
+    if let Some(solver) = args.solver {
+        rig.sensor.solver = solver;
+    }
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+    let (header, lines) = super::simulated_log(&rig, rows, rate_hz, NOISE_COUNTS)?;
+    let mut log = header.into_bytes();
+    for l in &lines {
+        log.extend_from_slice(l.as_bytes());
+    }
+    drop(lines);
+
+    let steps = time_steps(&rig, &log, args.repeat)?;
+    let mut file = tempfile::Builder::new()
+        .prefix(".ulmd-bench-")
+        .suffix(".csv")
+        .tempfile()
+        .context("cannot create the temporary log")?;
+    file.write_all(&log).context("cannot write the temporary log")?;
+    file.flush()?;
+    let mut counts = vec![1];
+    if threads > 1 {
+        counts.push(threads);
+    }
+    let mut whole = Vec::new();
+    for &t in &counts {
+        whole.push((t, time_run(file.path(), &rig, t, args.repeat)?));
+    }
+    crate::commands::print(report(&rig, rows, rate_hz, args.repeat, &steps, &whole).as_bytes())
+}
+
+/// Median of `repeat` timings of `work` over `n` samples, ns a sample.
+fn ns_per_sample(repeat: usize, n: usize, mut work: impl FnMut()) -> f64 {
+    let mut ns: Vec<f64> = (0..repeat)
+        .map(|_| {
+            let t0 = Instant::now();
+            work();
+            t0.elapsed().as_secs_f64() * 1e9 / n as f64
+        })
+        .collect();
+    ns.sort_by(f64::total_cmp);
+    ns[ns.len() / 2]
+}
+
+/// One step's name and its median ns a sample.
+type Step = (&'static str, f64);
+
+/// Each step of `run` on its own over the whole log, one thread.
+fn time_steps(rig: &Rig, log: &[u8], repeat: usize) -> Result<Vec<Step>> {
+    let mut steps = Vec::new();
+    let parse = || -> Result<Vec<Sample>> {
+        let mut reader = LogReader::new(log, "bench log".into(), rig, false)?;
+        let mut samples = Vec::new();
+        while reader.read_block(&mut samples, 4096)? > 0 {}
+        Ok(samples)
+    };
+    let samples = parse()?;
+    let n = samples.len();
+    if n == 0 {
+        bail!("the simulated log has no samples");
+    }
+    steps.push(("parse", ns_per_sample(repeat, n, || drop(black_box(parse())))));
+
+    // MU: counts → ranges (eqns 1–2) and the eight corners' triples (eqns 3–6).
+    let ranges = |s: &Sample| {
+        let speed = rig.sensor.speed_mps(s.temp_c, s.rh_pct);
+        (
+            speed,
+            sensor::ranges_at(&rig.sensor, speed, &s.wrist),
+            sensor::ranges_at(&rig.sensor, speed, &s.tool),
+        )
+    };
+    let mu =
+        |(_, w, t): &(f64, Ranges, Ranges)| measure::measure(&rig.geometry, w, t, rig.thresholds.range_tolerance_m);
+    let mut located: Vec<_> = samples.iter().map(ranges).collect();
+    steps.push((
+        "MU",
+        ns_per_sample(repeat, n, || {
+            for s in &samples {
+                black_box(mu(&ranges(black_box(s))));
+            }
+        }),
+    ));
+    let corners: Vec<_> = located.iter().map(mu).collect();
+
+    // AU: eqn 7 and the solver's refinement.
+    let au = |(speed, w, t): &(f64, Ranges, Ranges), c: &[measure::CornerMeasurement; 8]| {
+        let eqn7 = average::average(&rig.geometry, &rig.base_origin_m, c);
+        average::refine(
+            &rig.geometry,
+            &rig.base_origin_m,
+            eqn7,
+            w,
+            t,
+            &average::Refinement {
+                solver: rig.sensor.solver,
+                range_sigma_m: rig.sensor.range_sigma_m(*speed),
+                fit_speed: rig.sensor.fit_sound_speed,
+                speed_mps: *speed,
+            },
+        )
+    };
+    steps.push((
+        "AU",
+        ns_per_sample(repeat, n, || {
+            for (l, c) in located.iter().zip(&corners) {
+                black_box(au(black_box(l), c));
+            }
+        }),
+    ));
+    let averaged: Vec<_> = located.iter().zip(&corners).map(|(l, c)| au(l, c)).collect();
+
+    // IJU: θ1–θ3, four configurations (eqns 8–40).
+    let iju = |a: &average::Averaged| {
+        a.wrist
+            .fix
+            .map(|q| arm::solve_arm(&rig.robot, &rig.thresholds, &q.base_m))
+    };
+    steps.push((
+        "IJU",
+        ns_per_sample(repeat, n, || {
+            for a in &averaged {
+                black_box(iju(black_box(a)));
+            }
+        }),
+    ));
+    let arms: Vec<_> = averaged.iter().map(iju).collect();
+
+    // RU: R_T6 per configuration from Q, P1 and the frozen-wrist point P2.
+    let ru = |a: &average::Averaged, arm: &Option<Result<arm::ArmSolutions, arm::Unreachable>>| match (
+        arm,
+        a.wrist.fix,
+        a.tool.fix,
+    ) {
+        (Some(Ok(arms)), Some(q), Some(p1)) => arms
+            .candidates
+            .map(|c| rotation::orient(&c, rig.tool_length_m, &q.base_m, &p1.base_m)),
+        _ => [None; 4],
+    };
+    steps.push((
+        "RU",
+        ns_per_sample(repeat, n, || {
+            for (a, arm) in averaged.iter().zip(&arms) {
+                black_box(ru(black_box(a), arm));
+            }
+        }),
+    ));
+    let orientations: Vec<_> = averaged.iter().zip(&arms).map(|(a, arm)| ru(a, arm)).collect();
+
+    // FJU: θ4–θ6, both wrist configurations (eqns 41–68).
+    let fju = |arm: &Option<Result<arm::ArmSolutions, arm::Unreachable>>, o: &[Option<rotation::Orientation>; 4]| {
+        let mut w = [None; 4];
+        if let Some(Ok(arms)) = arm {
+            for (k, a) in arms.candidates.iter().enumerate() {
+                w[k] = o[k].map(|o| wrist::solve_wrist(a, &o.rotation));
+            }
+        }
+        w
+    };
+    steps.push((
+        "FJU",
+        ns_per_sample(repeat, n, || {
+            for (arm, o) in arms.iter().zip(&orientations) {
+                black_box(fju(black_box(arm), o));
+            }
+        }),
+    ));
+
+    let solved: Vec<Solved> = (0..n)
+        .map(|k| {
+            let (speed, wrist_ranges, tool_ranges) = located[k];
+            Solved {
+                sound_speed_mps: speed,
+                wrist_ranges,
+                tool_ranges,
+                corners: corners[k],
+                averaged: averaged[k],
+                arm: arms[k],
+                orientations: orientations[k],
+                wrists: fju(&arms[k], &orientations[k]),
+            }
+        })
+        .collect();
+    located.clear();
+
+    // Selection: the candidates of each sample and the tracker, in sample order.
+    let select = || {
+        let mut tracker = Tracker::new(rig, select::Start::default());
+        let mut outcomes = Vec::with_capacity(n);
+        for (s, sol) in samples.iter().zip(&solved) {
+            tracker.push(select::observe(rig, s, sol), &mut outcomes);
+        }
+        tracker.finish(&mut outcomes);
+        outcomes
+    };
+    steps.push(("selection", ns_per_sample(repeat, n, || drop(black_box(select())))));
+    let outcomes: Vec<Outcome> = select();
+
+    // Format: the row (with forward kinematics for the orientation) and its CSV line.
+    let layout = Layout::new(Table::Combined, Units::default(), Format::Csv);
+    let mut out = Vec::with_capacity(1 << 20);
+    steps.push((
+        "format",
+        ns_per_sample(repeat, n, || {
+            for ((s, sol), o) in samples.iter().zip(&solved).zip(&outcomes) {
+                let row = Measured::new(rig, s, sol).select(rig, o);
+                layout.row(&mut out, &row);
+                if out.len() > 1 << 20 {
+                    black_box(&out);
+                    out.clear();
+                }
+            }
+        }),
+    ));
+    Ok(steps)
+}
+
+/// `ulmd run` as a child on `path`, output to /dev/null: the median rows a second.
+fn time_run(path: &std::path::Path, rig: &Rig, threads: usize, repeat: usize) -> Result<(f64, f64)> {
+    let exe = std::env::current_exe().context("cannot find the ulmd executable")?;
+    let rows = std::fs::read(path)?
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        .saturating_sub(1);
+    let mut secs = Vec::new();
+    for _ in 0..repeat {
+        let t0 = Instant::now();
+        let status = Command::new(&exe)
+            .args(["run", "-q", "--solver", rig.sensor.solver.as_str(), "--threads"])
+            .arg(threads.to_string())
+            .arg(path)
+            .args(["-o", "/dev/null"])
+            .stdin(Stdio::null())
+            .status()
+            .context("cannot start ulmd run")?;
+        if !status.success() {
+            bail!("ulmd run failed: {status}");
+        }
+        secs.push(t0.elapsed().as_secs_f64());
+    }
+    secs.sort_by(f64::total_cmp);
+    let (median, spread) = (secs[secs.len() / 2], secs[secs.len() - 1] - secs[0]);
+    Ok((rows as f64 / median, spread / median))
+}
+
+/// The table and the throughput lines.
+fn report(
+    rig: &Rig,
+    rows: usize,
+    rate_hz: f64,
+    repeat: usize,
+    steps: &[Step],
+    whole: &[(usize, (f64, f64))],
+) -> String {
+    let mut s = format!(
+        "ulmd bench: {rows} samples of the sweep demo at {rate_hz} Hz, σ = {NOISE_COUNTS} count of noise; \
+         solver {}, tracker smooth (lag 1 s); medians of {repeat} runs, one thread\n\n",
+        rig.sensor.solver.as_str()
+    );
+    s.push_str("| step      | this machine, ns a sample | paper (T800), µs a sample |\n");
+    s.push_str("|-----------|--------------------------:|--------------------------:|\n");
+    let mut total = 0.0;
+    for (name, ns) in steps {
+        total += ns;
+        let paper = PAPER_US
+            .iter()
+            .find(|(p, _)| p == name)
+            .map_or("—".to_string(), |(_, us)| format!("{us:.2}"));
+        s.push_str(&format!("| {name:<9} | {ns:>25.0} | {paper:>25} |\n"));
+    }
+    s.push_str(&format!(
+        "| total     | {total:>25.0} | {:>25} |\n",
+        format!("period {:.0}", PAPER_PERIOD_MS * 1000.0)
+    ));
+    s.push_str(
+        "\nMU here is all eight corners and both arrays (the paper: one corner's unit, eight side by side); \
+         the paper's period is its slowest stage, the five stages pipelined on 12 T800s.\n\n",
+    );
+    for (threads, (rows_per_s, spread)) in whole {
+        s.push_str(&format!(
+            "ulmd run, {threads} thread{}: {:.0} rows/s ({:.0} ns a row; spread {:.0}% of the median)\n",
+            if *threads == 1 { "" } else { "s" },
+            rows_per_s,
+            1e9 / rows_per_s,
+            spread * 100.0
+        ));
+    }
+    s.push_str(&format!(
+        "the paper: one sample every {PAPER_PERIOD_MS} ms, {:.0} samples/s\n",
+        1.0 / (PAPER_PERIOD_MS * 1e-3)
+    ));
+    s
+}
