@@ -134,10 +134,37 @@ pub fn t06(robot: &Robot, theta: &Joints) -> Matrix4<f64> {
         .fold(Matrix4::identity(), |acc, t| acc * t)
 }
 
+/// The rotation of T_6^0 (eqn 19) alone: the rotation parts of the six link transforms
+/// multiplied in [`t06`]'s order with the entries the twists make exactly 0 or ±1 left out
+/// (their terms add nothing), so the same as `t06`'s rotation to the bit wherever that is
+/// not zero, for a twentieth of the work.
+pub fn rotation06(theta: &Joints) -> Matrix3<f64> {
+    let sc = theta.map(f64::sin_cos);
+    // T1 (twist +90°): [[C1, 0, S1], [S1, 0, −C1], [0, 1, 0]].
+    let (s1, c1) = sc[0];
+    let mut r = [[c1, 0.0, s1], [s1, 0.0, -c1], [0.0, 1.0, 0.0]];
+    // Row i of R·T for the twists 0, −90°, +90°, with T's rotation [[C, −S, 0], [S, C, 0],
+    // [0, 0, 1]], [[C, 0, −S], [S, 0, C], [0, −1, 0]], [[C, 0, S], [S, 0, −C], [0, 1, 0]].
+    let twist_0 = |[a0, a1, a2]: [f64; 3], (s, c): (f64, f64)| [a0 * c + a1 * s, a0 * -s + a1 * c, a2];
+    let twist_minus_90 = |[a0, a1, a2]: [f64; 3], (s, c): (f64, f64)| [a0 * c + a1 * s, -a2, a0 * -s + a1 * c];
+    let twist_plus_90 = |[a0, a1, a2]: [f64; 3], (s, c): (f64, f64)| [a0 * c + a1 * s, a2, a0 * s + a1 * -c];
+    r = r.map(|row| twist_0(row, sc[1]));
+    r = r.map(|row| twist_minus_90(row, sc[2]));
+    r = r.map(|row| twist_plus_90(row, sc[3]));
+    r = r.map(|row| twist_minus_90(row, sc[4]));
+    r = r.map(|row| twist_0(row, sc[5]));
+    Matrix3::from_fn(|i, j| r[i][j])
+}
+
 /// The rotation of T_3^0 (eqn 17), from θ1…θ3.
 pub fn r03(theta1: f64, theta23: f64) -> Matrix3<f64> {
     let (s1, c1) = theta1.sin_cos();
     let (s23, c23) = theta23.sin_cos();
+    r03_of(s1, c1, s23, c23)
+}
+
+/// Eqn 17's rotation from the sines and cosines of θ1 and θ2 + θ3.
+pub fn r03_of(s1: f64, c1: f64, s23: f64, c23: f64) -> Matrix3<f64> {
     Matrix3::new(
         c1 * c23,
         -s1,
@@ -313,6 +340,43 @@ mod tests {
                 .fold(Matrix4::identity(), |acc, m| acc * m);
             let r3: Matrix3<f64> = t3.fixed_view::<3, 3>(0, 0).into();
             assert!((r3 - r03(th[0], th[1] + th[2])).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_closed_form_rotation_is_t06s_to_the_bit() {
+        // rotation06 leaves out the terms the twists make zero: wherever t06's entry is not
+        // zero it must be the same double; where it is zero, zero (of either sign).
+        let r = robot();
+        let mut seed = 99u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 4.0 * std::f64::consts::PI
+        };
+        let special = [0.0, -0.0, std::f64::consts::FRAC_PI_2, -std::f64::consts::PI, 1e-300];
+        for n in 0..5000 {
+            let th: Joints = std::array::from_fn(|k| {
+                if n % 5 == 0 {
+                    special[(n / 5 + k) % special.len()]
+                } else {
+                    next()
+                }
+            });
+            let t = t06(&r, &th);
+            let fast = rotation06(&th);
+            for i in 0..3 {
+                for j in 0..3 {
+                    let want = t[(i, j)];
+                    if want != 0.0 {
+                        assert_eq!(fast[(i, j)].to_bits(), want.to_bits(), "{th:?} ({i},{j})");
+                    } else {
+                        assert_eq!(fast[(i, j)], 0.0, "{th:?} ({i},{j})");
+                    }
+                }
+            }
+            // And it is a rotation whose Euler angles give it back (eqn 32).
+            let back = rotation_zxz(euler_zxz(&fast));
+            assert!((back - fast).norm() < 1e-9, "{th:?}");
         }
     }
 

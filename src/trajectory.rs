@@ -329,7 +329,7 @@ impl Measured {
     }
 
     /// The whole row, with what selection chose.
-    pub fn select(self, rig: &Rig, outcome: &Outcome) -> Row {
+    pub fn select(self, _rig: &Rig, outcome: &Outcome) -> Row {
         let mut row = self.row;
         let (chosen, q) = match (outcome, self.located) {
             (Outcome::Solved(c), Some(q)) => (c, q),
@@ -351,8 +351,8 @@ impl Measured {
         row.elbow = Some(chosen.elbow);
         row.wrist = chosen.wrist;
         if let [Some(t1), Some(t2), Some(t3), Some(t4), Some(t5), Some(t6)] = chosen.theta_rad {
-            let pose = kinematics::forward(&rig.robot, rig.tool_length_m, &[t1, t2, t3, t4, t5, t6]);
-            row.euler_rad = Some(kinematics::euler_zxz(&pose.rotation));
+            let rotation = kinematics::rotation06(&[t1, t2, t3, t4, t5, t6]);
+            row.euler_rad = Some(kinematics::euler_zxz(&rotation));
         }
         let notes = chosen.notes;
         row.flags.set(

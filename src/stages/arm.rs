@@ -49,9 +49,38 @@ pub enum Unreachable {
 
 /// Wraps an angle into (−π, π].
 pub fn wrap_pi(a: f64) -> f64 {
+    // Most angles are already inside: for |a| < 3 the formula below returns a itself
+    // ((a + π)/2π ∈ (0, 1) floors to 0), so skip it (and floor, a libm call on the
+    // baseline target).
+    if a.abs() < 3.0 {
+        return a;
+    }
     // floor rather than rem_euclid: this runs dozens of times per sample in selection.
     let w = a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor();
     if w <= -PI { w + 2.0 * PI } else { w.min(PI) }
+}
+
+/// The sines and cosines of one arm configuration's θ1 and θ2 + θ3: all of θ1–θ3 that
+/// R_T3 (eqn 17), the RU and the FJU's eqns 60–73 take.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmTrig {
+    pub s1: f64,
+    pub c1: f64,
+    pub s23: f64,
+    pub c23: f64,
+}
+
+impl ArmTrig {
+    pub fn of(arm: &ArmSolution) -> ArmTrig {
+        ArmTrig::with_theta1(arm, arm.theta_rad[0].sin_cos())
+    }
+
+    /// With (sin θ1, cos θ1) already known (shared by the two elbows of a shoulder).
+    pub fn with_theta1(arm: &ArmSolution, (s1, c1): (f64, f64)) -> ArmTrig {
+        let [_, t2, t3] = arm.theta_rad;
+        let (s23, c23) = (t2 + t3).sin_cos();
+        ArmTrig { s1, c1, s23, c23 }
+    }
 }
 
 /// The IJU: all four (θ1, θ2, θ3) for a wrist centre in the base frame.
@@ -60,6 +89,16 @@ pub fn wrap_pi(a: f64) -> f64 {
 /// beyond (or inside) the elbow's reach by at most `elbow_m`, is clamped onto the boundary
 /// and flagged singular; further out it is [`Unreachable`].
 pub fn solve_arm(robot: &Robot, thresholds: &Thresholds, q_m: &Vector3<f64>) -> Result<ArmSolutions, Unreachable> {
+    solve_arm_trig(robot, thresholds, q_m).map(|(arms, _)| arms)
+}
+
+/// [`solve_arm`], and (sin θ1, cos θ1) of the right and the left shoulder's candidates (the
+/// IJU takes them for eqn 52; the RU and FJU need them again).
+pub fn solve_arm_trig(
+    robot: &Robot,
+    thresholds: &Thresholds,
+    q_m: &Vector3<f64>,
+) -> Result<(ArmSolutions, [(f64, f64); 2]), Unreachable> {
     let (px, py, pz) = (q_m.x, q_m.y, q_m.z);
     let (a2, a3, d3, d4) = (robot.a2_m, robot.a3_m, robot.d3_m, robot.d4_m);
     // Eqn 49.
@@ -78,8 +117,9 @@ pub fn solve_arm(robot: &Robot, thresholds: &Thresholds, q_m: &Vector3<f64>) -> 
         d3.signum()
     };
     let phi = py.atan2(px);
+    let alpha = ratio.asin();
     // Eqn 48 (right) and eqn 50 (left).
-    let theta1 = [phi + ratio.asin(), phi + PI - ratio.asin()];
+    let theta1 = [phi + alpha, phi + PI - alpha];
 
     // Reach of the elbow: |a2 − ρ| ≤ √k3 ≤ a2 + ρ, ρ = √(a3² + d4²) (eqn 54's |acos arg| ≤ 1).
     let rho = a3.hypot(d4);
@@ -112,8 +152,17 @@ pub fn solve_arm(robot: &Robot, thresholds: &Thresholds, q_m: &Vector3<f64>) -> 
         elbow: Elbow::Above,
         theta_rad: [0.0; 3],
     }; 4];
+    let mut trig1 = [(0.0, 0.0); 2];
     for (s, &t1) in theta1.iter().enumerate() {
         let (s1, c1) = t1.sin_cos();
+        // The candidates carry θ1 wrapped; where wrapping left it as it was, its sine and
+        // cosine are these.
+        let w1 = wrap_pi(t1);
+        trig1[s] = if w1.to_bits() == t1.to_bits() {
+            (s1, c1)
+        } else {
+            w1.sin_cos()
+        };
         let k2 = c1 * px + s1 * py; // eqn 52
         let shoulder = if s == 0 { Shoulder::Right } else { Shoulder::Left };
         // Eqn 51 (+k4) and eqn 55 (−k4). Eqn 51 gives k6 ≤ 0: "above" for a right
@@ -139,17 +188,18 @@ pub fn solve_arm(robot: &Robot, thresholds: &Thresholds, q_m: &Vector3<f64>) -> 
             candidates[slot] = ArmSolution {
                 shoulder,
                 elbow,
-                theta_rad: [wrap_pi(t1), wrap_pi(t2), wrap_pi(t3)],
+                theta_rad: [w1, wrap_pi(t2), wrap_pi(t3)],
             };
         }
     }
     let k6_abs = sqrt_k3 * k4.sin();
     debug_assert!(candidates.iter().all(|c| c.theta_rad.iter().all(|t| t.is_finite())));
-    Ok(ArmSolutions {
+    let arms = ArmSolutions {
         candidates,
         k2_abs_m: k2_abs,
         k6_abs_m: k6_abs,
         shoulder_singular: k2_abs < thresholds.shoulder_m,
         elbow_singular: k6_abs < thresholds.elbow_m,
-    })
+    };
+    Ok((arms, trig1))
 }

@@ -228,18 +228,10 @@ fn gauss_newton(
     // quarter of the work of the general one).
     if !fit_speed && active[0] != active[1] {
         let a = usize::from(active[1]);
-        let p0: Vector3<f64> = x0.fixed_rows::<3>(3 * a).into();
-        let point_row = |p: &Vector3<f64>, i: usize, range_m: f64| {
-            let d = p - positions[i % RECEIVERS];
-            let dist = d.norm();
-            // On a receiver the direction is undefined: no fit.
-            (dist > 1e-9).then(|| (dist - range_m, d / dist))
-        };
-        let mut own = [None; 2 * RECEIVERS];
-        own[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&obs[a * RECEIVERS..(a + 1) * RECEIVERS]);
-        let (p, residual, leverage) = least_squares(&own, p0, point_row, Vector3::zeros())?;
+        let p0 = [x0[3 * a], x0[3 * a + 1], x0[3 * a + 2]];
+        let (p, residual, leverage) = point_least_squares(positions, obs, a, p0)?;
         let mut x = x0;
-        x.fixed_rows_mut::<3>(3 * a).copy_from(&p);
+        x.fixed_rows_mut::<3>(3 * a).copy_from_slice(&p);
         return Some(Fitted { x, residual, leverage });
     }
     // Parameters not in the problem: a unit diagonal, a zero step.
@@ -249,6 +241,153 @@ fn gauss_newton(
     });
     let (x, residual, leverage) = least_squares(obs, x0, |x, i, r| row(positions, x, i, r, fit_speed), pad)?;
     Some(Fitted { x, residual, leverage })
+}
+
+/// A symmetric 3 × 3 matrix by rows; only the lower triangle is kept up to date.
+type Sym3 = [[f64; 3]; 3];
+
+/// Observation `k`'s residual and Jacobian row for one point `p` (the three-unknown model).
+#[inline(always)]
+fn point_row(receiver_m: &Vector3<f64>, p: &[f64; 3], range_m: f64) -> Option<(f64, [f64; 3])> {
+    let d = [p[0] - receiver_m.x, p[1] - receiver_m.y, p[2] - receiver_m.z];
+    let dist = (0.0 + (d[0] * d[0] + d[1] * d[1] + d[2] * d[2])).sqrt();
+    // On a receiver the direction is undefined: no fit.
+    (dist > 1e-9).then(|| (dist - range_m, [d[0] / dist, d[1] / dist, d[2] / dist]))
+}
+
+/// The lower Cholesky factor of a symmetric positive-definite 3 × 3 matrix (its lower
+/// triangle read), `None` otherwise. The operations, and their order, are those of
+/// nalgebra's `Cholesky::new`, so that the fit is the general path's to the bit.
+#[inline(always)]
+fn cholesky3(m: &Sym3) -> Option<Sym3> {
+    // nalgebra's test: not zero and a square root (so neither negative nor NaN).
+    let root = |v: f64| (v > 0.0).then(|| v.sqrt());
+    let mut l = *m;
+    let d0 = root(l[0][0])?;
+    l[0][0] = d0;
+    l[1][0] /= d0;
+    l[2][0] /= d0;
+    let f = -l[1][0];
+    l[1][1] += f * l[1][0];
+    l[2][1] += f * l[2][0];
+    let d1 = root(l[1][1])?;
+    l[1][1] = d1;
+    l[2][1] /= d1;
+    let f = -l[2][0];
+    l[2][2] += f * l[2][0];
+    let f = -l[2][1];
+    l[2][2] += f * l[2][1];
+    l[2][2] = root(l[2][2])?;
+    Some(l)
+}
+
+/// Solves L·Lᵀ·x = b for the factor of [`cholesky3`], in nalgebra's order of operations
+/// (forward substitution by columns, back substitution by dot products from zero).
+#[inline(always)]
+fn cholesky3_solve(l: &Sym3, b: [f64; 3]) -> [f64; 3] {
+    let mut b = b;
+    let c = b[0] / l[0][0];
+    b[0] = c;
+    b[1] += -c * l[1][0];
+    b[2] += -c * l[2][0];
+    let c = b[1] / l[1][1];
+    b[1] = c;
+    b[2] += -c * l[2][1];
+    b[2] /= l[2][2];
+    b[2] = (b[2] - 0.0) / l[2][2];
+    b[1] = (b[1] - (0.0 + l[2][1] * b[2])) / l[1][1];
+    b[0] = (b[0] - (0.0 + l[1][0] * b[1] + l[2][0] * b[2])) / l[0][0];
+    b
+}
+
+/// Gauss–Newton for one point from `p0` over array `a`'s observations in `obs`: the
+/// three-unknown case of [`least_squares`], the same iteration and the same arithmetic, on
+/// plain arrays (lower triangle only, no pass through generic matrices; the last
+/// factorisation is kept for the leverages rather than taken again).
+#[allow(clippy::type_complexity)]
+fn point_least_squares(
+    positions: &[Vector3<f64>; RECEIVERS],
+    obs: &Obs,
+    a: usize,
+    p0: [f64; 3],
+) -> Option<([f64; 3], [f64; 2 * RECEIVERS], [f64; 2 * RECEIVERS])> {
+    let own = &obs[a * RECEIVERS..(a + 1) * RECEIVERS];
+    let eval = |x: &[f64; 3]| -> Option<(Sym3, [f64; 3], f64)> {
+        let mut jtj = [[0.0; 3]; 3];
+        let mut jte = [0.0; 3];
+        let mut cost = 0.0;
+        for (k, o) in own.iter().enumerate() {
+            if let Some(r) = o {
+                let (e, j) = point_row(&positions[k], x, *r)?;
+                for row in 0..3 {
+                    for col in 0..=row {
+                        jtj[row][col] += j[row] * j[col];
+                    }
+                    jte[row] += j[row] * e;
+                }
+                cost += e * e;
+            }
+        }
+        Some((jtj, jte, cost))
+    };
+    // nalgebra's amax: |·| folded with `if m >= v { m } else { v }` (NaN-propagating as it is).
+    let amax = |v: &[f64; 3]| {
+        v[1..]
+            .iter()
+            .fold(v[0].abs(), |m, s| if m >= s.abs() { m } else { s.abs() })
+    };
+    let mut x = p0;
+    let (mut jtj, mut jte, mut current) = eval(&x)?;
+    let mut factor = None;
+    let mut converged = false;
+    for _ in 0..MAX_ITERATIONS {
+        let l = cholesky3(&jtj)?;
+        factor = Some(l);
+        let s = cholesky3_solve(&l, jte);
+        let step = [-s[0], -s[1], -s[2]];
+        // Far below a count (0.3 mm): the last step is taken without a line search.
+        if amax(&step) < STEP_TOLERANCE {
+            x = [x[0] + step[0], x[1] + step[1], x[2] + step[2]];
+            converged = true;
+            break;
+        }
+        // Halve a step that does not lower the cost (far from the minimum).
+        let mut t = 1.0;
+        let mut accepted = false;
+        for _ in 0..20 {
+            let trial = [x[0] + step[0] * t, x[1] + step[1] * t, x[2] + step[2] * t];
+            if let Some((j2, e2, c2)) = eval(&trial)
+                && c2 <= current
+            {
+                (x, jtj, jte, current) = (trial, j2, e2, c2);
+                accepted = true;
+                break;
+            }
+            t *= 0.5;
+        }
+        if !accepted {
+            // No step lowers the cost: x is the minimum to rounding.
+            converged = true;
+            break;
+        }
+    }
+    if !converged || !x.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // The leverages from the last normal matrix (at most STEP_TOLERANCE from x), whose
+    // factor the last iteration took.
+    let l = factor?;
+    let mut residual = [0.0; 2 * RECEIVERS];
+    let mut leverage = [0.0; 2 * RECEIVERS];
+    for (k, o) in own.iter().enumerate() {
+        if let Some(r) = o {
+            let (e, j) = point_row(&positions[k], &x, *r)?;
+            let s = cholesky3_solve(&l, j);
+            residual[a * RECEIVERS + k] = e;
+            leverage[a * RECEIVERS + k] = j[0] * s[0] + j[1] * s[1] + j[2] * s[2];
+        }
+    }
+    Some((x, residual, leverage))
 }
 
 /// Damped Gauss–Newton for `N` unknowns: `row(x, i, range)` gives observation `i`'s
@@ -770,6 +909,55 @@ mod tests {
             let q = chi2_999(dof);
             assert!(q >= table && (q - table) / table < 0.04, "{dof}: {q}");
         }
+    }
+
+    #[test]
+    fn the_three_unknown_path_is_the_general_solver_to_the_bit() {
+        // point_least_squares re-states nalgebra's Cholesky path on plain arrays: on noisy
+        // ranges, with receivers missing and from starts near and far, it must give the
+        // generic least_squares's point, residuals and leverages exactly, or fail with it.
+        let rig = Rig::default();
+        let positions = &rig.geometry.positions_m;
+        let mut seed = 5u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let generic_row = |p: &Vector3<f64>, i: usize, range_m: f64| {
+            let d = p - positions[i % RECEIVERS];
+            let dist = d.norm();
+            (dist > 1e-9).then(|| (dist - range_m, d / dist))
+        };
+        let mut compared = 0;
+        for n in 0..3000 {
+            let truth = Vector3::new(0.2 + 1.6 * next(), 0.2 + 1.6 * next(), 0.2 + 1.6 * next());
+            let a = n % 2;
+            let mut obs: Obs = [None; 2 * RECEIVERS];
+            for k in 0..RECEIVERS {
+                let noise = (next() - 0.5) * if n % 7 == 0 { 0.05 } else { 0.001 };
+                if next() > 0.15 {
+                    obs[a * RECEIVERS + k] = Some((truth - positions[k]).norm() + noise);
+                }
+            }
+            let spread = if n % 11 == 0 { 1.5 } else { 0.01 };
+            let p0 = truth + Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * spread;
+            if obs.iter().flatten().count() < 3 {
+                continue;
+            }
+            let fast = point_least_squares(positions, &obs, a, [p0.x, p0.y, p0.z]);
+            let slow = least_squares(&obs, p0, generic_row, Vector3::zeros());
+            match (fast, slow) {
+                (Some((p, res, lev)), Some((q, res2, lev2))) => {
+                    assert_eq!(p.map(f64::to_bits), [q.x, q.y, q.z].map(f64::to_bits), "{n}");
+                    assert_eq!(res.map(f64::to_bits), res2.map(f64::to_bits), "{n}");
+                    assert_eq!(lev.map(f64::to_bits), lev2.map(f64::to_bits), "{n}");
+                    compared += 1;
+                }
+                (None, None) => {}
+                (f, s) => panic!("{n}: {f:?} vs {s:?}"),
+            }
+        }
+        assert!(compared > 2000, "{compared}");
     }
 
     #[test]

@@ -77,20 +77,100 @@ pub fn trilaterate(t: &Triple, r: [f64; 3], tolerance_m: f64) -> Trilateration {
     Trilateration::Point(p)
 }
 
-fn corner_sums(triples: &[Triple; 3], centre_m: Vector3<f64>, ranges: &Ranges, tolerance_m: f64) -> PointSums {
-    let mut sums = PointSums::default();
-    for t in triples {
-        let [a, b, c] = t.receivers;
-        let (Some(r1), Some(r2), Some(r3)) = (ranges.0[a], ranges.0[b], ranges.0[c]) else {
-            continue;
+/// One array's ranges as the MUs read them: the value of each valid receiver (0 where
+/// blocked) and a bit per valid receiver, so that a triple's test is one mask.
+#[derive(Clone, Copy)]
+struct Heard {
+    range_m: [f64; RECEIVERS],
+    valid: u8,
+}
+
+impl Heard {
+    fn of(ranges: &Ranges) -> Heard {
+        let mut h = Heard {
+            range_m: [0.0; RECEIVERS],
+            valid: 0,
         };
-        match trilaterate(t, [r1, r2, r3], tolerance_m) {
-            Trilateration::Point(p) => {
-                sums.sum_m += p;
-                sums.sum_sq_m2 += (p - centre_m).norm_squared();
-                sums.used += 1;
+        for (k, r) in ranges.0.iter().enumerate() {
+            if let Some(r) = r {
+                h.range_m[k] = *r;
+                h.valid |= 1 << k;
             }
-            Trilateration::Inconsistent { .. } => sums.rejected += 1,
+        }
+        h
+    }
+}
+
+/// The receiver bits of a triple (indices are below [`RECEIVERS`] by construction).
+fn triple_mask(t: &Triple) -> u8 {
+    t.receivers.iter().fold(0, |m, &k| m | 1u8 << (k % RECEIVERS))
+}
+
+fn add_point(sums: &mut PointSums, p: Vector3<f64>, centre_m: &Vector3<f64>) {
+    sums.sum_m += p;
+    sums.sum_sq_m2 += (p - centre_m).norm_squared();
+    sums.used += 1;
+}
+
+/// One triple of one array into its corner's sums.
+fn add_triple(sums: &mut PointSums, t: &Triple, heard: &Heard, centre_m: &Vector3<f64>, tolerance_m: f64) {
+    let r = t.receivers.map(|k| heard.range_m[k % RECEIVERS]);
+    match trilaterate(t, r, tolerance_m) {
+        Trilateration::Point(p) => add_point(sums, p, centre_m),
+        Trilateration::Inconsistent { .. } => sums.rejected += 1,
+    }
+}
+
+/// The corner's sums for both arrays. Both arrays use the same triples, so where both hear
+/// all three receivers the two trilaterations run side by side, lane by lane (the same
+/// operations as [`trilaterate`], so the same results), which the compiler can pair.
+fn corner_pair(triples: &[Triple; 3], centre_m: &Vector3<f64>, heard: &[Heard; 2], tolerance_m: f64) -> [PointSums; 2] {
+    let mut sums = [PointSums::default(); 2];
+    for t in triples {
+        let m = triple_mask(t);
+        let hears = heard.map(|h| h.valid & m == m);
+        match hears {
+            [true, true] => {}
+            [false, false] => continue,
+            _ => {
+                for a in 0..2 {
+                    if hears[a] {
+                        add_triple(&mut sums[a], t, &heard[a], centre_m, tolerance_m);
+                    }
+                }
+                continue;
+            }
+        }
+        let [i, j, k] = t.receivers.map(|k| k % RECEIVERS);
+        let r1 = [heard[0].range_m[i], heard[1].range_m[i]];
+        let r2 = [heard[0].range_m[j], heard[1].range_m[j]];
+        let r3 = [heard[0].range_m[k], heard[1].range_m[k]];
+        let mut x = [0.0; 2];
+        let mut y = [0.0; 2];
+        let mut h2 = [0.0; 2];
+        for l in 0..2 {
+            x[l] = (r1[l] * r1[l] - r2[l] * r2[l] + t.d2_m2) * t.inv_2d_per_m;
+            y[l] = (r1[l] * r1[l] - r3[l] * r3[l] + t.ij2_m2 - 2.0 * t.i_m * x[l]) * t.inv_2j_per_m;
+            h2[l] = r1[l] * r1[l] - x[l] * x[l] - y[l] * y[l];
+        }
+        if !(h2[0] >= 0.0 && h2[1] >= 0.0) {
+            // A radicand below zero (spheres that barely meet, or miss): the general path.
+            for a in 0..2 {
+                add_triple(&mut sums[a], t, &heard[a], centre_m, tolerance_m);
+            }
+            continue;
+        }
+        let p = [0, 1].map(|l| {
+            let h = h2[l].sqrt();
+            Vector3::from_fn(|c, _| t.origin_m[c] + t.ex[c] * x[l] + t.ey[c] * y[l] + t.ez[c] * h)
+        });
+        for (sums, p) in sums.iter_mut().zip(p) {
+            if p.iter().all(|c| c.is_finite()) {
+                add_point(sums, p, centre_m);
+            } else {
+                // Only absurd ranges get here (overflow); they are no position.
+                sums.rejected += 1;
+            }
         }
     }
     sums
@@ -104,16 +184,24 @@ pub fn measure_corner(
     tool: &Ranges,
     tolerance_m: f64,
 ) -> CornerMeasurement {
-    let triples = &geometry.triples[corner];
-    CornerMeasurement {
-        wrist: corner_sums(triples, geometry.centroid_m, wrist, tolerance_m),
-        tool: corner_sums(triples, geometry.centroid_m, tool, tolerance_m),
-    }
+    let [wrist, tool] = corner_pair(
+        &geometry.triples[corner],
+        &geometry.centroid_m,
+        &[Heard::of(wrist), Heard::of(tool)],
+        tolerance_m,
+    );
+    CornerMeasurement { wrist, tool }
 }
 
 /// All eight MUs.
 pub fn measure(geometry: &Geometry, wrist: &Ranges, tool: &Ranges, tolerance_m: f64) -> [CornerMeasurement; RECEIVERS] {
-    std::array::from_fn(|corner| measure_corner(geometry, corner, wrist, tool, tolerance_m))
+    let heard = [Heard::of(wrist), Heard::of(tool)];
+    let mut out = [CornerMeasurement::default(); RECEIVERS];
+    for (corner, m) in out.iter_mut().enumerate() {
+        let [wrist, tool] = corner_pair(&geometry.triples[corner], &geometry.centroid_m, &heard, tolerance_m);
+        *m = CornerMeasurement { wrist, tool };
+    }
+    out
 }
 
 #[cfg(test)]

@@ -17,6 +17,7 @@ pub mod measure;
 pub mod rotation;
 pub mod wrist;
 
+use crate::kinematics::Shoulder;
 use crate::rig::{RECEIVERS, Rig};
 use crate::sensor::{self, Counts, Ranges};
 
@@ -113,11 +114,18 @@ pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
     let arm = averaged
         .wrist
         .fix
-        .map(|q| arm::solve_arm(&rig.robot, &rig.thresholds, &q.base_m));
+        .map(|q| arm::solve_arm_trig(&rig.robot, &rig.thresholds, &q.base_m));
     let (orientations, wrists) = match (&arm, averaged.wrist.fix, averaged.tool.fix) {
-        (Some(Ok(arms)), Some(q), Some(p1)) => orient_and_solve_wrists(rig, arms, &q.base_m, &p1.base_m),
+        (Some(Ok((arms, trig1))), Some(q), Some(p1)) => {
+            let trig = arms.candidates.map(|a| {
+                let shoulder = usize::from(a.shoulder == Shoulder::Left);
+                arm::ArmTrig::with_theta1(&a, trig1[shoulder])
+            });
+            orient_and_solve(rig, &trig, &q.base_m, &p1.base_m)
+        }
         _ => ([None; 4], [None; 4]),
     };
+    let arm = arm.map(|r| r.map(|(arms, _)| arms));
     Solved {
         sound_speed_mps,
         wrist_ranges,
@@ -140,12 +148,24 @@ pub fn orient_and_solve_wrists(
     [Option<rotation::Orientation>; 4],
     [Option<[wrist::WristSolution; 2]>; 4],
 ) {
-    let orientations = arms
-        .candidates
-        .map(|a| rotation::orient(&a, rig.tool_length_m, q_m, p1_m));
+    orient_and_solve(rig, &arms.candidates.map(|a| arm::ArmTrig::of(&a)), q_m, p1_m)
+}
+
+/// RU → FJU for the four configurations given by their sines and cosines: the RU's are the
+/// FJU's (eqns 60–73 take the same θ1 and θ2 + θ3).
+fn orient_and_solve(
+    rig: &Rig,
+    trig: &[arm::ArmTrig; 4],
+    q_m: &nalgebra::Vector3<f64>,
+    p1_m: &nalgebra::Vector3<f64>,
+) -> (
+    [Option<rotation::Orientation>; 4],
+    [Option<[wrist::WristSolution; 2]>; 4],
+) {
+    let orientations = trig.map(|t| rotation::orient_with(&t, rig.tool_length_m, q_m, p1_m));
     let mut wrists = [None; 4];
-    for (k, a) in arms.candidates.iter().enumerate() {
-        wrists[k] = orientations[k].map(|o| wrist::solve_wrist(a, &o.rotation));
+    for k in 0..4 {
+        wrists[k] = orientations[k].map(|o| wrist::solve_wrist_with(&trig[k], &o.rotation));
     }
     (orientations, wrists)
 }

@@ -5,8 +5,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::kinematics::r03;
-use crate::stages::arm::ArmSolution;
+use crate::kinematics::r03_of;
+use crate::stages::arm::{ArmSolution, ArmTrig};
 
 /// Below this |P̄1| (metres) the tool point gives no direction.
 pub const MIN_TOOL_OFFSET_M: f64 = 1e-6;
@@ -42,8 +42,12 @@ pub fn axis_angle(r: &Vector3<f64>, gamma: f64) -> Matrix3<f64> {
 
 /// The RU for one arm configuration: `None` when P1 coincides with Q.
 pub fn orient(arm: &ArmSolution, tool_length_m: f64, q_m: &Vector3<f64>, p1_m: &Vector3<f64>) -> Option<Orientation> {
-    let [t1, t2, t3] = arm.theta_rad;
-    let r3 = r03(t1, t2 + t3);
+    orient_with(&ArmTrig::of(arm), tool_length_m, q_m, p1_m)
+}
+
+/// [`orient`] from the configuration's sines and cosines.
+pub fn orient_with(trig: &ArmTrig, tool_length_m: f64, q_m: &Vector3<f64>, p1_m: &Vector3<f64>) -> Option<Orientation> {
+    let r3 = r03_of(trig.s1, trig.c1, trig.s23, trig.c23);
     // Eqns 80–83 with θ4 = θ5 = θ6 = 0: the frozen approach vector is R_T3's third column.
     let a_frozen: Vector3<f64> = r3.column(2).into();
     let p2_m = q_m + a_frozen * tool_length_m;

@@ -197,3 +197,63 @@ fn wrap_pi_maps_into_the_half_open_turn() {
         x += 0.0137;
     }
 }
+
+#[test]
+fn wrap_pi_leaves_inner_angles_bit_for_bit_as_the_formula_does() {
+    use std::f64::consts::PI;
+    // The formula wrap_pi skips for |a| < 3: a − 2π·⌊(a + π)/2π⌋, then into (−π, π].
+    let formula = |a: f64| {
+        let w = a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor();
+        if w <= -PI { w + 2.0 * PI } else { w.min(PI) }
+    };
+    let mut seed = 3u64;
+    for _ in 0..100_000 {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let a = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 6.0;
+        assert_eq!(wrap_pi(a).to_bits(), formula(a).to_bits(), "{a}");
+    }
+    for a in [0.0, -0.0, 2.999_999_999_999_999_6, -2.999_999_999_999_999_6, 1e-310] {
+        assert_eq!(wrap_pi(a).to_bits(), formula(a).to_bits(), "{a}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+    /// The IJU's (sin θ1, cos θ1) handed to the RU and FJU are those of the candidates' θ1,
+    /// and the stages' RU → FJU from them is the one from the candidates alone.
+    #[test]
+    fn the_shared_sines_and_cosines_are_the_candidates(th in joints_strategy()) {
+        let rig = Rig::default();
+        let pose = forward(&rig.robot, rig.tool_length_m, &th);
+        let Ok((arms, trig1)) = super::arm::solve_arm_trig(&rig.robot, &rig.thresholds, &pose.wrist_m) else {
+            return Ok(());
+        };
+        for a in &arms.candidates {
+            let (s, c) = a.theta_rad[0].sin_cos();
+            let k = usize::from(a.shoulder == crate::kinematics::Shoulder::Left);
+            prop_assert_eq!((trig1[k].0.to_bits(), trig1[k].1.to_bits()), (s.to_bits(), c.to_bits()));
+        }
+        // The pose's counts (rounded), so that the whole chain runs as on a log.
+        let speed = rig.sensor.speed_mps(20.0, None);
+        let counts = |p: Vector3<f64>| {
+            crate::sensor::Counts(rig.geometry.positions_m.map(|r| {
+                crate::sensor::count_for_range_at(&rig.sensor, speed, (p + rig.base_origin_m - r).norm()).round() as u32
+            }))
+        };
+        let sample = super::Sample {
+            time_s: 0.0,
+            temp_c: 20.0,
+            wrist: counts(pose.wrist_m),
+            tool: counts(pose.tool_m),
+            theta6_rad: None,
+            rh_pct: None,
+        };
+        let solved = super::solve(&rig, &sample);
+        if let (Some(Ok(arms)), Some(q), Some(p1)) = (&solved.arm, solved.averaged.wrist.fix, solved.averaged.tool.fix) {
+            let (o, w) = super::orient_and_solve_wrists(&rig, arms, &q.base_m, &p1.base_m);
+            prop_assert_eq!(o, solved.orientations);
+            prop_assert_eq!(w, solved.wrists);
+        }
+    }
+}

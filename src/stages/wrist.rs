@@ -4,7 +4,7 @@
 use nalgebra::Matrix3;
 
 use crate::kinematics::Wrist;
-use crate::stages::arm::{ArmSolution, wrap_pi};
+use crate::stages::arm::{ArmSolution, ArmTrig, wrap_pi};
 
 /// θ4–θ6 of one wrist configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,10 +26,8 @@ struct Frame3 {
     k17: f64,
 }
 
-fn frame3(arm: &ArmSolution, r: &Matrix3<f64>) -> Frame3 {
-    let [t1, t2, t3] = arm.theta_rad;
-    let (s1, c1) = t1.sin_cos();
-    let (s23, c23) = (t2 + t3).sin_cos();
+fn frame3(trig: &ArmTrig, r: &Matrix3<f64>) -> Frame3 {
+    let ArmTrig { s1, c1, s23, c23 } = *trig;
     let (sx, sy, sz) = (r[(0, 1)], r[(1, 1)], r[(2, 1)]);
     let (ax, ay, az) = (r[(0, 2)], r[(1, 2)], r[(2, 2)]);
     let k7 = c1 * ay - s1 * ax; // eqn 60
@@ -73,7 +71,12 @@ fn with_sin_cos4(f: &Frame3, theta4: f64, s4: f64, c4: f64, wrist: Wrist) -> Wri
 /// The FJU: `[noflip, flip]` for one arm configuration and the RU's rotation.
 /// Noflip is eqn 59 (S5 ≤ 0), flip eqn 63 (S5 ≥ 0): (θ4 + 180°, −θ5, θ6 + 180°).
 pub fn solve_wrist(arm: &ArmSolution, rotation: &Matrix3<f64>) -> [WristSolution; 2] {
-    let f = frame3(arm, rotation);
+    solve_wrist_with(&ArmTrig::of(arm), rotation)
+}
+
+/// [`solve_wrist`] from the configuration's sines and cosines (the RU's).
+pub fn solve_wrist_with(trig: &ArmTrig, rotation: &Matrix3<f64>) -> [WristSolution; 2] {
+    let f = frame3(trig, rotation);
     let theta4 = f.k7.atan2(f.k9); // eqn 59
     // θ4's sine and cosine are (k7, k9) normalised: no sincos of the angle just taken.
     let r = f.k7.hypot(f.k9);
@@ -102,7 +105,7 @@ pub fn solve_wrist(arm: &ArmSolution, rotation: &Matrix3<f64>) -> [WristSolution
 /// 64–74 with the given θ4, and its flip (θ4 + 180°). Labels follow the sign of S5; at
 /// S5 = 0 the held value is labelled noflip.
 pub fn solve_wrist_held(arm: &ArmSolution, rotation: &Matrix3<f64>, theta4_rad: f64) -> [WristSolution; 2] {
-    let f = frame3(arm, rotation);
+    let f = frame3(&ArmTrig::of(arm), rotation);
     [theta4_rad, theta4_rad + std::f64::consts::PI].map(|t4| {
         let mut w = with_theta4(&f, t4, Wrist::NoFlip);
         if w.s5 > 0.0 || (w.s5 == 0.0 && t4 != theta4_rad) {
