@@ -71,15 +71,22 @@ pub struct ArmTrig {
 }
 
 impl ArmTrig {
+    /// From the configuration's angles.
     pub fn of(arm: &ArmSolution) -> ArmTrig {
-        ArmTrig::with_theta1(arm, arm.theta_rad[0].sin_cos())
-    }
-
-    /// With (sin θ1, cos θ1) already known (shared by the two elbows of a shoulder).
-    pub fn with_theta1(arm: &ArmSolution, (s1, c1): (f64, f64)) -> ArmTrig {
-        let [_, t2, t3] = arm.theta_rad;
+        let [t1, t2, t3] = arm.theta_rad;
+        let (s1, c1) = t1.sin_cos();
         let (s23, c23) = (t2 + t3).sin_cos();
         ArmTrig { s1, c1, s23, c23 }
+    }
+}
+
+/// (sin, cos) of the angle of (x, y) = (`cos_part`, `sin_part`) with length `norm`: the
+/// normalised pair, or (where there is no length to normalise by) those of `angle`, its atan2.
+fn unit_or(sin_part: f64, cos_part: f64, norm: f64, angle: f64) -> (f64, f64) {
+    if norm > 0.0 && norm.is_finite() {
+        (sin_part / norm, cos_part / norm)
+    } else {
+        angle.sin_cos()
     }
 }
 
@@ -92,13 +99,15 @@ pub fn solve_arm(robot: &Robot, thresholds: &Thresholds, q_m: &Vector3<f64>) -> 
     solve_arm_trig(robot, thresholds, q_m).map(|(arms, _)| arms)
 }
 
-/// [`solve_arm`], and (sin θ1, cos θ1) of the right and the left shoulder's candidates (the
-/// IJU takes them for eqn 52; the RU and FJU need them again).
+/// [`solve_arm`], and for each candidate the sines and cosines of θ1 and θ2 + θ3 that the
+/// RU and FJU take. They come from the pairs the IJU has (sin and cos of an angle as a
+/// normalised pair, and the angle-sum formulas), not from the angles: only the angles the
+/// output needs go through atan2, and no angle goes back through sincos.
 pub fn solve_arm_trig(
     robot: &Robot,
     thresholds: &Thresholds,
     q_m: &Vector3<f64>,
-) -> Result<(ArmSolutions, [(f64, f64); 2]), Unreachable> {
+) -> Result<(ArmSolutions, [ArmTrig; 4]), Unreachable> {
     let (px, py, pz) = (q_m.x, q_m.y, q_m.z);
     let (a2, a3, d3, d4) = (robot.a2_m, robot.a3_m, robot.d3_m, robot.d4_m);
     // Eqn 49.
@@ -120,6 +129,17 @@ pub fn solve_arm_trig(
     let alpha = ratio.asin();
     // Eqn 48 (right) and eqn 50 (left).
     let theta1 = [phi + alpha, phi + PI - alpha];
+    // (sin, cos) of φ = atan2(py, px) and of α = asin(ratio) (cos α ≥ 0), and from them
+    // of θ1: sin(φ + α), and sin(φ + π − α) = −sin(φ − α); likewise the cosines.
+    let (s_phi, c_phi) = unit_or(py, px, k1, phi);
+    let (s_alpha, c_alpha) = (ratio, ((1.0 - ratio) * (1.0 + ratio)).max(0.0).sqrt());
+    let trig1 = [
+        (s_phi * c_alpha + c_phi * s_alpha, c_phi * c_alpha - s_phi * s_alpha),
+        (
+            -(s_phi * c_alpha - c_phi * s_alpha),
+            -(c_phi * c_alpha + s_phi * s_alpha),
+        ),
+    ];
 
     // Reach of the elbow: |a2 − ρ| ≤ √k3 ≤ a2 + ρ, ρ = √(a3² + d4²) (eqn 54's |acos arg| ≤ 1).
     let rho = a3.hypot(d4);
@@ -145,35 +165,42 @@ pub fn solve_arm_trig(
         -1.0
     };
     let k4 = arg.acos();
-    let beta = a3.atan2(d4);
+    // k4 ∈ [0, π]: sin k4 ≥ 0.
+    let (s_k4, c_k4) = (((1.0 - arg) * (1.0 + arg)).max(0.0).sqrt(), arg);
 
     let mut candidates = [ArmSolution {
         shoulder: Shoulder::Right,
         elbow: Elbow::Above,
         theta_rad: [0.0; 3],
     }; 4];
-    let mut trig1 = [(0.0, 0.0); 2];
+    let mut trig = [ArmTrig {
+        s1: 0.0,
+        c1: 1.0,
+        s23: 0.0,
+        c23: 1.0,
+    }; 4];
     for (s, &t1) in theta1.iter().enumerate() {
-        let (s1, c1) = t1.sin_cos();
-        // The candidates carry θ1 wrapped; where wrapping left it as it was, its sine and
-        // cosine are these.
+        let (s1, c1) = trig1[s];
         let w1 = wrap_pi(t1);
-        trig1[s] = if w1.to_bits() == t1.to_bits() {
-            (s1, c1)
-        } else {
-            w1.sin_cos()
-        };
         let k2 = c1 * px + s1 * py; // eqn 52
         let shoulder = if s == 0 { Shoulder::Right } else { Shoulder::Left };
         // Eqn 51 (+k4) and eqn 55 (−k4). Eqn 51 gives k6 ≤ 0: "above" for a right
         // shoulder, "below" for a left one (docs/equations.md §2).
         let phi2 = pz.atan2(k2); // the same for both elbows
+        let (s_phi2, c_phi2) = unit_or(pz, k2, (pz * pz + k2 * k2).sqrt(), phi2);
         for (e, sign) in [1.0, -1.0].into_iter().enumerate() {
             let t2 = phi2 + sign * k4;
-            let (s2, c2) = t2.sin_cos();
+            let (s2, c2) = (
+                s_phi2 * c_k4 + sign * (c_phi2 * s_k4),
+                c_phi2 * c_k4 - sign * (s_phi2 * s_k4),
+            );
             let k5 = c2 * k2 + s2 * pz - a2; // eqn 57
             let k6 = c2 * pz - s2 * k2; // eqn 58 corrected
-            let t3 = beta - k5.atan2(k6); // eqn 56
+            // Eqn 56, θ3 = β − atan2(k5, k6) with β = atan2(a3, d4), as one angle: the
+            // difference's sine and cosine are (a3·k6 − d4·k5, d4·k6 + a3·k5) / (ρ·|k5, k6|).
+            let (y3, x3) = (a3 * k6 - d4 * k5, d4 * k6 + a3 * k5);
+            let t3 = y3.atan2(x3);
+            let (s3, c3) = unit_or(y3, x3, (y3 * y3 + x3 * x3).sqrt(), t3);
             let eqn51 = e == 0;
             let elbow = match (shoulder, eqn51) {
                 (Shoulder::Right, true) | (Shoulder::Left, false) => Elbow::Above,
@@ -190,9 +217,15 @@ pub fn solve_arm_trig(
                 elbow,
                 theta_rad: [w1, wrap_pi(t2), wrap_pi(t3)],
             };
+            trig[slot] = ArmTrig {
+                s1,
+                c1,
+                s23: s2 * c3 + c2 * s3,
+                c23: c2 * c3 - s2 * s3,
+            };
         }
     }
-    let k6_abs = sqrt_k3 * k4.sin();
+    let k6_abs = sqrt_k3 * s_k4;
     debug_assert!(candidates.iter().all(|c| c.theta_rad.iter().all(|t| t.is_finite())));
     let arms = ArmSolutions {
         candidates,
@@ -201,5 +234,5 @@ pub fn solve_arm_trig(
         shoulder_singular: k2_abs < thresholds.shoulder_m,
         elbow_singular: k6_abs < thresholds.elbow_m,
     };
-    Ok((arms, trig1))
+    Ok((arms, trig))
 }

@@ -17,7 +17,6 @@ pub mod measure;
 pub mod rotation;
 pub mod wrist;
 
-use crate::kinematics::Shoulder;
 use crate::rig::{RECEIVERS, Rig};
 use crate::sensor::{self, Counts, Ranges};
 
@@ -116,13 +115,7 @@ pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
         .fix
         .map(|q| arm::solve_arm_trig(&rig.robot, &rig.thresholds, &q.base_m));
     let (orientations, wrists) = match (&arm, averaged.wrist.fix, averaged.tool.fix) {
-        (Some(Ok((arms, trig1))), Some(q), Some(p1)) => {
-            let trig = arms.candidates.map(|a| {
-                let shoulder = usize::from(a.shoulder == Shoulder::Left);
-                arm::ArmTrig::with_theta1(&a, trig1[shoulder])
-            });
-            orient_and_solve(rig, &trig, &q.base_m, &p1.base_m)
-        }
+        (Some(Ok((_, trig))), Some(q), Some(p1)) => orient_and_solve(rig, trig, &q.base_m, &p1.base_m),
         _ => ([None; 4], [None; 4]),
     };
     let arm = arm.map(|r| r.map(|(arms, _)| arms));

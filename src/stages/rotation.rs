@@ -16,15 +16,29 @@ pub const MIN_TOOL_OFFSET_M: f64 = 1e-6;
 pub struct Orientation {
     /// R_T6 = R(r, γ) · R_T3.
     pub rotation: Matrix3<f64>,
-    /// The angle between P̄1 and P̄2, radians, in [0, π] (= |θ5|).
-    pub gamma_rad: f64,
+    /// |P̄1 × P̄2| and P̄1 · P̄2: γ's sine and cosine, both times |P̄1|·|P̄2| (what eqns 89–90
+    /// give; the RU needs γ only as this pair).
+    pub gamma_sin_cos_m2: (f64, f64),
     /// |P̄1| = |P1 − Q|, metres (the tool length, if the two fixes agree).
     pub tool_offset_m: f64,
+}
+
+impl Orientation {
+    /// The angle between P̄1 and P̄2, radians, in [0, π] (= |θ5|).
+    pub fn gamma_rad(&self) -> f64 {
+        let (s, c) = self.gamma_sin_cos_m2;
+        s.atan2(c)
+    }
 }
 
 /// Eqn 79: rotation by `gamma` about the unit axis `r`.
 pub fn axis_angle(r: &Vector3<f64>, gamma: f64) -> Matrix3<f64> {
     let (s, c) = gamma.sin_cos();
+    axis_angle_sin_cos(r, s, c)
+}
+
+/// Eqn 79 with the angle given by its sine and cosine.
+pub fn axis_angle_sin_cos(r: &Vector3<f64>, s: f64, c: f64) -> Matrix3<f64> {
     let v = 1.0 - c;
     let (x, y, z) = (r.x, r.y, r.z);
     Matrix3::new(
@@ -61,11 +75,14 @@ pub fn orient_with(trig: &ArmTrig, tool_length_m: f64, q_m: &Vector3<f64>, p1_m:
     // Eqns 86–88 corrected: r = P̄2 × P̄1, so that R(r, γ) takes P̄2 onto P̄1.
     let big_r = p2_bar.cross(&p1_bar);
     let r_norm = big_r.norm();
-    // Eqns 89–90 corrected: γ from both sine and cosine, so γ may exceed 90°.
-    let gamma_rad = r_norm.atan2(p1_bar.dot(&p2_bar));
+    // Eqns 89–90 corrected: γ from both sine and cosine, so γ may exceed 90°. Only its
+    // sine and cosine are needed: the pair normalised, no atan2 and back.
+    let dot = p1_bar.dot(&p2_bar);
+    let gamma_below_right_angle = dot > 0.0 || (dot == 0.0 && r_norm == 0.0 && dot.is_sign_positive());
     let rotation_change = if r_norm > 1e-12 * tool_offset_m * tool_length_m {
-        axis_angle(&(big_r / r_norm), gamma_rad)
-    } else if gamma_rad < std::f64::consts::FRAC_PI_2 {
+        let n = (r_norm * r_norm + dot * dot).sqrt();
+        axis_angle_sin_cos(&(big_r / r_norm), r_norm / n, dot / n)
+    } else if gamma_below_right_angle {
         Matrix3::identity()
     } else {
         // P̄1 opposite P̄2: any axis ⊥ P̄2 will do; take the frozen slide vector.
@@ -74,7 +91,7 @@ pub fn orient_with(trig: &ArmTrig, tool_length_m: f64, q_m: &Vector3<f64>, p1_m:
     Some(Orientation {
         // Eqn 92 corrected: the base-frame rotation pre-multiplies.
         rotation: rotation_change * r3,
-        gamma_rad,
+        gamma_sin_cos_m2: (r_norm, dot),
         tool_offset_m,
     })
 }

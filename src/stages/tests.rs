@@ -115,7 +115,7 @@ proptest! {
                 let back = forward(&rig.robot, rig.tool_length_m, &[t1, t2, t3, t4, t5, t6]);
                 prop_assert!((back.tool_m - pose.tool_m).norm() < TOL);
                 prop_assert!((back.rotation - o.rotation).norm() < TOL);
-                prop_assert!((o.gamma_rad - t5.abs()).abs() < 1e-7);
+                prop_assert!((o.gamma_rad() - t5.abs()).abs() < 1e-7);
                 if (a.shoulder, a.elbow, w.wrist) == (truth.shoulder, truth.elbow, truth.wrist) {
                     prop_assert!(same_angle(t4, th[3]) && same_angle(t5, th[4]));
                 }
@@ -165,10 +165,10 @@ fn ru_handles_the_frozen_and_the_opposite_tool_point() {
         .find(|a| same_angle(a.theta_rad[0], 0.3) && same_angle(a.theta_rad[1], 0.4))
         .unwrap();
     let o = orient(a, rig.tool_length_m, &pose.wrist_m, &pose.tool_m).unwrap();
-    assert!(o.gamma_rad.abs() < 1e-9);
+    assert!(o.gamma_rad().abs() < 1e-9);
     let opposite = pose.wrist_m - (pose.tool_m - pose.wrist_m);
     let o = orient(a, rig.tool_length_m, &pose.wrist_m, &opposite).unwrap();
-    assert!((o.gamma_rad - std::f64::consts::PI).abs() < 1e-9);
+    assert!((o.gamma_rad() - std::f64::consts::PI).abs() < 1e-9);
     let a_col: Vector3<f64> = o.rotation.column(2).into();
     assert!((a_col - (opposite - pose.wrist_m) / rig.tool_length_m).norm() < 1e-9);
     assert!(orient(a, rig.tool_length_m, &pose.wrist_m, &pose.wrist_m).is_none());
@@ -220,19 +220,21 @@ fn wrap_pi_leaves_inner_angles_bit_for_bit_as_the_formula_does() {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
 
-    /// The IJU's (sin θ1, cos θ1) handed to the RU and FJU are those of the candidates' θ1,
-    /// and the stages' RU → FJU from them is the one from the candidates alone.
+    /// The sines and cosines the IJU hands to the RU and FJU (from normalised pairs and
+    /// angle sums) are those of the candidates' θ1 and θ2 + θ3 to round-off, and the
+    /// stages' RU → FJU from them is the one from the candidates' angles alone.
     #[test]
     fn the_shared_sines_and_cosines_are_the_candidates(th in joints_strategy()) {
         let rig = Rig::default();
         let pose = forward(&rig.robot, rig.tool_length_m, &th);
-        let Ok((arms, trig1)) = super::arm::solve_arm_trig(&rig.robot, &rig.thresholds, &pose.wrist_m) else {
+        let Ok((arms, trig)) = super::arm::solve_arm_trig(&rig.robot, &rig.thresholds, &pose.wrist_m) else {
             return Ok(());
         };
-        for a in &arms.candidates {
-            let (s, c) = a.theta_rad[0].sin_cos();
-            let k = usize::from(a.shoulder == crate::kinematics::Shoulder::Left);
-            prop_assert_eq!((trig1[k].0.to_bits(), trig1[k].1.to_bits()), (s.to_bits(), c.to_bits()));
+        for (a, t) in arms.candidates.iter().zip(&trig) {
+            let want = super::arm::ArmTrig::of(a);
+            for (got, want) in [(t.s1, want.s1), (t.c1, want.c1), (t.s23, want.s23), (t.c23, want.c23)] {
+                prop_assert!((got - want).abs() < 1e-14, "{a:?}: {t:?} vs {want:?}");
+            }
         }
         // The pose's counts (rounded), so that the whole chain runs as on a log.
         let speed = rig.sensor.speed_mps(20.0, None);
@@ -252,8 +254,21 @@ proptest! {
         let solved = super::solve(&rig, &sample);
         if let (Some(Ok(arms)), Some(q), Some(p1)) = (&solved.arm, solved.averaged.wrist.fix, solved.averaged.tool.fix) {
             let (o, w) = super::orient_and_solve_wrists(&rig, arms, &q.base_m, &p1.base_m);
-            prop_assert_eq!(o, solved.orientations);
-            prop_assert_eq!(w, solved.wrists);
+            for k in 0..4 {
+                match (o[k], solved.orientations[k], w[k], solved.wrists[k]) {
+                    (Some(o), Some(so), Some(w), Some(sw)) => {
+                        prop_assert!((o.rotation - so.rotation).norm() < 1e-12);
+                        for (a, b) in w.iter().zip(&sw) {
+                            prop_assert_eq!(a.wrist, b.wrist);
+                            for j in 0..3 {
+                                prop_assert!(wrap_pi(a.theta_rad[j] - b.theta_rad[j]).abs() < 1e-9);
+                            }
+                        }
+                    }
+                    (None, None, None, None) => {}
+                    other => prop_assert!(false, "{other:?}"),
+                }
+            }
         }
     }
 }

@@ -79,7 +79,7 @@ pub fn solve_wrist_with(trig: &ArmTrig, rotation: &Matrix3<f64>) -> [WristSoluti
     let f = frame3(trig, rotation);
     let theta4 = f.k7.atan2(f.k9); // eqn 59
     // θ4's sine and cosine are (k7, k9) normalised: no sincos of the angle just taken.
-    let r = f.k7.hypot(f.k9);
+    let r = (f.k7 * f.k7 + f.k9 * f.k9).sqrt();
     let (s4, c4) = if r > 0.0 {
         (f.k7 / r, f.k9 / r)
     } else {
