@@ -3,7 +3,7 @@
 //! A table's columns are given once, as a list of names; the header, the CSV/TSV row and
 //! the JSON object all come from it.
 
-use crate::trajectory::push_fixed;
+use crate::trajectory::{push_fixed, push_uint};
 
 /// An output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -129,7 +129,7 @@ impl Writer {
                 Cell::Fixed(v, d) if v.is_finite() => push_fixed(out, v, d),
                 // Never a NaN in a table: a value that is not a number is no value.
                 Cell::Fixed(..) => self.empty(out),
-                Cell::Int(n) => out.extend_from_slice(n.to_string().as_bytes()),
+                Cell::Int(n) => push_uint(out, n),
                 Cell::Bool(b) => out.extend_from_slice(if b { b"true" } else { b"false" }),
                 Cell::Text(t) => {
                     self.quote(out);

@@ -164,13 +164,15 @@ impl Flags {
 impl Flags {
     /// Appends the flags' names, `;`-separated, in [`FLAG_NAMES`] order.
     pub fn write(self, out: &mut Vec<u8>) {
-        let mut first = true;
-        for k in self.indices() {
-            if !first {
+        // The set bits lowest first, which is FLAG_NAMES order.
+        let mut bits = self.0 & ((1 << FLAG_NAMES.len()) - 1);
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            out.extend_from_slice(FLAG_NAMES[k].as_bytes());
+            bits &= bits - 1;
+            if bits != 0 {
                 out.push(b';');
             }
-            out.extend_from_slice(FLAG_NAMES[k].as_bytes());
-            first = false;
         }
     }
 }
@@ -484,6 +486,8 @@ pub struct Layout {
     writer: crate::table::Writer,
     length: (f64, usize),
     angle: (f64, usize),
+    /// A generous size of one row, bytes (its keys, and a number's worth per field).
+    row_bytes: usize,
 }
 
 impl Layout {
@@ -501,9 +505,12 @@ impl Layout {
             })
             .map(|(f, _)| *f)
             .collect();
-        let names = fields.iter().map(|f| name(*f, units)).collect();
+        let names: Vec<String> = fields.iter().map(|f| name(*f, units)).collect();
+        let row_bytes =
+            names.iter().map(|n| n.len() + 40).sum::<usize>() + FLAG_NAMES.iter().map(|n| n.len() + 1).sum::<usize>();
         Layout {
             fields,
+            row_bytes,
             writer: crate::table::Writer::new(format, names),
             length: units.length_scale(),
             angle: units.angle_scale(),
@@ -550,6 +557,8 @@ impl Layout {
             }
             w.quote(out);
         };
+        // Room for the whole row at once, so that it grows the buffer once at most.
+        out.reserve(self.row_bytes);
         w.start(out);
         for (k, f) in self.fields.iter().enumerate() {
             w.field(out, k);
@@ -585,18 +594,144 @@ impl Layout {
 }
 
 /// Appends a whole number.
-fn push_uint(out: &mut Vec<u8>, mut n: u64) {
-    let mut digits = [0u8; 20];
-    let mut len = 0;
-    loop {
-        digits[len] = b'0' + (n % 10) as u8;
-        n /= 10;
-        len += 1;
-        if n == 0 {
-            break;
+pub(crate) fn push_uint(out: &mut Vec<u8>, n: u64) {
+    let mut chunk = Chunk::new();
+    let start = chunk.uint(Chunk::END, n);
+    chunk.push_to(out, start);
+}
+
+/// "00", "01", … "99": two digits a step, half the divisions of one at a time.
+static DIGIT_PAIRS: [[u8; 2]; 100] = {
+    let mut t = [[0u8; 2]; 100];
+    let mut i = 0;
+    while i < 100 {
+        t[i] = [b'0' + (i / 10) as u8, b'0' + (i % 10) as u8];
+        i += 1;
+    }
+    t
+};
+
+/// A number being written right to left, ending at byte 32 of a 64-byte buffer, so that
+/// it leaves as one fixed-size copy (a few vector moves, no call to memcpy) whatever its
+/// length. At most 32 bytes are written, so the positions stay in the buffer (the masks
+/// only tell the compiler so).
+struct Chunk {
+    buf: [u8; 64],
+}
+
+impl Chunk {
+    const END: usize = 32;
+
+    #[inline]
+    fn new() -> Chunk {
+        Chunk { buf: [0; 64] }
+    }
+
+    /// Writes `b` before `pos`; returns the new start.
+    #[inline]
+    fn byte(&mut self, pos: usize, b: u8) -> usize {
+        let p = pos.wrapping_sub(1) & 63;
+        self.buf[p] = b;
+        p
+    }
+
+    /// Writes the last two digits of `n` before `pos`; returns the new start.
+    #[inline]
+    fn pair(&mut self, pos: usize, n: u64) -> usize {
+        let [hi, lo] = DIGIT_PAIRS[(n % 100) as usize];
+        let p = pos.wrapping_sub(2) & 63;
+        self.buf[p] = hi;
+        self.buf[(p + 1) & 63] = lo;
+        p
+    }
+
+    /// Exactly `D` digits of `n < 10^D`, zero-padded, before `pos`.
+    #[inline]
+    fn digits<const D: usize>(&mut self, mut pos: usize, mut n: u64) -> usize {
+        for _ in 0..D / 2 {
+            pos = self.pair(pos, n);
+            n /= 100;
+        }
+        if D % 2 == 1 {
+            pos = self.byte(pos, b'0' + (n % 10) as u8);
+        }
+        pos
+    }
+
+    /// The digits of `n` (at most 20) before `pos`.
+    #[inline]
+    fn uint(&mut self, mut pos: usize, mut n: u64) -> usize {
+        while n >= 100 {
+            pos = self.pair(pos, n);
+            n /= 100;
+        }
+        if n >= 10 {
+            self.pair(pos, n)
+        } else {
+            self.byte(pos, b'0' + n as u8)
         }
     }
-    out.extend(digits[..len].iter().rev());
+
+    /// Appends the text from `start` to [`Chunk::END`]: 32 bytes in one copy, cut back.
+    #[inline]
+    fn push_to(&self, out: &mut Vec<u8>, start: usize) {
+        let len = out.len();
+        let start = start.min(Chunk::END);
+        let window: &[u8; 32] = self.buf[start..][..32].try_into().unwrap_or(&[0; 32]);
+        out.extend_from_slice(window);
+        out.truncate(len + (Chunk::END - start));
+    }
+}
+
+/// 10^k for the decimals the fast path of [`push_fixed`] takes.
+const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
+
+/// `|v·10^d|` rounded must stay below this for the fast path: its digits fit a chunk and
+/// `v·10^d` is an integer exactly where it matters.
+const FAST_LIMIT: u64 = 1_000_000_000_000_000;
+
+/// Rounds half away from zero, like `f64::round` (a libm call on the baseline x86-64),
+/// for `|x| < 1e15`: the truncation and the remainder `x − trunc(x)` are exact there.
+#[inline]
+fn round_half_away(x: f64) -> i64 {
+    let t = x as i64;
+    let frac = x - t as f64;
+    if frac >= 0.5 {
+        t + 1
+    } else if frac <= -0.5 {
+        t - 1
+    } else {
+        t
+    }
+}
+
+/// [`push_fixed`] for `D` decimals, `|v·10^D| < 1e15`: the sign, the integer part and the
+/// `D` fraction digits written into one chunk.
+#[inline]
+fn push_fixed_fast<const D: usize>(out: &mut Vec<u8>, v: f64) -> bool {
+    let x = v * POW10[D];
+    // NaN and infinities too.
+    if x.is_nan() || x.abs() >= FAST_LIMIT as f64 {
+        return false;
+    }
+    let n = round_half_away(x);
+    let m = n.unsigned_abs();
+    if m >= FAST_LIMIT {
+        return false;
+    }
+    let scale = 10u64.pow(D as u32);
+    let mut chunk = Chunk::new();
+    let mut pos = Chunk::END;
+    if D > 0 {
+        pos = chunk.digits::<D>(pos, m % scale);
+        pos = chunk.byte(pos, b'.');
+    }
+    pos = chunk.uint(pos, m / scale);
+    if n < 0 {
+        pos = chunk.byte(pos, b'-');
+    }
+    chunk.push_to(out, pos);
+    true
 }
 
 /// The header line of a table in CSV (with its newline).
@@ -609,33 +744,23 @@ pub fn header(table: Table, units: Units) -> String {
 /// Appends `v` with `decimals` decimals (round half away from zero of v·10^decimals);
 /// never "-0.000".
 pub fn push_fixed(out: &mut Vec<u8>, v: f64, decimals: usize) {
-    const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
-    // Fast path: an integer number of units in the last place, written digit by digit —
-    // the float formatter costs more than the whole pipeline otherwise.
-    if decimals < POW10.len() {
-        let scaled = (v * POW10[decimals]).round();
-        if scaled.is_finite() && scaled.abs() < 1e15 {
-            let n = scaled as i64;
-            if n < 0 {
-                out.push(b'-');
-            }
-            let mut digits = [0u8; 24];
-            let mut len = 0;
-            let mut m = n.unsigned_abs();
-            // At least decimals + 1 digits, so "0.000123" keeps its leading zeros.
-            while m > 0 || len <= decimals {
-                digits[len] = b'0' + (m % 10) as u8;
-                m /= 10;
-                len += 1;
-            }
-            for k in (0..len).rev() {
-                out.push(digits[k]);
-                if k == decimals && decimals > 0 {
-                    out.push(b'.');
-                }
-            }
-            return;
-        }
+    // Fast path: an integer number of units in the last place, written two digits at a
+    // time — the float formatter costs more than the whole pipeline otherwise.
+    let done = match decimals {
+        0 => push_fixed_fast::<0>(out, v),
+        1 => push_fixed_fast::<1>(out, v),
+        2 => push_fixed_fast::<2>(out, v),
+        3 => push_fixed_fast::<3>(out, v),
+        4 => push_fixed_fast::<4>(out, v),
+        5 => push_fixed_fast::<5>(out, v),
+        6 => push_fixed_fast::<6>(out, v),
+        7 => push_fixed_fast::<7>(out, v),
+        8 => push_fixed_fast::<8>(out, v),
+        9 => push_fixed_fast::<9>(out, v),
+        _ => false,
+    };
+    if done {
+        return;
     }
     let start = out.len();
     let _ = write!(out, "{v:.decimals$}");
@@ -662,6 +787,99 @@ pub fn paper_columns(table: Table) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `push_fixed` as it was before it wrote two digits at a time: the reference.
+    fn push_fixed_reference(out: &mut Vec<u8>, v: f64, decimals: usize) {
+        const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
+        if decimals < POW10.len() {
+            let scaled = (v * POW10[decimals]).round();
+            if scaled.is_finite() && scaled.abs() < 1e15 {
+                let n = scaled as i64;
+                if n < 0 {
+                    out.push(b'-');
+                }
+                let mut digits = [0u8; 24];
+                let mut len = 0;
+                let mut m = n.unsigned_abs();
+                while m > 0 || len <= decimals {
+                    digits[len] = b'0' + (m % 10) as u8;
+                    m /= 10;
+                    len += 1;
+                }
+                for k in (0..len).rev() {
+                    out.push(digits[k]);
+                    if k == decimals && decimals > 0 {
+                        out.push(b'.');
+                    }
+                }
+                return;
+            }
+        }
+        let start = out.len();
+        let _ = write!(out, "{v:.decimals$}");
+        if out[start] == b'-' && out[start + 1..].iter().all(|&b| b == b'0' || b == b'.') {
+            out.remove(start);
+        }
+    }
+
+    fn fixed_both_ways(v: f64, d: usize) -> (String, String) {
+        // Something before, as in a row: the fast path appends and must not touch it.
+        let (mut a, mut b) = (b"x,".to_vec(), b"x,".to_vec());
+        push_fixed(&mut a, v, d);
+        push_fixed_reference(&mut b, v, d);
+        (String::from_utf8(a).unwrap(), String::from_utf8(b).unwrap())
+    }
+
+    #[test]
+    fn fixed_decimals_are_written_as_the_digit_at_a_time_version_wrote_them() {
+        use proptest::prelude::*;
+        // Any bits (NaN, infinities, subnormals, huge), values near the fast path's limit
+        // and near the rounding ties k + 0.5 units in the last place, at every decimals.
+        let bits = any::<u64>().prop_map(f64::from_bits);
+        let scaled = (any::<i64>(), -20i32..20).prop_map(|(m, e)| (m >> (m as u32 % 60)) as f64 * 10f64.powi(e));
+        let ties = (-10_000_000i64..10_000_000, 0usize..10, any::<bool>()).prop_map(|(k, d, up)| {
+            let t = (k as f64 + 0.5) / 10f64.powi(d as i32);
+            if up { t.next_up() } else { t }
+        });
+        let limit = (0.9e15f64..1.1e15, 0usize..10).prop_map(|(x, d)| x / 10f64.powi(d as i32));
+        let value = prop_oneof![bits, scaled, ties, limit, -1e-3f64..1e-3, -1e4f64..1e4];
+        proptest!(ProptestConfig::with_cases(20_000), |(v in value, d in 0usize..13, neg in any::<bool>())| {
+            let v = if neg { -v } else { v };
+            let (fast, reference) = fixed_both_ways(v, d);
+            prop_assert_eq!(fast, reference, "{:e} at {}", v, d);
+        });
+        for v in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            2.5,
+            999_999_999_999_999.5,
+            -999_999_999_999_999.4,
+            1e15,
+            0.0005,
+        ] {
+            for d in 0..12 {
+                let (fast, reference) = fixed_both_ways(v, d);
+                assert_eq!(fast, reference, "{v:e} at {d}");
+            }
+        }
+    }
+
+    #[test]
+    fn whole_numbers_and_flags_are_written_in_full() {
+        for n in [0u64, 7, 10, 99, 100, 12345, u64::MAX] {
+            let mut a = Vec::new();
+            push_uint(&mut a, n);
+            assert_eq!(String::from_utf8(a).unwrap(), format!("{n}"));
+        }
+        for bits in 0..(1u16 << FLAG_NAMES.len()) {
+            let mut a = Vec::new();
+            Flags(bits).write(&mut a);
+            assert_eq!(String::from_utf8(a).unwrap(), Flags(bits).to_string());
+        }
+    }
 
     #[test]
     fn fixed_decimals_never_print_negative_zero() {
