@@ -356,6 +356,17 @@ pub fn observe(rig: &Rig, sample: &Sample, solved: &Solved) -> Observation {
 pub fn fit_to_limits(theta: f64, limits: [f64; 2], reference: Option<f64>) -> (f64, bool) {
     let [lo, hi] = limits;
     let target = reference.unwrap_or(theta);
+    // Nearly every call: `theta` itself is inside and within half a turn of the target,
+    // so no other turn can be nearer (each is at least TAU − |theta − target| away). The
+    // `+ 0.0` is the loop's k = 0 term, which turns −0 into +0.
+    if theta >= lo - LIMIT_SLACK_RAD && theta <= hi + LIMIT_SLACK_RAD && (theta - target).abs() < 3.0 {
+        return (theta + 0.0, true);
+    }
+    fit_to_limits_search(theta, lo, hi, target, reference)
+}
+
+/// [`fit_to_limits`] by trying each turn from −3 to +3.
+fn fit_to_limits_search(theta: f64, lo: f64, hi: f64, target: f64, reference: Option<f64>) -> (f64, bool) {
     let mut best: Option<f64> = None;
     for k in -3..=3 {
         let t = theta + f64::from(k) * TAU;
@@ -378,6 +389,10 @@ pub fn fit_to_limits(theta: f64, limits: [f64; 2], reference: Option<f64>) -> (f
 /// How far (radians) the nearest turn of `theta` lies outside `[lo, hi]`; 0 inside.
 pub fn limit_excess(theta: f64, limits: [f64; 2]) -> f64 {
     let [lo, hi] = limits;
+    // Inside: the k = 0 term is 0 and none is below 0.
+    if theta >= lo && theta <= hi {
+        return 0.0;
+    }
     let mut best = f64::INFINITY;
     for k in -3..=3 {
         let t = theta + f64::from(k) * TAU;
@@ -511,3 +526,35 @@ impl Tracker {
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod fit_tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// The loop over every turn: the definition the fast paths must equal bit for bit.
+    fn excess_by_search(theta: f64, [lo, hi]: [f64; 2]) -> f64 {
+        (-3..=3)
+            .map(|k| theta + f64::from(k) * TAU)
+            .fold(f64::INFINITY, |best, t| best.min((lo - t).max(t - hi).max(0.0)))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4000))]
+        #[test]
+        fn the_fast_paths_equal_the_search_bit_for_bit(
+            theta in prop_oneof![-4.0f64..4.0, -20.0f64..20.0, Just(0.0), Just(-0.0), Just(PI), Just(-PI)],
+            lo in -5.0f64..1.0,
+            width in 0.0f64..9.5,
+            reference in proptest::option::of(-8.0f64..8.0),
+        ) {
+            let limits = [lo, lo + width];
+            let target = reference.unwrap_or(theta);
+            let (v, ok) = fit_to_limits(theta, limits, reference);
+            let (w, ok2) = fit_to_limits_search(theta, limits[0], limits[1], target, reference);
+            prop_assert_eq!((v.to_bits(), ok), (w.to_bits(), ok2));
+            prop_assert_eq!(limit_excess(theta, limits).to_bits(), excess_by_search(theta, limits).to_bits());
+        }
+    }
+}
