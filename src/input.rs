@@ -11,6 +11,7 @@
 use std::collections::VecDeque;
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read};
+
 use std::path::{Path, PathBuf};
 
 use crate::error::InputError;
@@ -159,6 +160,72 @@ impl Read for Stream {
                 .map_err(|e| io::Error::new(e.kind(), format!("the gzip-compressed data is corrupt: {e}"))),
         }
     }
+}
+
+/// How a line scanned from the start of a record ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Scanned {
+    /// At a `\n` or `\r` after this many bytes, with no quote before.
+    Line(usize),
+    /// It has a quote: the csv parser reads it.
+    Quote,
+    /// The bytes given end first.
+    Partial,
+}
+
+const ONES: u64 = 0x0101_0101_0101_0101;
+const HIGHS: u64 = 0x8080_8080_8080_8080;
+
+/// 0x80 in each byte of `w` that equals `b`, exactly (no false positives past the first).
+#[inline]
+fn bytes_equal(w: u64, b: u8) -> u64 {
+    let v = w ^ (ONES * u64::from(b));
+    !(((v & !HIGHS) + !HIGHS) | v) & HIGHS
+}
+
+/// Scans `rest` for the end of its first line, a quote or the end of the bytes, whichever
+/// comes first, and puts the delimiters before it into `ends`. Eight bytes a step: fields
+/// are a few bytes long, so a search per field (memchr) costs more than it saves.
+fn scan_line(rest: &[u8], delimiter: u8, ends: &mut Vec<usize>) -> Scanned {
+    ends.clear();
+    let mut i = 0;
+    while let Some(word) = rest.get(i..i + 8) {
+        let w = u64::from_le_bytes(word.try_into().unwrap_or_default());
+        let mut delims = bytes_equal(w, delimiter);
+        // '\n', '\r' and '"' are all below 0x23: a word with no byte below that (most of
+        // them: only a space or a control character sets this) holds none of them.
+        let maybe_stop = w.wrapping_sub(ONES * 0x23) & !w & HIGHS;
+        let stops = if maybe_stop == 0 {
+            0
+        } else {
+            bytes_equal(w, b'\n') | bytes_equal(w, b'\r') | bytes_equal(w, b'"')
+        };
+        let stop = (stops != 0).then(|| stops.trailing_zeros() as usize / 8);
+        if let Some(k) = stop {
+            delims &= (1u64 << (8 * k)) - 1;
+        }
+        while delims != 0 {
+            ends.push(i + delims.trailing_zeros() as usize / 8);
+            delims &= delims - 1;
+        }
+        if let Some(k) = stop {
+            return if word[k] == b'"' {
+                Scanned::Quote
+            } else {
+                Scanned::Line(i + k)
+            };
+        }
+        i += 8;
+    }
+    for (k, &b) in rest[i..].iter().enumerate() {
+        match b {
+            b'\n' | b'\r' => return Scanned::Line(i + k),
+            b'"' => return Scanned::Quote,
+            _ if b == delimiter => ends.push(i + k),
+            _ => {}
+        }
+    }
+    Scanned::Partial
 }
 
 /// A line or quoted field over [`MAX_LINE_BYTES`], found while reading.
@@ -359,11 +426,107 @@ impl<R: Read> Read for LineCounter<R> {
     }
 }
 
+/// Bytes read from the input at a time. At least the capacity of [`Stream`]'s own buffer,
+/// so that its reads bypass that buffer and [`Stream::would_block`] sees what is pending.
+const READ_BYTES: usize = 1 << 16;
+
+/// The record last read: its fields, trimmed by [`CsvInput::field`], not here.
+#[derive(Debug, Clone, Copy)]
+pub struct Record<'a> {
+    /// The record's bytes: the line itself (fields separated by one delimiter byte each)
+    /// or, for a record with quotes, the unquoted fields one after another.
+    data: &'a [u8],
+    /// The end of each field in `data`.
+    ends: &'a [usize],
+    /// Bytes between one field's end and the next one's start: 1 or 0.
+    gap: usize,
+}
+
+impl<'a> Record<'a> {
+    /// Its number of fields.
+    pub fn len(&self) -> usize {
+        self.ends.len()
+    }
+
+    /// Whether it has no fields (only before the first record is read).
+    pub fn is_empty(&self) -> bool {
+        self.ends.is_empty()
+    }
+
+    /// Field `k`, as read (quotes removed, spaces kept).
+    #[inline]
+    pub fn get(&self, k: usize) -> Option<&'a [u8]> {
+        let (start, end) = self.span(k)?;
+        self.data.get(start..end)
+    }
+
+    /// Where field `k` is in [`Record::bytes`].
+    #[inline]
+    fn span(&self, k: usize) -> Option<(usize, usize)> {
+        let end = *self.ends.get(k)?;
+        let start = match k.checked_sub(1) {
+            Some(j) => self.ends.get(j).map_or(0, |&e| e + self.gap),
+            None => 0,
+        };
+        Some((start, end))
+    }
+
+    /// The eight bytes from the start of field `k`, and its length, when the field has 1
+    /// to 8 bytes and as many follow it (the rest of its line or of the input read):
+    /// what [`crate::log`] parses counts from, eight digits at once.
+    #[inline]
+    pub fn word(&self, k: usize) -> Option<([u8; 8], usize)> {
+        let (start, end) = self.span(k)?;
+        let len = end.checked_sub(start)?;
+        if len == 0 || len > 8 {
+            return None;
+        }
+        let bytes = self.data.get(start..start + 8)?;
+        Some((bytes.try_into().ok()?, len))
+    }
+
+    /// Its fields in order.
+    pub fn iter(&self) -> impl Iterator<Item = &'a [u8]> + '_ {
+        (0..self.len()).map(|k| self.get(k).unwrap_or_default())
+    }
+}
+
+/// Where the fields of the record last read are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Held {
+    /// In the input buffer, from this index (a line without quotes: no copy).
+    Line(usize),
+    /// Unquoted by the csv parser into the record's own buffer.
+    Parsed,
+}
+
 /// A CSV table being read, a record at a time.
+///
+/// Reads as the csv crate reads with a flexible record length: `"` quotes (doubled inside
+/// a quoted field), `\n`, `\r\n` and `\r` end records, blank lines are skipped. A line
+/// without a quote (the common case) is split where it lies in the buffer; any other is
+/// handed to `csv_core`, the csv crate's own parser, so both give the same fields.
 pub struct CsvInput<R: Read> {
     file: String,
-    rdr: csv::Reader<LineCounter<R>>,
-    record: csv::ByteRecord,
+    src: LineCounter<R>,
+    core: csv_core::Reader,
+    delimiter: u8,
+    /// Input read but not yet parsed: `buf[pos..end]`.
+    buf: Box<[u8]>,
+    pos: usize,
+    end: usize,
+    /// Input bytes before `buf[0]`.
+    base: u64,
+    /// No record is left (the end was reached, or reading failed).
+    done: bool,
+    /// The first record goes through `csv_core` (which strips a byte-order mark there).
+    started: bool,
+    /// Lines without quotes may be split here (not with a delimiter that quotes or ends lines).
+    fast: bool,
+    held: Held,
+    /// The fields of a record parsed by `csv_core`.
+    parsed: Vec<u8>,
+    ends: Vec<usize>,
     line: u64,
 }
 
@@ -378,9 +541,8 @@ impl<R: Read + WouldBlock> CsvInput<R> {
     /// Whether the next record would have to wait for input: no whole line is buffered
     /// and the input has no data ready.
     pub fn would_block(&mut self) -> bool {
-        let parsed = self.rdr.position().byte();
-        let counter = self.rdr.get_ref();
-        counter.last_line_end <= parsed && counter.inner.would_block()
+        let parsed = self.bytes_read();
+        self.src.last_line_end <= parsed && self.src.inner.would_block()
     }
 }
 
@@ -395,16 +557,21 @@ impl<R: Read> CsvInput<R> {
     /// Reads `reader` as CSV with `delimiter`; `file` names it in errors. Fields are
     /// trimmed; rows may have any length (the caller checks, naming line and column).
     pub fn new(reader: R, file: String, delimiter: u8) -> CsvInput<R> {
-        let rdr = csv::ReaderBuilder::new()
-            .has_headers(false)
-            .flexible(true)
-            .delimiter(delimiter)
-            .buffer_capacity(1 << 16)
-            .from_reader(LineCounter::new(reader, delimiter));
         CsvInput {
             file,
-            rdr,
-            record: csv::ByteRecord::new(),
+            src: LineCounter::new(reader, delimiter),
+            core: csv_core::ReaderBuilder::new().delimiter(delimiter).build(),
+            delimiter,
+            buf: vec![0; 2 * READ_BYTES].into_boxed_slice(),
+            pos: 0,
+            end: 0,
+            base: 0,
+            done: false,
+            started: false,
+            fast: !matches!(delimiter, b'"' | b'\n' | b'\r'),
+            held: Held::Parsed,
+            parsed: Vec::new(),
+            ends: Vec::new(),
             line: 0,
         }
     }
@@ -416,17 +583,28 @@ impl<R: Read> CsvInput<R> {
 
     /// The input being read.
     pub fn input(&self) -> &R {
-        &self.rdr.get_ref().inner
+        &self.src.inner
     }
 
     /// Bytes parsed so far.
     pub fn bytes_read(&mut self) -> u64 {
-        self.rdr.position().byte()
+        self.base + self.pos as u64
     }
 
     /// The record last read.
-    pub fn record(&self) -> &csv::ByteRecord {
-        &self.record
+    pub fn record(&self) -> Record<'_> {
+        match self.held {
+            Held::Line(start) => Record {
+                data: self.buf.get(start..self.end).unwrap_or_default(),
+                ends: &self.ends,
+                gap: 1,
+            },
+            Held::Parsed => Record {
+                data: &self.parsed,
+                ends: &self.ends,
+                gap: 0,
+            },
+        }
     }
 
     /// The line (1-based) the record last read starts on.
@@ -436,11 +614,16 @@ impl<R: Read> CsvInput<R> {
 
     /// Reads the next record; false at the end. Errors name the file and line.
     pub fn next_record(&mut self) -> Result<bool, InputError> {
-        let got = self.rdr.read_byte_record(&mut self.record).map_err(|e| {
-            let byte = e.position().map_or(0, |p| p.byte());
-            let line = self.rdr.get_mut().line_at(byte);
-            match e.into_kind() {
-                csv::ErrorKind::Io(source) => match source.get_ref().and_then(|s| s.downcast_ref::<TooLong>()) {
+        if self.done {
+            return Ok(false);
+        }
+        // Where the csv crate says a record starts: just past the one before.
+        let at = self.bytes_read();
+        let got = match self.read_record() {
+            Ok(got) => got,
+            Err(source) => {
+                self.done = true;
+                return Err(match source.get_ref().and_then(|s| s.downcast_ref::<TooLong>()) {
                     Some(t) if t.quoted => InputError::QuotedFieldTooLong {
                         file: self.file.clone(),
                         line: t.line,
@@ -455,26 +638,128 @@ impl<R: Read> CsvInput<R> {
                         file: self.file.clone(),
                         source,
                     },
-                },
-                // Byte records of any length raise no other kind; keep the message if one comes.
-                other => InputError::Io {
-                    file: format!("{}:{line}", self.file),
-                    source: io::Error::new(io::ErrorKind::InvalidData, format!("{other:?}")),
-                },
+                });
             }
-        })?;
+        };
         if got {
-            let byte = self.record.position().map_or(0, |p| p.byte());
-            self.line = self.rdr.get_mut().line_at(byte);
+            self.line = self.src.line_at(at);
+        } else {
+            self.done = true;
         }
-        if let Some(line) = self.rdr.get_ref().unclosed_quote() {
+        if let Some(line) = self.src.unclosed_quote() {
             return Err(InputError::UnclosedQuote {
                 file: self.file.clone(),
                 line,
-                column: self.record.len().max(1),
+                column: self.ends.len().max(1),
             });
         }
         Ok(got)
+    }
+
+    /// Reads more input after `buf[end]`, first moving what is unparsed to the front
+    /// when there is not room for a whole read. Returns the bytes read (0 at the end).
+    fn fill(&mut self) -> io::Result<usize> {
+        if self.buf.len() - self.end < READ_BYTES {
+            self.buf.copy_within(self.pos..self.end, 0);
+            self.base += self.pos as u64;
+            self.end -= self.pos;
+            self.pos = 0;
+        }
+        let n = self.src.read(&mut self.buf[self.end..])?;
+        self.end += n;
+        Ok(n)
+    }
+
+    /// The next record into `held` and `ends`; false at the end of the input.
+    fn read_record(&mut self) -> io::Result<bool> {
+        if !self.started || !self.fast {
+            self.started = true;
+            return self.read_quoted();
+        }
+        loop {
+            // Blank lines, and the `\n` of a `\r\n`, come before the record.
+            let rest = &self.buf[self.pos..self.end];
+            let skip = rest
+                .iter()
+                .position(|&b| b != b'\n' && b != b'\r')
+                .unwrap_or(rest.len());
+            self.pos += skip;
+            let rest = &self.buf[self.pos..self.end];
+            if rest.is_empty() {
+                if self.fill()? == 0 {
+                    return self.read_quoted();
+                }
+                continue;
+            }
+            let len = match scan_line(rest, self.delimiter, &mut self.ends) {
+                Scanned::Line(len) => len,
+                Scanned::Quote => return self.read_quoted(),
+                Scanned::Partial => {
+                    // A partial line: read on (it may have a quote further on), unless
+                    // it fills the buffer; at the end of the input it is the last record.
+                    if self.pos == 0 && self.end == self.buf.len() {
+                        return self.read_quoted();
+                    }
+                    if self.fill()? == 0 {
+                        self.ends.push(self.end - self.pos);
+                        self.held = Held::Line(self.pos);
+                        self.pos = self.end;
+                        return Ok(true);
+                    }
+                    continue;
+                }
+            };
+            self.ends.push(len);
+            self.held = Held::Line(self.pos);
+            // Past its terminator (a `\n` after a `\r` is skipped with the blank lines).
+            self.pos += len + 1;
+            return Ok(true);
+        }
+    }
+
+    /// The next record through `csv_core`, reading as it needs (as the csv crate does).
+    fn read_quoted(&mut self) -> io::Result<bool> {
+        use csv_core::ReadRecordResult;
+        self.held = Held::Parsed;
+        self.parsed.clear();
+        self.ends.clear();
+        let (mut out_len, mut ends_len) = (0, 0);
+        loop {
+            if self.pos == self.end {
+                // Everything buffered is parsed: the whole buffer is free for a read.
+                self.base += self.pos as u64;
+                self.pos = 0;
+                self.end = 0;
+                self.fill()?;
+            }
+            if self.parsed.len() < out_len + 1024 {
+                self.parsed.resize((out_len + 1024).max(2 * self.parsed.len()), 0);
+            }
+            if self.ends.len() < ends_len + 64 {
+                self.ends.resize((ends_len + 64).max(2 * self.ends.len()), 0);
+            }
+            let (res, nin, nout, nend) = self.core.read_record(
+                &self.buf[self.pos..self.end],
+                &mut self.parsed[out_len..],
+                &mut self.ends[ends_len..],
+            );
+            self.pos += nin;
+            out_len += nout;
+            ends_len += nend;
+            match res {
+                ReadRecordResult::InputEmpty | ReadRecordResult::OutputFull | ReadRecordResult::OutputEndsFull => {}
+                ReadRecordResult::Record => {
+                    self.parsed.truncate(out_len);
+                    self.ends.truncate(ends_len);
+                    return Ok(true);
+                }
+                ReadRecordResult::End => {
+                    self.parsed.clear();
+                    self.ends.clear();
+                    return Ok(false);
+                }
+            }
+        }
     }
 
     /// Reads the header: the first non-blank line. `expected` describes the columns for
@@ -486,7 +771,7 @@ impl<R: Read> CsvInput<R> {
                 expected: expected(),
             });
         }
-        let mut names: Vec<String> = (0..self.record.len()).map(|k| self.field_text(k)).collect();
+        let mut names: Vec<String> = (0..self.ends.len()).map(|k| self.field_text(k)).collect();
         if let Some(first) = names.first_mut() {
             // A byte-order mark from a spreadsheet export is not part of the name.
             *first = first.trim_start_matches('\u{feff}').trim().to_string();
@@ -497,10 +782,10 @@ impl<R: Read> CsvInput<R> {
     /// The record last read has from `min` to `max` fields (`names`: the header's, for
     /// the message); else an error naming its line and the first missing or extra column.
     pub fn check_width(&self, names: &[String], min: usize, max: usize) -> Result<(), InputError> {
-        let (n, file, line) = (self.record.len(), self.file.clone(), self.line);
+        let (n, line) = (self.ends.len(), self.line);
         if n < min {
             return Err(InputError::ShortRow {
-                file,
+                file: self.file.clone(),
                 line,
                 column: n + 1,
                 name: names.get(n).cloned().unwrap_or_default(),
@@ -510,7 +795,7 @@ impl<R: Read> CsvInput<R> {
         }
         if n > max {
             return Err(InputError::LongRow {
-                file,
+                file: self.file.clone(),
                 line,
                 column: max + 1,
                 found: n,
@@ -521,10 +806,9 @@ impl<R: Read> CsvInput<R> {
     }
 
     /// A field of the current record, without the spaces around it (empty if the record
-    /// has no such field). Trimming here, not in the csv crate: its trimming builds a new
-    /// record for every row.
+    /// has no such field).
     pub fn field(&self, col: usize) -> &[u8] {
-        self.record.get(col).unwrap_or_default().trim_ascii()
+        self.record().get(col).unwrap_or_default().trim_ascii()
     }
 
     /// A field of the current record as text, for messages.
@@ -651,11 +935,56 @@ impl Header {
 }
 
 /// A finite decimal number (no NaN, no infinity).
+#[inline]
 pub fn parse_finite(field: &[u8]) -> Option<f64> {
+    if let Some(x) = parse_short_decimal(field) {
+        return Some(x);
+    }
     let s = std::str::from_utf8(field).ok()?;
     // Rust's parser accepts "nan", "inf" and "infinity": never data here.
     let x: f64 = s.parse().ok()?;
     x.is_finite().then_some(x)
+}
+
+/// 10^k, exact in an f64 for k ≤ 22.
+const EXACT_POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
+    1e21, 1e22,
+];
+
+/// `[+-]digits[.digits]` in at most 19 bytes (so m cannot overflow) whose value is below 2^53 and at most 22
+/// of them after the point (what a log holds): the digits as an integer m, exact in an
+/// f64, divided by 10^k, also exact, is one correctly rounded operation, so the result
+/// is `f64::from_str`'s (Clinger's fast path). `None` for anything else.
+#[inline]
+fn parse_short_decimal(field: &[u8]) -> Option<f64> {
+    let (negative, digits) = match field.split_first() {
+        Some((b'-', rest)) => (true, rest),
+        Some((b'+', rest)) => (false, rest),
+        _ => (false, field),
+    };
+    if digits.is_empty() || digits.len() > 19 {
+        return None;
+    }
+    let mut m: u64 = 0;
+    let mut point = None;
+    for (k, &b) in digits.iter().enumerate() {
+        let d = b.wrapping_sub(b'0');
+        if d < 10 {
+            m = m * 10 + u64::from(d);
+        } else if b == b'.' && point.is_none() {
+            point = Some(k);
+        } else {
+            return None;
+        }
+    }
+    let count = digits.len() - usize::from(point.is_some());
+    let decimals = point.map_or(0, |p| digits.len() - 1 - p);
+    if count == 0 || m > 1 << 53 {
+        return None;
+    }
+    let x = m as f64 / *EXACT_POW10.get(decimals)?;
+    Some(if negative { -x } else { x })
 }
 
 #[cfg(test)]
@@ -672,6 +1001,199 @@ mod tests {
             ));
         }
         Ok(out)
+    }
+
+    /// A reader that hands its bytes on in pieces of the given sizes, in turn.
+    struct Pieces {
+        bytes: Vec<u8>,
+        at: usize,
+        sizes: Vec<usize>,
+        turn: usize,
+    }
+
+    impl Read for Pieces {
+        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+            let size = self.sizes[self.turn % self.sizes.len()];
+            self.turn += 1;
+            let n = size.min(buf.len()).min(self.bytes.len() - self.at);
+            buf[..n].copy_from_slice(&self.bytes[self.at..self.at + n]);
+            self.at += n;
+            Ok(n)
+        }
+    }
+
+    /// What reading a table gives, a record at a time: its line, fields and the bytes
+    /// parsed after it; or the error, as text.
+    type Reads = Vec<Result<Option<(u64, Vec<Vec<u8>>, u64)>, String>>;
+
+    /// The table read by [`CsvInput`].
+    fn read_all(bytes: &[u8], sizes: &[usize], delimiter: u8) -> Reads {
+        let r = Pieces {
+            bytes: bytes.to_vec(),
+            at: 0,
+            sizes: sizes.to_vec(),
+            turn: 0,
+        };
+        let mut c = CsvInput::new(r, "t".into(), delimiter);
+        let mut out = Vec::new();
+        loop {
+            match c.next_record() {
+                Ok(true) => {
+                    let fields = c.record().iter().map(<[u8]>::to_vec).collect();
+                    out.push(Ok(Some((c.line(), fields, c.bytes_read()))));
+                }
+                Ok(false) => {
+                    out.push(Ok(None));
+                    return out;
+                }
+                Err(e) => {
+                    out.push(Err(e.to_string()));
+                    return out;
+                }
+            }
+        }
+    }
+
+    /// The same table read as [`CsvInput`] read it before it split lines itself: the csv
+    /// crate's reader over the same [`LineCounter`]: the reference.
+    fn read_all_with_the_csv_crate(bytes: &[u8], sizes: &[usize], delimiter: u8) -> Reads {
+        let r = Pieces {
+            bytes: bytes.to_vec(),
+            at: 0,
+            sizes: sizes.to_vec(),
+            turn: 0,
+        };
+        let mut rdr = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .delimiter(delimiter)
+            .buffer_capacity(1 << 16)
+            .from_reader(LineCounter::new(r, delimiter));
+        let mut record = csv::ByteRecord::new();
+        let mut out = Vec::new();
+        loop {
+            let got = match rdr.read_byte_record(&mut record) {
+                Ok(got) => got,
+                Err(e) => {
+                    out.push(Err(format!("{e}")));
+                    return out;
+                }
+            };
+            let line = got.then(|| {
+                let byte = record.position().map_or(0, |p| p.byte());
+                rdr.get_mut().line_at(byte)
+            });
+            if let Some(line) = rdr.get_ref().unclosed_quote() {
+                let e = InputError::UnclosedQuote {
+                    file: "t".into(),
+                    line,
+                    column: record.len().max(1),
+                };
+                out.push(Err(e.to_string()));
+                return out;
+            }
+            match line {
+                Some(line) => {
+                    let fields = record.iter().map(<[u8]>::to_vec).collect();
+                    out.push(Ok(Some((line, fields, rdr.position().byte()))));
+                }
+                None => {
+                    out.push(Ok(None));
+                    return out;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn records_lines_and_errors_are_the_csv_crates() {
+        use proptest::prelude::*;
+        let alphabet = prop::sample::select(vec![
+            b'a', b'1', b'.', b',', b',', b',', b';', b'\n', b'\n', b'\r', b'"', b' ', 0xef, 0xbb, 0xbf,
+        ]);
+        let strategy = (
+            prop::collection::vec(alphabet, 0..300),
+            prop::collection::vec(1usize..70, 1..6),
+            prop::sample::select(vec![b',', b';']),
+            any::<bool>(),
+        );
+        proptest!(ProptestConfig::with_cases(5000), |((mut bytes, sizes, delimiter, bom) in strategy)| {
+            if bom {
+                bytes.splice(0..0, [0xef, 0xbb, 0xbf]);
+            }
+            let ours = read_all(&bytes, &sizes, delimiter);
+            let reference = read_all_with_the_csv_crate(&bytes, &sizes, delimiter);
+            prop_assert_eq!(ours, reference, "{:?}", String::from_utf8_lossy(&bytes));
+        });
+    }
+
+    #[test]
+    fn lines_are_scanned_as_byte_by_byte() {
+        use proptest::prelude::*;
+        // Any bytes, but mostly those that matter, so that words hold several.
+        let byte = prop_oneof![any::<u8>(), prop::sample::select(vec![b',', b'\n', b'\r', b'"', b'a'])];
+        proptest!(ProptestConfig::with_cases(5000), |(bytes in prop::collection::vec(byte, 0..80))| {
+            let mut ends = vec![99];
+            let got = scan_line(&bytes, b',', &mut ends);
+            let stop = bytes.iter().position(|&b| matches!(b, b'\n' | b'\r' | b'"'));
+            let want = match stop {
+                Some(k) if bytes[k] == b'"' => Scanned::Quote,
+                Some(k) => Scanned::Line(k),
+                None => Scanned::Partial,
+            };
+            let before = &bytes[..stop.unwrap_or(bytes.len())];
+            let want_ends: Vec<usize> = (0..before.len()).filter(|&k| before[k] == b',').collect();
+            prop_assert_eq!(got, want);
+            prop_assert_eq!(ends, want_ends);
+        });
+    }
+
+    #[test]
+    fn long_lines_and_long_quoted_fields_are_read_whole() {
+        // Lines longer than the buffer, with and without quotes, and a quoted field across
+        // many lines, read in pieces of every size.
+        let mut text = b"a,b\n".to_vec();
+        text.extend(std::iter::repeat_n(b'x', 3 * READ_BYTES + 7));
+        text.extend_from_slice(b",y\r\n\"");
+        text.extend(std::iter::repeat_n(b"q\n".as_slice(), READ_BYTES).flatten());
+        text.extend_from_slice(b"\",z\n1,2");
+        for sizes in [vec![1 << 16], vec![1000, 70_000], vec![1 << 20], vec![3]] {
+            let ours = read_all(&text, &sizes, b',');
+            assert_eq!(ours, read_all_with_the_csv_crate(&text, &sizes, b','), "{sizes:?}");
+            assert_eq!(ours.len(), 5, "{sizes:?}");
+        }
+    }
+
+    #[test]
+    fn decimals_parse_to_the_bits_std_gives() {
+        use proptest::prelude::*;
+        // Decimal strings of every shape near the fast path's limits (19 bytes, 2^53,
+        // 22 decimals) and beyond, plus anything from a small alphabet.
+        let digits = |n| prop::collection::vec(prop::sample::select(b"0123456789".to_vec()), 0..n);
+        let decimal = (
+            prop::sample::select(vec![&b""[..], b"-", b"+"]),
+            digits(24),
+            prop::option::of(digits(26)),
+        )
+            .prop_map(|(sign, int, frac)| {
+                let mut s = sign.to_vec();
+                s.extend(int);
+                if let Some(f) = frac {
+                    s.push(b'.');
+                    s.extend(f);
+                }
+                s
+            });
+        let noise = prop::collection::vec(prop::sample::select(b"0123456789.-+eEinfa ".to_vec()), 0..12);
+        let near_2_53 = (0u64..4000, 0usize..23).prop_map(|(d, k)| {
+            let mut s = ((1u64 << 53) - 2000 + d).to_string().into_bytes();
+            s.insert(s.len() - k.min(s.len()), b'.');
+            s
+        });
+        proptest!(ProptestConfig::with_cases(20_000), |(field in prop_oneof![decimal, noise, near_2_53])| {
+            let std = std::str::from_utf8(&field).ok().and_then(|s| s.parse::<f64>().ok()).filter(|x| x.is_finite());
+            prop_assert_eq!(parse_finite(&field).map(f64::to_bits), std.map(f64::to_bits), "{}", String::from_utf8_lossy(&field));
+        });
     }
 
     #[test]

@@ -6,7 +6,7 @@
 use std::io::Read;
 
 use crate::error::InputError;
-use crate::input::{CsvInput, Header, Source, Stream, WouldBlock, parse_finite};
+use crate::input::{CsvInput, Header, Record, Source, Stream, WouldBlock, parse_finite};
 use crate::rig::{RECEIVERS, Rig};
 use crate::sensor::{Counts, RH_RANGE_PCT, TEMPERATURE_RANGE_C};
 use crate::stages::Sample;
@@ -169,8 +169,9 @@ impl<R: Read> LogReader<R> {
 
     fn parse(&self) -> Result<Sample, InputError> {
         let c = &self.columns;
-        let record = &self.csv;
         let fields = self.csv.record();
+        // The record's fields without the spaces around them (as CsvInput::field gives them).
+        let record = Trimmed(fields);
         let (file, line) = (self.csv.file(), self.csv.line());
         let len = fields.len();
         if len < c.width {
@@ -190,7 +191,8 @@ impl<R: Read> LogReader<R> {
         }
         self.csv.check_width(&c.names, c.width, c.max_width)?;
         let count = |col: usize| -> Result<u32, InputError> {
-            parse_count(record.field(col))
+            record
+                .count(col)
                 .ok_or_else(|| self.field_error(col, "a non-negative integer count (empty or 0 for no echo)"))
         };
         let mut wrist = [0u32; RECEIVERS];
@@ -239,6 +241,48 @@ impl<R: Read> LogReader<R> {
     }
 }
 
+/// A record whose fields are taken without the spaces around them.
+struct Trimmed<'a>(Record<'a>);
+
+impl<'a> Trimmed<'a> {
+    #[inline]
+    fn field(&self, col: usize) -> &'a [u8] {
+        self.0.get(col).unwrap_or_default().trim_ascii()
+    }
+
+    /// The count in a field: [`parse_count`] of it.
+    #[inline]
+    fn count(&self, col: usize) -> Option<u32> {
+        if let Some(n) = self.0.word(col).and_then(|(word, len)| eight_digits(word, len)) {
+            return Some(n);
+        }
+        parse_count(self.field(col))
+    }
+}
+
+/// The number the first `len` (1 to 8) bytes of `word` write, if they are all digits:
+/// the bytes after them are replaced by leading zeros, then eight digits are checked and
+/// combined at once (the SWAR method of simdjson and fast_float).
+#[inline]
+fn eight_digits(word: [u8; 8], len: usize) -> Option<u32> {
+    const ZEROS: u64 = 0x3030_3030_3030_3030;
+    let shift = 8 * (8 - len.clamp(1, 8)) as u32;
+    // The field's first byte is the word's lowest: shifting up puts its last byte at the
+    // top; what is shifted in below becomes '0's, leading zeros of the number.
+    let x = u64::from_le_bytes(word).checked_shl(shift).unwrap_or(0) | ZEROS.checked_shr(64 - shift).unwrap_or(0);
+    let is_digits =
+        x & 0xf0f0_f0f0_f0f0_f0f0 == ZEROS && x.wrapping_add(0x0606_0606_0606_0606) & 0xf0f0_f0f0_f0f0_f0f0 == ZEROS;
+    if !is_digits {
+        return None;
+    }
+    let v = x - ZEROS;
+    // Pairs of digits, then fours, then all eight.
+    let v = v.wrapping_mul(10).wrapping_add(v >> 8);
+    let lo = (v & 0x0000_00ff_0000_00ff).wrapping_mul(100 + (1_000_000 << 32));
+    let hi = ((v >> 16) & 0x0000_00ff_0000_00ff).wrapping_mul(1 + (10_000 << 32));
+    Some((lo.wrapping_add(hi) >> 32) as u32)
+}
+
 fn header_columns(header: &Header, rig: &Rig, file: &str) -> Result<Columns, InputError> {
     let wants: Vec<&str> = rig
         .log
@@ -263,9 +307,20 @@ fn header_columns(header: &Header, rig: &Rig, file: &str) -> Result<Columns, Inp
 
 /// A count: digits (or a number with a zero fraction, as some loggers write); empty is 0,
 /// "no echo". Values beyond u32 saturate (they are ≥ max_count: no echo either).
+#[inline]
 pub fn parse_count(field: &[u8]) -> Option<u32> {
-    if field.is_empty() {
-        return Some(0);
+    // Up to nine digits (the common case, empty included) cannot overflow a u32: one pass.
+    if field.len() <= 9 {
+        let mut v: u32 = 0;
+        let mut digits = true;
+        for &b in field {
+            let d = b.wrapping_sub(b'0');
+            digits &= d < 10;
+            v = v.wrapping_mul(10).wrapping_add(u32::from(d));
+        }
+        if digits {
+            return Some(v);
+        }
     }
     if field.iter().all(u8::is_ascii_digit) {
         let mut v: u64 = 0;
@@ -302,6 +357,42 @@ mod tests {
             assert_eq!(parse_count(bad), None, "{}", String::from_utf8_lossy(bad));
         }
         assert_eq!(parse_finite(b"inf"), None);
+    }
+
+    /// `parse_count` as it was before its one-pass fast path: the reference.
+    fn parse_count_reference(field: &[u8]) -> Option<u32> {
+        if field.is_empty() {
+            return Some(0);
+        }
+        if field.iter().all(u8::is_ascii_digit) {
+            let mut v: u64 = 0;
+            for &b in field {
+                v = v.saturating_mul(10).saturating_add(u64::from(b - b'0'));
+            }
+            return Some(u32::try_from(v).unwrap_or(u32::MAX));
+        }
+        let x = parse_finite(field)?;
+        (x >= 0.0 && x.fract() == 0.0).then(|| if x > f64::from(u32::MAX) { u32::MAX } else { x as u32 })
+    }
+
+    #[test]
+    fn counts_parse_as_they_did() {
+        use proptest::prelude::*;
+        let field = prop::collection::vec(prop::sample::select(b"0123456789/:.-+e ".to_vec()), 0..14);
+        proptest!(ProptestConfig::with_cases(20_000), |(field in field)| {
+            prop_assert_eq!(parse_count(&field), parse_count_reference(&field), "{}", String::from_utf8_lossy(&field));
+        });
+    }
+
+    #[test]
+    fn eight_digits_at_once_are_the_count_one_at_a_time() {
+        use proptest::prelude::*;
+        let byte = prop_oneof![prop::sample::select(b"0123456789".to_vec()), any::<u8>()];
+        proptest!(ProptestConfig::with_cases(20_000), |(word in prop::array::uniform8(byte), len in 1usize..=8)| {
+            let field = &word[..len];
+            let want = field.iter().all(u8::is_ascii_digit).then(|| parse_count_reference(field)).flatten();
+            prop_assert_eq!(eight_digits(word, len), want, "{:?}", field);
+        });
     }
 
     #[test]

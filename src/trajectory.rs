@@ -710,8 +710,8 @@ fn round_half_away(x: f64) -> i64 {
 #[inline]
 fn push_fixed_fast<const D: usize>(out: &mut Vec<u8>, v: f64) -> bool {
     let x = v * POW10[D];
-    // NaN and infinities too.
-    if x.is_nan() || x.abs() >= FAST_LIMIT as f64 {
+    // Not below the limit: NaN and infinities too.
+    if x.abs().partial_cmp(&(FAST_LIMIT as f64)) != Some(std::cmp::Ordering::Less) {
         return false;
     }
     let n = round_half_away(x);
