@@ -367,8 +367,27 @@ pub fn fit_to_limits(theta: f64, limits: [f64; 2], reference: Option<f64>) -> (f
 
 /// [`fit_to_limits`] by trying each turn from −3 to +3.
 fn fit_to_limits_search(theta: f64, lo: f64, hi: f64, target: f64, reference: Option<f64>) -> (f64, bool) {
+    // Within half a turn of the target, a turn k = −1, 0, 1 inside is nearer (< TAU + 3)
+    // than any |k| ≥ 2 (> 2·TAU − 3): those need trying only when these three fail.
+    let near = if (theta - target).abs() < 3.0 {
+        nearest_turn(theta, lo, hi, target, -1..=1)
+    } else {
+        None
+    };
+    match near.or_else(|| nearest_turn(theta, lo, hi, target, -3..=3)) {
+        Some(t) => (t, true),
+        None => match reference {
+            Some(r) => (r + wrap_pi(theta - r), false),
+            None => (theta, false),
+        },
+    }
+}
+
+/// The turn `theta + k·TAU`, k in `turns`, inside `[lo, hi]` (with the slack) nearest
+/// `target`, the first of equals.
+fn nearest_turn(theta: f64, lo: f64, hi: f64, target: f64, turns: std::ops::RangeInclusive<i32>) -> Option<f64> {
     let mut best: Option<f64> = None;
-    for k in -3..=3 {
+    for k in turns {
         let t = theta + f64::from(k) * TAU;
         if t >= lo - LIMIT_SLACK_RAD
             && t <= hi + LIMIT_SLACK_RAD
@@ -377,13 +396,7 @@ fn fit_to_limits_search(theta: f64, lo: f64, hi: f64, target: f64, reference: Op
             best = Some(t);
         }
     }
-    match best {
-        Some(t) => (t, true),
-        None => match reference {
-            Some(r) => (r + wrap_pi(theta - r), false),
-            None => (theta, false),
-        },
-    }
+    best
 }
 
 /// How far (radians) the nearest turn of `theta` lies outside `[lo, hi]`; 0 inside.
@@ -438,12 +451,15 @@ pub fn candidates(
                     let (v, ok) = fit_to_limits(t, limits[j], None);
                     theta[j] = Some(v);
                     feasible &= ok;
-                    let tol = if j == 3 {
-                        LIMIT_TOLERANCE_RAD + LIMIT_TOLERANCE_THETA4_RAD / s5.abs().max(1e-3)
-                    } else {
-                        LIMIT_TOLERANCE_RAD
-                    };
-                    within &= limit_excess(t, limits[j]) <= tol;
+                    // A joint inside (within the slack) is within the tolerance.
+                    if !ok {
+                        let tol = if j == 3 {
+                            LIMIT_TOLERANCE_RAD + LIMIT_TOLERANCE_THETA4_RAD / s5.abs().max(1e-3)
+                        } else {
+                            LIMIT_TOLERANCE_RAD
+                        };
+                        within &= limit_excess(t, limits[j]) <= tol;
+                    }
                 }
             }
             out.push(Candidate {
@@ -552,7 +568,10 @@ mod fit_tests {
             let limits = [lo, lo + width];
             let target = reference.unwrap_or(theta);
             let (v, ok) = fit_to_limits(theta, limits, reference);
-            let (w, ok2) = fit_to_limits_search(theta, limits[0], limits[1], target, reference);
+            let (w, ok2) = match nearest_turn(theta, limits[0], limits[1], target, -3..=3) {
+                Some(t) => (t, true),
+                None => (reference.map_or(theta, |r| r + wrap_pi(theta - r)), false),
+            };
             prop_assert_eq!((v.to_bits(), ok), (w.to_bits(), ok2));
             prop_assert_eq!(limit_excess(theta, limits).to_bits(), excess_by_search(theta, limits).to_bits());
         }
