@@ -23,11 +23,12 @@ pub enum Exec {
     Parallel,
 }
 
-/// The default number of samples per block: enough to keep every core busy, few enough
-/// that memory stays bounded whatever the log size. `run` holds up to about five blocks
-/// (two queued by the reader, one solving, one selecting and writing), some 40 MB, plus
-/// the samples waiting for the smoother's lag.
-pub const DEFAULT_BLOCK: usize = 4096;
+/// The default number of samples per block: enough to keep every core busy (a block is
+/// a few milliseconds of work, the pool's overhead microseconds), few enough that a
+/// block's data stays in cache and memory stays bounded whatever the log size. `run`
+/// holds up to about five blocks (two queued by the reader, one solving, one selecting
+/// and writing), plus the samples waiting for the smoother's lag.
+pub const DEFAULT_BLOCK: usize = 1024;
 
 /// A block of samples whose five stages have run but whose joints are not yet selected:
 /// what selection needs of each sample ([`select::observe`]) and what its row takes from
@@ -134,15 +135,47 @@ pub fn process_log(rig: &Rig, samples: &[Sample], tracker: Tracker, exec: Exec) 
 
 /// Formats rows as lines of a table laid out by `layout`.
 pub fn format_rows(rows: &[Row], layout: &Layout, exec: Exec) -> Vec<u8> {
-    let one = |chunk: &[Row]| {
-        let mut out = Vec::with_capacity(chunk.len() * 256);
+    let mut out = Vec::new();
+    let _ = format_rows_to(rows, layout, exec, &mut Vec::new(), |b| {
+        out.extend_from_slice(b);
+        Ok::<(), std::convert::Infallible>(())
+    });
+    out
+}
+
+/// Formats rows as lines of a table laid out by `layout`, handing the bytes to `put` in
+/// order: the sequential path in one piece formatted into `buf` (kept for the next
+/// block), the parallel one a chunk of rows at a time, so the block is never copied
+/// whole.
+pub fn format_rows_to<E>(
+    rows: &[Row],
+    layout: &Layout,
+    exec: Exec,
+    buf: &mut Vec<u8>,
+    mut put: impl FnMut(&[u8]) -> Result<(), E>,
+) -> Result<(), E> {
+    let one = |chunk: &[Row], out: &mut Vec<u8>| {
+        out.reserve(chunk.len() * 256);
         for r in chunk {
-            layout.row(&mut out, r);
+            layout.row(out, r);
         }
-        out
     };
     match exec {
-        Exec::Sequential => one(rows),
-        Exec::Parallel => rows.par_chunks(512).map(one).collect::<Vec<_>>().concat(),
+        Exec::Sequential => {
+            buf.clear();
+            one(rows, buf);
+            put(buf)
+        }
+        Exec::Parallel => {
+            let chunks: Vec<Vec<u8>> = rows
+                .par_chunks(512)
+                .map(|c| {
+                    let mut out = Vec::new();
+                    one(c, &mut out);
+                    out
+                })
+                .collect();
+            chunks.iter().try_for_each(|c| put(c))
+        }
     }
 }

@@ -19,7 +19,7 @@ use crate::error::InputError;
 use crate::input::Source;
 use crate::log;
 use crate::output::{self, Guard, Output};
-use crate::pipeline::{Exec, Selection, format_rows, solve_block};
+use crate::pipeline::{Exec, Selection, format_rows_to, solve_block};
 use crate::rig::Rig;
 use crate::select::{Start, Tracker};
 use crate::stages::Sample;
@@ -307,11 +307,12 @@ fn solve_log(
     let (rig, exec, block) = (&job.rig, job.exec, job.args.block_size);
     let mut selection = Selection::new(Tracker::with(rig, job.start, job.args.tracker, job.args.lag));
     // Writes decided rows; `live`: hand them on now.
+    let mut text = Vec::new();
     let mut emit = |rows: Vec<Row>, live: bool| -> Result<()> {
         counts.add(&rows);
         progress.rows(counts.rows);
         for (layout, out) in sinks.iter_mut().filter(|(_, o)| o.alive()) {
-            out.put(&format_rows(&rows, layout, exec_for(rows.len(), exec)))?;
+            format_rows_to(&rows, layout, exec_for(rows.len(), exec), &mut text, |b| out.put(b))?;
             if live {
                 out.flush()?;
             }
