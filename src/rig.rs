@@ -168,6 +168,62 @@ pub struct Geometry {
     pub triples: [[Triple; 3]; RECEIVERS],
     /// Centre of the box, environment frame.
     pub centroid_m: Vector3<f64>,
+    /// The triples' constants as the MUs read them per sample.
+    pub lanes: TripleLanes,
+}
+
+/// Two f64 lanes, 16-byte aligned, so that a SIMD operation can take them straight from
+/// memory.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C, align(16))]
+pub struct LanePair(pub [f64; 2]);
+
+/// The constants of the 24 triples as the MUs read them per sample, computed once from
+/// [`Triple`]. Structure of arrays: one array per quantity, `[k]` for triple k, corner by
+/// corner (`triples[k / 3][k % 3]`); each value twice, for the two lanes (wrist array,
+/// tool array) that run side by side, so a triple's constant is one load for both.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TripleLanes {
+    /// The triple's receivers (0-based, each below [`RECEIVERS`]): the corner, then the
+    /// two neighbours.
+    pub receivers: [[usize; 3]; TRIPLES],
+    /// A bit per receiver of the triple.
+    pub mask: [u8; TRIPLES],
+    /// d², 1 / (2d), i² + j², 2i, 1 / (2j) (see [`Triple`]).
+    pub d2_m2: [LanePair; TRIPLES],
+    pub inv_2d_per_m: [LanePair; TRIPLES],
+    pub ij2_m2: [LanePair; TRIPLES],
+    pub two_i_m: [LanePair; TRIPLES],
+    pub inv_2j_per_m: [LanePair; TRIPLES],
+    /// The triple's origin and frame, `[component][k]`.
+    pub origin_m: [[LanePair; TRIPLES]; 3],
+    pub ex: [[LanePair; TRIPLES]; 3],
+    pub ey: [[LanePair; TRIPLES]; 3],
+    pub ez: [[LanePair; TRIPLES]; 3],
+}
+
+impl TripleLanes {
+    fn of(triples: &[[Triple; 3]; RECEIVERS]) -> TripleLanes {
+        let t = |k: usize| &triples[k / 3][k % 3];
+        let f = |g: &dyn Fn(&Triple) -> f64| std::array::from_fn(|k| LanePair([g(t(k)); 2]));
+        let v = |g: &dyn Fn(&Triple) -> Vector3<f64>| {
+            std::array::from_fn(|c| std::array::from_fn(|k| LanePair([g(t(k))[c]; 2])))
+        };
+        TripleLanes {
+            receivers: std::array::from_fn(|k| t(k).receivers.map(|r| r % RECEIVERS)),
+            mask: std::array::from_fn(|k| t(k).receivers.iter().fold(0, |m, &r| m | 1 << (r % RECEIVERS))),
+            d2_m2: f(&|t| t.d2_m2),
+            inv_2d_per_m: f(&|t| t.inv_2d_per_m),
+            ij2_m2: f(&|t| t.ij2_m2),
+            // Exact (a power of two): the 2.0 * i of eqn 4 as `trilaterate` computes it.
+            two_i_m: f(&|t| 2.0 * t.i_m),
+            inv_2j_per_m: f(&|t| t.inv_2j_per_m),
+            origin_m: v(&|t| t.origin_m),
+            ex: v(&|t| t.ex),
+            ey: v(&|t| t.ey),
+            ez: v(&|t| t.ez),
+        }
+    }
 }
 
 /// A validated rig, SI units throughout.
@@ -825,11 +881,13 @@ impl Geometry {
             let [nx, ny, nz] = neighbours[c];
             [[nx, ny], [nx, nz], [ny, nz]].map(|[a, b]| make_triple(&positions_m, centroid_m, [c, a, b]))
         });
+        let lanes = TripleLanes::of(&triples);
         Ok(Geometry {
             positions_m,
             neighbours,
             triples,
             centroid_m,
+            lanes,
         })
     }
 

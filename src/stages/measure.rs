@@ -4,7 +4,7 @@
 
 use nalgebra::Vector3;
 
-use crate::rig::{Geometry, RECEIVERS, Triple};
+use crate::rig::{Geometry, LanePair, RECEIVERS, Triple, TripleLanes};
 use crate::sensor::Ranges;
 
 /// Local sums of one corner for one array: what an MU sends to the AU.
@@ -101,79 +101,313 @@ impl Heard {
     }
 }
 
-/// The receiver bits of a triple (indices are below [`RECEIVERS`] by construction).
-fn triple_mask(t: &Triple) -> u8 {
-    t.receivers.iter().fold(0, |m, &k| m | 1u8 << (k % RECEIVERS))
+/// Both arrays' ranges as the MUs read them: per receiver the squared ranges of the wrist
+/// and the tool array side by side (one load for a triple's receiver, both arrays), and
+/// the ranges and valid bits of each.
+struct Both {
+    sq_m2: [LanePair; RECEIVERS],
+    heard: [Heard; 2],
 }
 
-fn add_point(sums: &mut PointSums, p: Vector3<f64>, centre_m: &Vector3<f64>) {
-    sums.sum_m += p;
-    sums.sum_sq_m2 += (p - centre_m).norm_squared();
-    sums.used += 1;
-}
-
-/// One triple of one array into its corner's sums.
-fn add_triple(sums: &mut PointSums, t: &Triple, heard: &Heard, centre_m: &Vector3<f64>, tolerance_m: f64) {
-    let r = t.receivers.map(|k| heard.range_m[k % RECEIVERS]);
-    match trilaterate(t, r, tolerance_m) {
-        Trilateration::Point(p) => add_point(sums, p, centre_m),
-        Trilateration::Inconsistent { .. } => sums.rejected += 1,
+impl Both {
+    fn of(wrist: &Ranges, tool: &Ranges) -> Both {
+        let heard = [Heard::of(wrist), Heard::of(tool)];
+        let sq_m2 = std::array::from_fn(|k| LanePair([0, 1].map(|a| heard[a].range_m[k] * heard[a].range_m[k])));
+        Both { sq_m2, heard }
     }
 }
 
-/// The corner's sums for both arrays. Both arrays use the same triples, so where both hear
-/// all three receivers the two trilaterations run side by side, lane by lane (the same
-/// operations as [`trilaterate`], so the same results), which the compiler can pair.
-fn corner_pair(triples: &[Triple; 3], centre_m: &Vector3<f64>, heard: &[Heard; 2], tolerance_m: f64) -> [PointSums; 2] {
-    let mut sums = [PointSums::default(); 2];
-    for t in triples {
-        let m = triple_mask(t);
-        let hears = heard.map(|h| h.valid & m == m);
-        match hears {
-            [true, true] => {}
-            [false, false] => continue,
-            _ => {
-                for a in 0..2 {
-                    if hears[a] {
-                        add_triple(&mut sums[a], t, &heard[a], centre_m, tolerance_m);
-                    }
-                }
-                continue;
+/// Two f64 lanes, (wrist, tool), operated on side by side. Each lane's operations are the
+/// scalar IEEE ones, so a lane's result is the scalar computation's to the bit.
+trait Pair: Copy {
+    /// A lane mask: all ones or all zeros per lane.
+    type Mask: Copy;
+    fn load(v: &LanePair) -> Self;
+    fn splat(v: f64) -> Self;
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    fn sqrt(self) -> Self;
+    /// Lanes ≥ 0 (not NaN).
+    fn non_negative(self) -> Self::Mask;
+    /// Lanes neither infinite nor NaN.
+    fn finite(self) -> Self::Mask;
+    /// Each lane where `m` is set, +0.0 where it is not.
+    fn keep(self, m: Self::Mask) -> Self;
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// Bit `l` set where lane `l` is.
+    fn bits(m: Self::Mask) -> u8;
+    /// The mask whose lane `l` is set where bit `l` is.
+    fn mask_of(bits: u8) -> Self::Mask;
+    fn lanes(self) -> [f64; 2];
+}
+
+/// The portable pair: two scalars.
+#[derive(Clone, Copy)]
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+struct Scalars([f64; 2]);
+
+impl Pair for Scalars {
+    type Mask = [bool; 2];
+    #[inline(always)]
+    fn load(v: &LanePair) -> Self {
+        Scalars(v.0)
+    }
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Scalars([v; 2])
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Scalars([self.0[0] + o.0[0], self.0[1] + o.0[1]])
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Scalars([self.0[0] - o.0[0], self.0[1] - o.0[1]])
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        Scalars([self.0[0] * o.0[0], self.0[1] * o.0[1]])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Scalars(self.0.map(f64::sqrt))
+    }
+    #[inline(always)]
+    fn non_negative(self) -> [bool; 2] {
+        self.0.map(|v| v >= 0.0)
+    }
+    #[inline(always)]
+    fn finite(self) -> [bool; 2] {
+        self.0.map(f64::is_finite)
+    }
+    #[inline(always)]
+    fn keep(self, m: [bool; 2]) -> Self {
+        Scalars([0, 1].map(|l| if m[l] { self.0[l] } else { 0.0 }))
+    }
+    #[inline(always)]
+    fn and(a: [bool; 2], b: [bool; 2]) -> [bool; 2] {
+        [a[0] && b[0], a[1] && b[1]]
+    }
+    #[inline(always)]
+    fn bits(m: [bool; 2]) -> u8 {
+        u8::from(m[0]) | u8::from(m[1]) << 1
+    }
+    #[inline(always)]
+    fn mask_of(bits: u8) -> [bool; 2] {
+        [bits & 1 != 0, bits & 2 != 0]
+    }
+    #[inline(always)]
+    fn lanes(self) -> [f64; 2] {
+        self.0
+    }
+}
+
+/// SSE2's two f64 lanes: part of every x86-64 CPU, so no target flag is needed.
+///
+/// SAFETY, for every `unsafe` block here: the intrinsics need SSE2, which every x86-64 CPU
+/// has (it is in the baseline target), and the loads and stores are of 16-byte arrays.
+#[cfg(target_arch = "x86_64")]
+mod sse2 {
+    use std::arch::x86_64::*;
+
+    use crate::rig::LanePair;
+
+    #[derive(Clone, Copy)]
+    pub(super) struct Sse2(__m128d);
+
+    impl super::Pair for Sse2 {
+        type Mask = __m128d;
+        #[inline(always)]
+        fn load(v: &LanePair) -> Self {
+            // `v` is 16 readable bytes, 16-byte aligned.
+            Sse2(unsafe { _mm_load_pd(v.0.as_ptr()) })
+        }
+        #[inline(always)]
+        fn splat(v: f64) -> Self {
+            Sse2(unsafe { _mm_set1_pd(v) })
+        }
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            Sse2(unsafe { _mm_add_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn sub(self, o: Self) -> Self {
+            Sse2(unsafe { _mm_sub_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            Sse2(unsafe { _mm_mul_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            Sse2(unsafe { _mm_sqrt_pd(self.0) })
+        }
+        #[inline(always)]
+        fn non_negative(self) -> __m128d {
+            // An ordered comparison: false for NaN, as `v >= 0.0` is.
+            unsafe { _mm_cmpge_pd(self.0, _mm_setzero_pd()) }
+        }
+        #[inline(always)]
+        fn finite(self) -> __m128d {
+            unsafe {
+                let abs = _mm_and_pd(self.0, _mm_castsi128_pd(_mm_set1_epi64x(i64::MAX)));
+                _mm_cmplt_pd(abs, _mm_set1_pd(f64::INFINITY))
             }
         }
-        let [i, j, k] = t.receivers.map(|k| k % RECEIVERS);
-        let r1 = [heard[0].range_m[i], heard[1].range_m[i]];
-        let r2 = [heard[0].range_m[j], heard[1].range_m[j]];
-        let r3 = [heard[0].range_m[k], heard[1].range_m[k]];
-        let mut x = [0.0; 2];
-        let mut y = [0.0; 2];
-        let mut h2 = [0.0; 2];
-        for l in 0..2 {
-            x[l] = (r1[l] * r1[l] - r2[l] * r2[l] + t.d2_m2) * t.inv_2d_per_m;
-            y[l] = (r1[l] * r1[l] - r3[l] * r3[l] + t.ij2_m2 - 2.0 * t.i_m * x[l]) * t.inv_2j_per_m;
-            h2[l] = r1[l] * r1[l] - x[l] * x[l] - y[l] * y[l];
+        #[inline(always)]
+        fn keep(self, m: __m128d) -> Self {
+            Sse2(unsafe { _mm_and_pd(self.0, m) })
         }
-        if !(h2[0] >= 0.0 && h2[1] >= 0.0) {
-            // A radicand below zero (spheres that barely meet, or miss): the general path.
-            for a in 0..2 {
-                add_triple(&mut sums[a], t, &heard[a], centre_m, tolerance_m);
-            }
+        #[inline(always)]
+        fn and(a: __m128d, b: __m128d) -> __m128d {
+            unsafe { _mm_and_pd(a, b) }
+        }
+        #[inline(always)]
+        fn bits(m: __m128d) -> u8 {
+            // Two bits.
+            unsafe { _mm_movemask_pd(m) as u8 }
+        }
+        #[inline(always)]
+        fn mask_of(bits: u8) -> __m128d {
+            #[repr(C, align(16))]
+            struct Masks([[u64; 2]; 4]);
+            static MASKS: Masks = Masks([[0, 0], [u64::MAX, 0], [0, u64::MAX], [u64::MAX, u64::MAX]]);
+            // `MASKS.0[_]` is 16 readable bytes, 16-byte aligned.
+            unsafe { _mm_load_pd(MASKS.0[usize::from(bits & 3)].as_ptr().cast()) }
+        }
+        #[inline(always)]
+        fn lanes(self) -> [f64; 2] {
+            let mut out = [0.0; 2];
+            // `out` is 16 writable bytes; the unaligned store asks no alignment.
+            unsafe { _mm_storeu_pd(out.as_mut_ptr(), self.0) };
+            out
+        }
+    }
+}
+
+/// The pair the MUs run on.
+#[cfg(target_arch = "x86_64")]
+type Native = sse2::Sse2;
+#[cfg(not(target_arch = "x86_64"))]
+type Native = Scalars;
+
+/// The lanes (bits) of a triple whose spheres do not meet (h² < 0, or NaN) that stay within
+/// `tolerance_m` of range disagreement: [`trilaterate`]'s test, how far sphere 1 misses the
+/// radical line of the three. Rare, so out of line.
+#[cold]
+#[inline(never)]
+fn within_tolerance(x: [f64; 2], y: [f64; 2], r1_m: [f64; 2], tolerance_m: f64) -> u8 {
+    // Not `<=`: a NaN miss is not rejected here (trilaterate's test), the finite check is
+    // what rejects it.
+    let within = |l: usize| {
+        u8::from((x[l].hypot(y[l]) - r1_m[l]).partial_cmp(&tolerance_m) != Some(std::cmp::Ordering::Greater))
+    };
+    within(0) | within(1) << 1
+}
+
+/// Component `c` of triple `k`'s point: origin + ex·x + ey·y + ez·h, in that order.
+#[inline(always)]
+fn point_component<P: Pair>(lanes: &TripleLanes, c: usize, k: usize, x: P, y: P, h: P) -> P {
+    P::load(&lanes.origin_m[c][k])
+        .add(P::load(&lanes.ex[c][k]).mul(x))
+        .add(P::load(&lanes.ey[c][k]).mul(y))
+        .add(P::load(&lanes.ez[c][k]).mul(h))
+}
+
+/// One MU: corner `corner`'s three triples for both arrays, lane by lane (wrist, tool).
+/// Each lane is [`trilaterate`]'s arithmetic in its order, so each triple's point is
+/// trilaterate's to the bit, and the sums add them in triple order as one at a time would;
+/// a lane whose triple was not heard, or whose spheres miss, adds +0.0 (which changes no
+/// sum that started at +0.0) and is counted instead.
+#[inline(always)]
+fn corner_sums<P: Pair>(
+    lanes: &TripleLanes,
+    corner: usize,
+    both: &Both,
+    centre_m: &Vector3<f64>,
+    tolerance_m: f64,
+) -> CornerMeasurement {
+    let zero = P::splat(0.0);
+    let mut sum = [zero; 3];
+    let mut sum_sq = zero;
+    let (mut heard_bits, mut used_bits) = (0u8, 0u8);
+    let valid = [both.heard[0].valid, both.heard[1].valid];
+    let centre = [P::splat(centre_m.x), P::splat(centre_m.y), P::splat(centre_m.z)];
+    for k in 3 * corner..3 * corner + 3 {
+        let m = lanes.mask[k];
+        let hears = u8::from(valid[0] & m == m) | u8::from(valid[1] & m == m) << 1;
+        if hears == 0 {
             continue;
         }
-        let p = [0, 1].map(|l| {
-            let h = h2[l].sqrt();
-            Vector3::from_fn(|c, _| t.origin_m[c] + t.ex[c] * x[l] + t.ey[c] * y[l] + t.ez[c] * h)
-        });
-        for (sums, p) in sums.iter_mut().zip(p) {
-            if p.iter().all(|c| c.is_finite()) {
-                add_point(sums, p, centre_m);
-            } else {
-                // Only absurd ranges get here (overflow); they are no position.
-                sums.rejected += 1;
-            }
+        let [i, j, n] = lanes.receivers[k].map(|r| r % RECEIVERS);
+        let (r1, r2, r3) = (
+            P::load(&both.sq_m2[i]),
+            P::load(&both.sq_m2[j]),
+            P::load(&both.sq_m2[n]),
+        );
+        // Eqns 3–5 as in `trilaterate`.
+        let x = r1
+            .sub(r2)
+            .add(P::load(&lanes.d2_m2[k]))
+            .mul(P::load(&lanes.inv_2d_per_m[k]));
+        let y = r1
+            .sub(r3)
+            .add(P::load(&lanes.ij2_m2[k]))
+            .sub(P::load(&lanes.two_i_m[k]).mul(x))
+            .mul(P::load(&lanes.inv_2j_per_m[k]));
+        let h2 = r1.sub(x.mul(x)).sub(y.mul(y));
+        let meets = h2.non_negative();
+        let h = h2.sqrt().keep(meets);
+        let meets_bits = P::bits(meets);
+        let mut ok_bits = hears & meets_bits;
+        if ok_bits != hears {
+            let r1_m = [both.heard[0].range_m[i], both.heard[1].range_m[i]];
+            ok_bits = hears & (meets_bits | within_tolerance(x.lanes(), y.lanes(), r1_m, tolerance_m));
         }
+        let p = [
+            point_component(lanes, 0, k, x, y, h),
+            point_component(lanes, 1, k, x, y, h),
+            point_component(lanes, 2, k, x, y, h),
+        ];
+        // Only absurd ranges give a non-finite point (overflow); they are no position.
+        let finite = P::and(P::and(p[0].finite(), p[1].finite()), p[2].finite());
+        let ok = P::and(P::mask_of(ok_bits), finite);
+        let d = [p[0].sub(centre[0]), p[1].sub(centre[1]), p[2].sub(centre[2])];
+        for c in 0..3 {
+            sum[c] = sum[c].add(p[c].keep(ok));
+        }
+        sum_sq = sum_sq.add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])).keep(ok));
+        // Lane l of triple j at bit 2j + l; counted once the corner is done.
+        let shift = 2 * (k - 3 * corner);
+        heard_bits |= hears << shift;
+        used_bits |= P::bits(ok) << shift;
     }
-    sums
+    let rejected_bits = heard_bits & !used_bits;
+    // The set bits among bits 0, 2 and 4 (a table: no popcnt on baseline x86-64).
+    const COUNT: [u8; 22] = {
+        let mut t = [0; 22];
+        let mut i = 0;
+        while i < t.len() {
+            t[i] = (i as u32 & 0b01_0101).count_ones() as u8;
+            i += 1;
+        }
+        t
+    };
+    let count = |bits: u8, l: usize| COUNT[usize::from(bits >> l & 0b01_0101)];
+    let used = [count(used_bits, 0), count(used_bits, 1)];
+    let rejected = [count(rejected_bits, 0), count(rejected_bits, 1)];
+    let (sum, sum_sq) = ([sum[0].lanes(), sum[1].lanes(), sum[2].lanes()], sum_sq.lanes());
+    let sums = |l: usize| PointSums {
+        sum_m: Vector3::new(sum[0][l], sum[1][l], sum[2][l]),
+        sum_sq_m2: sum_sq[l],
+        used: used[l],
+        rejected: rejected[l],
+    };
+    CornerMeasurement {
+        wrist: sums(0),
+        tool: sums(1),
+    }
 }
 
 /// One MU: the corner `corner` for both arrays.
@@ -184,24 +418,21 @@ pub fn measure_corner(
     tool: &Ranges,
     tolerance_m: f64,
 ) -> CornerMeasurement {
-    let [wrist, tool] = corner_pair(
-        &geometry.triples[corner],
+    corner_sums::<Native>(
+        &geometry.lanes,
+        corner % RECEIVERS,
+        &Both::of(wrist, tool),
         &geometry.centroid_m,
-        &[Heard::of(wrist), Heard::of(tool)],
         tolerance_m,
-    );
-    CornerMeasurement { wrist, tool }
+    )
 }
 
 /// All eight MUs.
 pub fn measure(geometry: &Geometry, wrist: &Ranges, tool: &Ranges, tolerance_m: f64) -> [CornerMeasurement; RECEIVERS] {
-    let heard = [Heard::of(wrist), Heard::of(tool)];
-    let mut out = [CornerMeasurement::default(); RECEIVERS];
-    for (corner, m) in out.iter_mut().enumerate() {
-        let [wrist, tool] = corner_pair(&geometry.triples[corner], &geometry.centroid_m, &heard, tolerance_m);
-        *m = CornerMeasurement { wrist, tool };
-    }
-    out
+    let both = Both::of(wrist, tool);
+    std::array::from_fn(|corner| {
+        corner_sums::<Native>(&geometry.lanes, corner, &both, &geometry.centroid_m, tolerance_m)
+    })
 }
 
 #[cfg(test)]
@@ -248,6 +479,87 @@ mod tests {
             };
             assert!((q - p).norm() < 1e-9);
         }
+    }
+
+    /// The sums one triple at a time, as a reference: each triple through [`trilaterate`],
+    /// added in triple order.
+    fn reference(g: &Geometry, wrist: &Ranges, tool: &Ranges, tolerance_m: f64) -> [CornerMeasurement; RECEIVERS] {
+        let one = |ranges: &Ranges, triples: &[Triple; 3]| {
+            let mut sums = PointSums::default();
+            for t in triples {
+                let [Some(a), Some(b), Some(c)] = t.receivers.map(|k| ranges.0[k]) else {
+                    continue;
+                };
+                match trilaterate(t, [a, b, c], tolerance_m) {
+                    Trilateration::Point(p) => {
+                        sums.sum_m += p;
+                        sums.sum_sq_m2 += (p - g.centroid_m).norm_squared();
+                        sums.used += 1;
+                    }
+                    Trilateration::Inconsistent { .. } => sums.rejected += 1,
+                }
+            }
+            sums
+        };
+        std::array::from_fn(|c| CornerMeasurement {
+            wrist: one(wrist, &g.triples[c]),
+            tool: one(tool, &g.triples[c]),
+        })
+    }
+
+    fn bits(m: &[CornerMeasurement; RECEIVERS]) -> Vec<(u64, u8, u8)> {
+        m.iter()
+            .flat_map(|c| [c.wrist, c.tool])
+            .flat_map(|s| {
+                let mut v: Vec<_> = s.sum_m.iter().map(|x| (x.to_bits(), s.used, s.rejected)).collect();
+                v.push((s.sum_sq_m2.to_bits(), s.used, s.rejected));
+                v
+            })
+            .collect()
+    }
+
+    /// Ranges about a random point: noisy, some blocked, some far off (an echo), some
+    /// absurd (overflow), for the two arrays independently.
+    fn awkward_ranges(g: &Geometry, next: &mut impl FnMut() -> f64) -> Ranges {
+        let p = Vector3::new(2.2 * next() - 0.1, 2.2 * next() - 0.1, 2.2 * next() - 0.1);
+        Ranges(std::array::from_fn(|k| {
+            let d = (p - g.positions_m[k]).norm();
+            match (next() * 20.0) as u32 {
+                0 => None,
+                1 => Some(d * 1.5),
+                2 => Some(0.0),
+                3 => Some(1e200),
+                4 => Some(d + 0.004 * (next() - 0.5)),
+                _ => Some(d + 0.0005 * (next() - 0.5)),
+            }
+        }))
+    }
+
+    #[test]
+    fn lanes_give_each_triple_as_trilaterate_does_to_the_bit() {
+        let text = "[receivers]\npositions_m = [[0.03,0,0],[2.05,0.02,0],[2,1.97,0.04],[0,2,0],[0,0.02,2.01],[2,0,2],[2,2,2.06],[0,2,1.98]]\n";
+        let rigs = [Rig::default().geometry, Rig::from_toml_str(text, "t").unwrap().geometry];
+        let mut seed = 5u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut rejected = 0;
+        for g in &rigs {
+            for _ in 0..3000 {
+                let (w, t) = (awkward_ranges(g, &mut next), awkward_ranges(g, &mut next));
+                let want = reference(g, &w, &t, 0.005);
+                assert_eq!(bits(&measure(g, &w, &t, 0.005)), bits(&want), "{w:?} {t:?}");
+                // The portable lanes too (the ones used off x86-64).
+                let both = Both::of(&w, &t);
+                let portable: [CornerMeasurement; RECEIVERS] =
+                    std::array::from_fn(|c| corner_sums::<Scalars>(&g.lanes, c, &both, &g.centroid_m, 0.005));
+                assert_eq!(bits(&portable), bits(&want));
+                rejected += want.iter().map(|c| c.wrist.rejected + c.tool.rejected).sum::<u8>() as usize;
+            }
+        }
+        // The awkward cases were reached.
+        assert!(rejected > 1000, "{rejected}");
     }
 
     #[test]
