@@ -1,12 +1,12 @@
 //! The paper's five processing units (§9.2), one module each, passing plain data:
 //!
-//! | stage | module | in → out |
-//! |---|---|---|
-//! | MU  | [`measure`]  | [`Ranges`] of both arrays → [`CornerMeasurement`](measure::CornerMeasurement) ×8 |
-//! | AU  | [`average`]  | corner sums (and ranges) → [`Averaged`](average::Averaged): Q and P1 in the base frame |
-//! | IJU | [`arm`]      | Q → [`ArmSolutions`](arm::ArmSolutions): θ1–θ3, four configurations |
-//! | RU  | [`rotation`] | Q, P1, θ1–θ3 → [`Orientation`](rotation::Orientation): R_T6 |
-//! | FJU | [`wrist`]    | θ1–θ3, R_T6 → [`WristSolution`](wrist::WristSolution) ×2: θ4–θ6 |
+//! | stage | function | module | in → out |
+//! |---|---|---|---|
+//! | MU  | [`mu`]  | [`measure`]  | [`Sample`] → [`Measurement`]: ranges, [`CornerMeasurement`](measure::CornerMeasurement) ×8 |
+//! | AU  | [`au`]  | [`average`]  | [`Measurement`] → [`Averaged`](average::Averaged): Q and P1 in the base frame |
+//! | IJU | [`iju`] | [`arm`]      | Q → [`Arms`]: θ1–θ3, four configurations, and their sines and cosines |
+//! | RU  | [`ru`]  | [`rotation`] | Q, P1, [`Arms`] → [`Orientation`](rotation::Orientation) ×4: R_T6 |
+//! | FJU | [`fju`] | [`wrist`]    | [`Arms`], R_T6 → [`WristSolution`](wrist::WristSolution) ×2 ×4: θ4–θ6 |
 //!
 //! [`solve`] runs them for one sample; it is pure, so samples may run in parallel. The
 //! one sequential step, choosing among the candidates, is [`crate::select`].
@@ -55,6 +55,17 @@ pub struct Solved {
     pub wrists: [Option<[wrist::WristSolution; 2]>; 4],
 }
 
+/// What MU computes for one sample: the ranges (eqns 1–2) and each corner's sums.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurement {
+    /// The speed of sound the ranges were computed with (eqn 2 or Cramer at the sample's
+    /// air), m/s.
+    pub sound_speed_mps: f64,
+    pub wrist_ranges: Ranges,
+    pub tool_ranges: Ranges,
+    pub corners: [measure::CornerMeasurement; RECEIVERS],
+}
+
 /// What MU and AU compute for one sample: the measured points.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Located {
@@ -67,8 +78,12 @@ pub struct Located {
     pub averaged: average::Averaged,
 }
 
-/// MU → AU for one sample: counts → ranges (eqns 1–2) → the MUs' triples → Q and P1.
-pub fn locate(rig: &Rig, sample: &Sample) -> Located {
+/// IJU's output for one sample: `None` without a wrist fix; else the four arm
+/// configurations with the sines and cosines RU and FJU take, or why Q is out of reach.
+pub type Arms = Option<Result<(arm::ArmSolutions, [arm::ArmTrig; 4]), arm::Unreachable>>;
+
+/// MU: counts → ranges (eqns 1–2) → the eight corners' triples (eqns 3–5), local sums.
+pub fn mu(rig: &Rig, sample: &Sample) -> Measurement {
     let sound_speed_mps = rig.sensor.speed_mps(sample.temp_c, sample.rh_pct);
     let wrist_ranges = sensor::ranges_at(&rig.sensor, sound_speed_mps, &sample.wrist);
     let tool_ranges = sensor::ranges_at(&rig.sensor, sound_speed_mps, &sample.tool);
@@ -78,20 +93,68 @@ pub fn locate(rig: &Rig, sample: &Sample) -> Located {
         &tool_ranges,
         rig.thresholds.range_tolerance_m,
     );
-    let eqn7 = average::average(&rig.geometry, &rig.base_origin_m, &corners);
-    let averaged = average::refine(
+    Measurement {
+        sound_speed_mps,
+        wrist_ranges,
+        tool_ranges,
+        corners,
+    }
+}
+
+/// AU: the corners' sums → Q and P1 (eqn 7), refined by the rig's solver, in the base
+/// frame (eqn 6).
+pub fn au(rig: &Rig, m: &Measurement) -> average::Averaged {
+    let eqn7 = average::average(&rig.geometry, &rig.base_origin_m, &m.corners);
+    average::refine(
         &rig.geometry,
         &rig.base_origin_m,
         eqn7,
-        &wrist_ranges,
-        &tool_ranges,
+        &m.wrist_ranges,
+        &m.tool_ranges,
         &average::Refinement {
             solver: rig.sensor.solver,
-            range_sigma_m: rig.sensor.range_sigma_m(sound_speed_mps),
+            range_sigma_m: rig.sensor.range_sigma_m(m.sound_speed_mps),
             fit_speed: rig.sensor.fit_sound_speed,
-            speed_mps: sound_speed_mps,
+            speed_mps: m.sound_speed_mps,
         },
-    );
+    )
+}
+
+/// IJU: Q → θ1–θ3 for the four arm configurations (eqns 48–58).
+pub fn iju(rig: &Rig, averaged: &average::Averaged) -> Arms {
+    averaged
+        .wrist
+        .fix
+        .map(|q| arm::solve_arm_trig(&rig.robot, &rig.thresholds, &q.base_m))
+}
+
+/// RU: Q, P1 and θ1–θ3 → R_T6 per arm configuration; `None` without both fixes and an
+/// arm solution.
+pub fn ru(rig: &Rig, averaged: &average::Averaged, arms: &Arms) -> [Option<rotation::Orientation>; 4] {
+    match (arms, averaged.wrist.fix, averaged.tool.fix) {
+        (Some(Ok((_, trig))), Some(q), Some(p1)) => orient(rig, trig, &q.base_m, &p1.base_m),
+        _ => [None; 4],
+    }
+}
+
+/// FJU: θ1–θ3 and R_T6 → θ4–θ6, both wrist configurations, per arm configuration.
+pub fn fju(arms: &Arms, orientations: &[Option<rotation::Orientation>; 4]) -> [Option<[wrist::WristSolution; 2]>; 4] {
+    match arms {
+        Some(Ok((_, trig))) => wrists(trig, orientations),
+        _ => [None; 4],
+    }
+}
+
+/// MU → AU for one sample: counts → ranges (eqns 1–2) → the MUs' triples → Q and P1.
+pub fn locate(rig: &Rig, sample: &Sample) -> Located {
+    let m = mu(rig, sample);
+    let averaged = au(rig, &m);
+    let Measurement {
+        sound_speed_mps,
+        wrist_ranges,
+        tool_ranges,
+        corners,
+    } = m;
     Located {
         sound_speed_mps,
         wrist_ranges,
@@ -103,29 +166,18 @@ pub fn locate(rig: &Rig, sample: &Sample) -> Located {
 
 /// MU → AU → IJU → RU → FJU for one sample.
 pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
-    let Located {
-        sound_speed_mps,
-        wrist_ranges,
-        tool_ranges,
-        corners,
-        averaged,
-    } = locate(rig, sample);
-    let arm = averaged
-        .wrist
-        .fix
-        .map(|q| arm::solve_arm_trig(&rig.robot, &rig.thresholds, &q.base_m));
-    let (orientations, wrists) = match (&arm, averaged.wrist.fix, averaged.tool.fix) {
-        (Some(Ok((_, trig))), Some(q), Some(p1)) => orient_and_solve(rig, trig, &q.base_m, &p1.base_m),
-        _ => ([None; 4], [None; 4]),
-    };
-    let arm = arm.map(|r| r.map(|(arms, _)| arms));
+    let m = mu(rig, sample);
+    let averaged = au(rig, &m);
+    let arms = iju(rig, &averaged);
+    let orientations = ru(rig, &averaged, &arms);
+    let wrists = fju(&arms, &orientations);
     Solved {
-        sound_speed_mps,
-        wrist_ranges,
-        tool_ranges,
-        corners,
+        sound_speed_mps: m.sound_speed_mps,
+        wrist_ranges: m.wrist_ranges,
+        tool_ranges: m.tool_ranges,
+        corners: m.corners,
         averaged,
-        arm,
+        arm: arms.map(|r| r.map(|(arms, _)| arms)),
         orientations,
         wrists,
     }
@@ -141,26 +193,32 @@ pub fn orient_and_solve_wrists(
     [Option<rotation::Orientation>; 4],
     [Option<[wrist::WristSolution; 2]>; 4],
 ) {
-    orient_and_solve(rig, &arms.candidates.map(|a| arm::ArmTrig::of(&a)), q_m, p1_m)
+    let trig = arms.candidates.map(|a| arm::ArmTrig::of(&a));
+    let orientations = orient(rig, &trig, q_m, p1_m);
+    (orientations, wrists(&trig, &orientations))
 }
 
-/// RU → FJU for the four configurations given by their sines and cosines: the RU's are the
-/// FJU's (eqns 60–73 take the same θ1 and θ2 + θ3).
-fn orient_and_solve(
+/// RU for the four configurations given by their sines and cosines.
+fn orient(
     rig: &Rig,
     trig: &[arm::ArmTrig; 4],
     q_m: &nalgebra::Vector3<f64>,
     p1_m: &nalgebra::Vector3<f64>,
-) -> (
-    [Option<rotation::Orientation>; 4],
-    [Option<[wrist::WristSolution; 2]>; 4],
-) {
-    let orientations = trig.map(|t| rotation::orient_with(&t, rig.tool_length_m, q_m, p1_m));
-    let mut wrists = [None; 4];
+) -> [Option<rotation::Orientation>; 4] {
+    trig.map(|t| rotation::orient_with(&t, rig.tool_length_m, q_m, p1_m))
+}
+
+/// FJU for the four configurations: the RU's sines and cosines are the FJU's (eqns 60–73
+/// take the same θ1 and θ2 + θ3).
+fn wrists(
+    trig: &[arm::ArmTrig; 4],
+    orientations: &[Option<rotation::Orientation>; 4],
+) -> [Option<[wrist::WristSolution; 2]>; 4] {
+    let mut out = [None; 4];
     for k in 0..4 {
-        wrists[k] = orientations[k].map(|o| wrist::solve_wrist_with(&trig[k], &o.rotation));
+        out[k] = orientations[k].map(|o| wrist::solve_wrist_with(&trig[k], &o.rotation));
     }
-    (orientations, wrists)
+    out
 }
 
 #[cfg(test)]

@@ -16,8 +16,7 @@ use crate::commands::usage;
 use crate::log::LogReader;
 use crate::rig::Rig;
 use crate::select::{self, Outcome, Tracker};
-use crate::sensor::{self, Ranges};
-use crate::stages::{Sample, Solved, arm, average, measure, rotation, wrist};
+use crate::stages::{self, Sample, Solved};
 use crate::table::Format;
 use crate::trajectory::{Layout, Measured, Table, Units};
 
@@ -118,127 +117,79 @@ fn time_steps(rig: &Rig, log: &[u8], repeat: usize) -> Result<Vec<Step>> {
     }
     steps.push(("parse", ns_per_sample(repeat, n, || drop(black_box(parse())))));
 
-    // MU: counts → ranges (eqns 1–2) and the eight corners' triples (eqns 3–6).
-    let ranges = |s: &Sample| {
-        let speed = rig.sensor.speed_mps(s.temp_c, s.rh_pct);
-        (
-            speed,
-            sensor::ranges_at(&rig.sensor, speed, &s.wrist),
-            sensor::ranges_at(&rig.sensor, speed, &s.tool),
-        )
-    };
-    let mu =
-        |(_, w, t): &(f64, Ranges, Ranges)| measure::measure(&rig.geometry, w, t, rig.thresholds.range_tolerance_m);
-    let mut located: Vec<_> = samples.iter().map(ranges).collect();
+    // Each stage as `stages::solve` runs it: MU → AU → IJU → RU → FJU.
+    // MU: counts → ranges (eqns 1–2) and the eight corners' triples (eqns 3–5).
     steps.push((
         "MU",
         ns_per_sample(repeat, n, || {
             for s in &samples {
-                black_box(mu(&ranges(black_box(s))));
+                black_box(stages::mu(rig, black_box(s)));
             }
         }),
     ));
-    let corners: Vec<_> = located.iter().map(mu).collect();
+    let measured: Vec<_> = samples.iter().map(|s| stages::mu(rig, s)).collect();
 
     // AU: eqn 7 and the solver's refinement.
-    let au = |(speed, w, t): &(f64, Ranges, Ranges), c: &[measure::CornerMeasurement; 8]| {
-        let eqn7 = average::average(&rig.geometry, &rig.base_origin_m, c);
-        average::refine(
-            &rig.geometry,
-            &rig.base_origin_m,
-            eqn7,
-            w,
-            t,
-            &average::Refinement {
-                solver: rig.sensor.solver,
-                range_sigma_m: rig.sensor.range_sigma_m(*speed),
-                fit_speed: rig.sensor.fit_sound_speed,
-                speed_mps: *speed,
-            },
-        )
-    };
     steps.push((
         "AU",
         ns_per_sample(repeat, n, || {
-            for (l, c) in located.iter().zip(&corners) {
-                black_box(au(black_box(l), c));
+            for m in &measured {
+                black_box(stages::au(rig, black_box(m)));
             }
         }),
     ));
-    let averaged: Vec<_> = located.iter().zip(&corners).map(|(l, c)| au(l, c)).collect();
+    let averaged: Vec<_> = measured.iter().map(|m| stages::au(rig, m)).collect();
 
-    // IJU: θ1–θ3, four configurations (eqns 8–40).
-    let iju = |a: &average::Averaged| {
-        a.wrist
-            .fix
-            .map(|q| arm::solve_arm(&rig.robot, &rig.thresholds, &q.base_m))
-    };
+    // IJU: θ1–θ3, four configurations (eqns 48–58).
     steps.push((
         "IJU",
         ns_per_sample(repeat, n, || {
             for a in &averaged {
-                black_box(iju(black_box(a)));
+                black_box(stages::iju(rig, black_box(a)));
             }
         }),
     ));
-    let arms: Vec<_> = averaged.iter().map(iju).collect();
+    let arms: Vec<_> = averaged.iter().map(|a| stages::iju(rig, a)).collect();
 
     // RU: R_T6 per configuration from Q, P1 and the frozen-wrist point P2.
-    let ru = |a: &average::Averaged, arm: &Option<Result<arm::ArmSolutions, arm::Unreachable>>| match (
-        arm,
-        a.wrist.fix,
-        a.tool.fix,
-    ) {
-        (Some(Ok(arms)), Some(q), Some(p1)) => arms
-            .candidates
-            .map(|c| rotation::orient(&c, rig.tool_length_m, &q.base_m, &p1.base_m)),
-        _ => [None; 4],
-    };
     steps.push((
         "RU",
         ns_per_sample(repeat, n, || {
             for (a, arm) in averaged.iter().zip(&arms) {
-                black_box(ru(black_box(a), arm));
+                black_box(stages::ru(rig, black_box(a), arm));
             }
         }),
     ));
-    let orientations: Vec<_> = averaged.iter().zip(&arms).map(|(a, arm)| ru(a, arm)).collect();
+    let orientations: Vec<_> = averaged
+        .iter()
+        .zip(&arms)
+        .map(|(a, arm)| stages::ru(rig, a, arm))
+        .collect();
 
-    // FJU: θ4–θ6, both wrist configurations (eqns 41–68).
-    let fju = |arm: &Option<Result<arm::ArmSolutions, arm::Unreachable>>, o: &[Option<rotation::Orientation>; 4]| {
-        let mut w = [None; 4];
-        if let Some(Ok(arms)) = arm {
-            for (k, a) in arms.candidates.iter().enumerate() {
-                w[k] = o[k].map(|o| wrist::solve_wrist(a, &o.rotation));
-            }
-        }
-        w
-    };
+    // FJU: θ4–θ6, both wrist configurations (eqns 60–73).
     steps.push((
         "FJU",
         ns_per_sample(repeat, n, || {
             for (arm, o) in arms.iter().zip(&orientations) {
-                black_box(fju(black_box(arm), o));
+                black_box(stages::fju(black_box(arm), o));
             }
         }),
     ));
 
-    let solved: Vec<Solved> = (0..n)
-        .map(|k| {
-            let (speed, wrist_ranges, tool_ranges) = located[k];
-            Solved {
-                sound_speed_mps: speed,
-                wrist_ranges,
-                tool_ranges,
-                corners: corners[k],
-                averaged: averaged[k],
-                arm: arms[k],
-                orientations: orientations[k],
-                wrists: fju(&arms[k], &orientations[k]),
-            }
+    let solved: Vec<Solved> = measured
+        .into_iter()
+        .enumerate()
+        .map(|(k, m)| Solved {
+            sound_speed_mps: m.sound_speed_mps,
+            wrist_ranges: m.wrist_ranges,
+            tool_ranges: m.tool_ranges,
+            corners: m.corners,
+            averaged: averaged[k],
+            arm: arms[k].map(|r| r.map(|(arms, _)| arms)),
+            orientations: orientations[k],
+            wrists: stages::fju(&arms[k], &orientations[k]),
         })
         .collect();
-    located.clear();
 
     // Selection: the candidates of each sample and the tracker, in sample order.
     let select = || {
