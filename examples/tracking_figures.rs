@@ -7,6 +7,15 @@
 //! ```text
 //! cargo run --release --example tracking_figures -- [LOGS_PER_CELL] [DURATION_S]
 //! ```
+//!
+//! `TRACKING_SOLVER=paper|lsq|robust` picks the AU (default the rig's, robust);
+//! `TRACKING_LAG` the smoother's lag, seconds; `TRACKING_SEEDS_FROM` the first seed (0),
+//! so that other logs than the tests' can be looked at; `TRACKING_TRAJ_BASE` the
+//! trajectories' first seed (1000; the random-trajectory test's logs start at 5000); `TRACKING_DETAIL=rate,σ,seed`
+//! prints the smoother's rows of one log beside the truth. `TRACKING_SCENARIOS=1`: the
+//! scenario tests' passes instead (stretched elbow, shoulder axis, wrist crossing, 3 s each,
+//! at 20, 50 and 200 Hz, σ = 0, 1 and 2): logs that end on a wrong branch, per tracker;
+//! with `TRACKING_DETAIL=name,rate,σ,seed` the rows of one.
 
 #[path = "../tests/integration/tracking_eval.rs"]
 mod tracking_eval;
@@ -19,37 +28,42 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let logs: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
     let duration_s: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20.0);
-    let rig = Rig::default();
+    let mut rig = Rig::default();
+    if let Ok(s) = std::env::var("TRACKING_SOLVER") {
+        rig.sensor.solver = s.parse().expect("TRACKING_SOLVER: robust, lsq or paper");
+    }
+    // The trajectories' seeds start here (the random-trajectory test's start at 5000).
+    let traj_base: u64 = std::env::var("TRACKING_TRAJ_BASE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1000);
+    let seeds_from: u64 = std::env::var("TRACKING_SEEDS_FROM")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
     // The smoother's lag, seconds (TRACKING_LAG; default the tool's).
     let lag_s: f64 = std::env::var("TRACKING_LAG")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(ulmd::select::smooth::DEFAULT_LAG_S);
+    if std::env::var_os("TRACKING_SCENARIOS").is_some() {
+        scenarios(&rig, logs, seeds_from, lag_s);
+        return;
+    }
     if let Ok(d) = std::env::var("TRACKING_DETAIL") {
         let v: Vec<f64> = d.split(',').map(|x| x.parse().unwrap()).collect();
-        let f = random_trajectory(&rig, 1000 + v[2] as u64);
+        let f = random_trajectory(&rig, traj_base + v[2] as u64);
         let traj = sampled(&f, v[0], duration_s);
         let s = samples(&rig, &traj, v[1], v[2] as u64, &|_, _| {});
         let rows = track_lag(&rig, &traj, &s, TrackerKind::Smooth, lag_s);
-        for (k, (row, (t, j))) in rows.iter().zip(&traj).enumerate() {
-            let verdict = tracking_eval::verdict(&rig, row, j);
-            let c = ulmd::kinematics::configuration_of(&rig.robot, j);
-            println!(
-                "{k} {t:.3} {:?} {} {:?} {:?} {:?} | {} | k2 {:.3} k6 {:.3} th5 {:.1} | {:?}",
-                verdict,
-                row.status.as_str(),
-                row.shoulder,
-                row.elbow,
-                row.wrist,
-                c,
-                ulmd::kinematics::k2_of(&rig.robot, j),
-                ulmd::kinematics::k6_of(&rig.robot, j),
-                j[4].to_degrees(),
-                row.flags.to_string()
-            );
-        }
+        print_rows(&rig, &rows, &traj);
         return;
     }
+    println!(
+        "solver {:?}; seeds {seeds_from}..{}",
+        rig.sensor.solver,
+        seeds_from + logs
+    );
     println!(
         "lag {lag_s} s; {logs} logs of {duration_s} s per cell; wrong % of unflagged rows / logs stuck (>= 25 wrong ok rows)"
     );
@@ -59,8 +73,8 @@ fn main() {
     for rate_hz in [20.0, 50.0, 200.0] {
         for sigma in [0.0, 1.0, 2.0] {
             let mut cell = [Figures::default(), Figures::default()];
-            for seed in 0..logs {
-                let f = random_trajectory(&rig, 1000 + seed);
+            for seed in seeds_from..seeds_from + logs {
+                let f = random_trajectory(&rig, traj_base + seed);
                 let traj = sampled(&f, rate_hz, duration_s);
                 let s = samples(&rig, &traj, sigma, seed, &|_, _| {});
                 for (k, kind) in [TrackerKind::Nearest, TrackerKind::Smooth].into_iter().enumerate() {
@@ -105,6 +119,67 @@ fn main() {
     );
 }
 
-/// `TRACKING_DETAIL=rate,sigma,seed`: the smoother's wrong rows of one log.
-#[allow(dead_code)]
-fn detail() {}
+/// One line per row: the verdict, the labels against the truth's, how near the truth is to
+/// each singularity, the flags.
+fn print_rows(rig: &Rig, rows: &[ulmd::trajectory::Row], traj: &[(f64, ulmd::kinematics::Joints)]) {
+    for (k, (row, (t, j))) in rows.iter().zip(traj).enumerate() {
+        let verdict = tracking_eval::verdict(rig, row, j);
+        let c = ulmd::kinematics::configuration_of(&rig.robot, j);
+        println!(
+            "{k} {t:.3} {:?} {} {:?} {:?} {:?} | {} | k2 {:.3} k6 {:.3} th5 {:.1} | {:?}",
+            verdict,
+            row.status.as_str(),
+            row.shoulder,
+            row.elbow,
+            row.wrist,
+            c,
+            ulmd::kinematics::k2_of(&rig.robot, j),
+            ulmd::kinematics::k6_of(&rig.robot, j),
+            j[4].to_degrees(),
+            row.flags.to_string()
+        );
+    }
+}
+
+/// The scenario tests' passes, `logs` seeds each: which end on a wrong branch.
+fn scenarios(rig: &Rig, logs: u64, seeds_from: u64, lag_s: f64) {
+    let detail = std::env::var("TRACKING_DETAIL").ok();
+    println!("| pass | rate | σ | nearest wrong at the end | smooth wrong at the end |");
+    println!("|---|---|---|---|---|");
+    let mut totals = [0usize; 2];
+    let mut n = 0;
+    for (name, f) in tracking_eval::SCENARIOS {
+        for rate_hz in [20.0, 50.0, 200.0] {
+            let traj = sampled(&f, rate_hz, 3.0);
+            for sigma in [0.0, 1.0, 2.0] {
+                let mut wrong = [0usize; 2];
+                for seed in seeds_from..seeds_from + logs {
+                    let this = format!("{name},{rate_hz},{sigma},{seed}");
+                    if detail.as_ref().is_some_and(|d| *d != this) {
+                        continue;
+                    }
+                    let s = samples(rig, &traj, sigma, seed, &|_, _| {});
+                    for (k, kind) in [TrackerKind::Nearest, TrackerKind::Smooth].into_iter().enumerate() {
+                        let rows = track_lag(rig, &traj, &s, kind, lag_s);
+                        let ok = tracking_eval::ends_right(rig, &rows, &traj);
+                        wrong[k] += usize::from(!ok);
+                        if k == 1 && !ok {
+                            eprintln!("smooth {name},{rate_hz},{sigma},{seed}: ends on a wrong branch");
+                        }
+                        if k == 1 && detail.is_some() {
+                            print_rows(rig, &rows, &traj);
+                        }
+                    }
+                }
+                n += logs as usize;
+                println!(
+                    "| {name} | {rate_hz} Hz | {sigma} | {} of {logs} | {} of {logs} |",
+                    wrong[0], wrong[1]
+                );
+                totals[0] += wrong[0];
+                totals[1] += wrong[1];
+            }
+        }
+    }
+    println!("| all | all | all | {} of {n} | {} of {n} |", totals[0], totals[1]);
+}

@@ -13,8 +13,11 @@
 //! [`ZONE_WIDEN_ROWS`] rows — form clean segments (runs shorter than [`MIN_RUN_ROWS`]
 //! are merged into the zones). Inside a segment a change of label is a jump, so the
 //! transitions between labels are pruned there; the states that remain are the labels.
-//! Rows in a zone, and rows that do not steer (no fix, inconsistent ranges, a spread far
-//! above the noise), are gaps: one acceleration term spans each gap.
+//! Rows in a zone are gaps: one acceleration term spans each gap. A row that does not
+//! steer (no fix, inconsistent ranges, a rejected receiver, a spread far above the
+//! noise) outside the zones, within [`HOLE_MAX_S`] of a row that does, is a hole in the
+//! segment around it: no part of its fits, no reason to split it, its own candidate of
+//! the segment's label reported; farther from one, it is a gap.
 //!
 //! **Cost: joint acceleration.** At each end of a segment every label's track is fitted
 //! locally by a quadratic in time over [`FIT_WINDOW_S`] (docs/tracking.md §2, measure 4: windows in time,
@@ -27,6 +30,10 @@
 //! Joint limits are constraints with a soft tolerance (docs/tracking.md §2, measure 2,
 //! [`super::LIMIT_TOLERANCE_RAD`]): every row of a segment whose candidate of a label is
 //! beyond it costs that label [`LIMIT_PENALTY`].
+//!
+//! A segment's start fit needs [`FIT_WINDOW_S`] of its rows; when a gap row before it is
+//! due sooner, the segment is costed from the rows that are in, and costed again once the
+//! window is full (unless its label is fixed by then).
 //!
 //! **Viterbi.** cost_s(B) = min_A [cost_{s−1}(A) + bridge(A → B)] + penalty_s(B), with a
 //! back-pointer per label. A row is decided as soon as a sample at or after its time
@@ -97,6 +104,10 @@ pub const CLASSIFY_ROWS: u64 = (ZONE_WIDEN_ROWS + MIN_RUN_ROWS) as u64;
 /// The local fit at each end of a segment spans this much time, seconds (docs/tracking.md §2, measure 4:
 /// ±0.5 s; 0.2 s was clearly worse).
 pub const FIT_WINDOW_S: f64 = 0.5;
+
+/// A row that does not steer, outside the zones, within this long (seconds) after the
+/// last row that does is a hole in its segment rather than a gap.
+pub const HOLE_MAX_S: f64 = 0.1;
 
 /// At most this many rows enter a local fit (evenly thinned beyond): bounded cost at
 /// any rate.
@@ -207,6 +218,11 @@ struct Segment {
     end: Option<[End; LABELS]>,
     violations: [u32; LABELS],
     scored: bool,
+    /// Scored before a full FIT_WINDOW_S of its rows was in (a gap row before it was
+    /// due): scored again once the window is full, unless its label is fixed by then.
+    partial: bool,
+    /// A chain's first segment, started from `--start`.
+    from_start: bool,
     /// Bridge costs from the previous segment's labels (row A, column B).
     bridge: Option<Box<[[f64; LABELS]; LABELS]>>,
     /// What noise alone makes of each bridge cost.
@@ -244,6 +260,8 @@ pub struct Smoother {
     widened: u64,
     /// A clean run not yet long enough to be a segment: (first row, length).
     run: Option<(u64, usize)>,
+    /// The last row that steers in the open segment or the run (holes come after it).
+    last_steering: Option<u64>,
     segments: VecDeque<Segment>,
     next_segment: u64,
     newest_time_s: f64,
@@ -298,6 +316,7 @@ impl Smoother {
             eligible_bits: u64::MAX,
             widened: 0,
             run: None,
+            last_steering: None,
             segments: VecDeque::new(),
             next_segment: 0,
             newest_time_s: f64::NEG_INFINITY,
@@ -365,13 +384,17 @@ impl Smoother {
                 self.arm_uncertain_since = Some(self.next);
             }
         }
+        // A row steers with every candidate (a fix and an orientation for each arm
+        // configuration) and when `steers` says so.
         let has_all = solved && row.obs.candidates.len() == LABELS;
-        let steering = steers(&row.obs, self.typical_spread_m);
+        let steering = has_all && steers(&row.obs, self.typical_spread_m);
         row.steering = steering;
         if steering {
             self.typical_spread_m = Some(update_typical_spread(self.typical_spread_m, row.obs.spread_m));
         }
-        let eligible = has_all && increasing && steering && !(row.near_shoulder || row.near_elbow || row.near_wrist);
+        // Zones are widened; a row that does not steer outside them is a hole (see
+        // `assemble`), not a zone.
+        let eligible = increasing && !(row.near_shoulder || row.near_elbow || row.near_wrist);
         self.rows.push_back(row);
         self.next += 1;
         self.eligible_bits = (self.eligible_bits << 1) | u64::from(eligible);
@@ -455,7 +478,29 @@ impl Smoother {
             self.classified = r + 1;
             return;
         }
-        if !clean {
+        // A row that does not steer, outside the zones and soon after a row that does, is
+        // a hole in the segment or run around it: its own candidate of the segment's
+        // label, no part of the fits, no reason to split (docs/tracking.md §2: a single
+        // bad row no longer breaks a segment in two too short to be costed).
+        let steering = self.row(r).steering;
+        let t = self.row(r).obs.time_s;
+        let open = self.run.is_some() || self.segments.back().is_some_and(|s| !s.closed);
+        let near_steering = self
+            .last_steering
+            .is_some_and(|l| t - self.row(l).obs.time_s <= HOLE_MAX_S);
+        if clean && !steering && open && near_steering {
+            match &mut self.run {
+                Some((_, len)) => *len += 1,
+                None => {
+                    if let Some(id) = self.segments.back().map(|s| s.id) {
+                        self.row_mut(r).class = Class::Node(id);
+                        self.classified = r + 1;
+                    }
+                }
+            }
+            return;
+        }
+        if !clean || !steering {
             self.end_run();
             self.close_open();
             self.row_mut(r).class = Class::Gap;
@@ -463,13 +508,14 @@ impl Smoother {
             self.classified = r + 1;
             return;
         }
+        let prev = self.last_steering.replace(r);
         // An open segment goes on, unless a label jumps or its label leaves its limits.
         if let Some(seg) = self.segments.back()
             && !seg.closed
             && self.run.is_none()
         {
             let (id, last, committed) = (seg.id, seg.last, seg.committed);
-            let jump = self.jumps(last, r);
+            let jump = self.jumps(prev.unwrap_or(last), r);
             let stuck = committed.is_some_and(|l| self.row(r).obs.beyond_tolerance & (1 << l) != 0);
             if !jump && !stuck {
                 self.extend(id, r);
@@ -477,6 +523,7 @@ impl Smoother {
                 return;
             }
             self.close_open();
+            self.last_steering = Some(r);
             self.run = Some((r, 1));
             self.reacquire_next |= stuck;
             return;
@@ -484,8 +531,9 @@ impl Smoother {
         match &mut self.run {
             Some((first, len)) => {
                 let (first, len) = (*first, *len);
-                if self.jumps(first + len as u64 - 1, r) {
+                if prev.is_some_and(|p| self.jumps(p, r)) {
                     self.end_run();
+                    self.last_steering = Some(r);
                     self.run = Some((r, 1));
                 } else {
                     self.run = Some((first, len + 1));
@@ -506,6 +554,9 @@ impl Smoother {
 
     /// A too-short run ends: its rows are gaps.
     fn end_run(&mut self) {
+        if self.run.is_some() {
+            self.last_steering = None;
+        }
         if let Some((first, len)) = self.run.take() {
             for r in first..first + len as u64 {
                 self.row_mut(r).class = Class::Gap;
@@ -547,6 +598,8 @@ impl Smoother {
             end: None,
             violations: [0; LABELS],
             scored: false,
+            partial: false,
+            from_start: false,
             bridge: None,
             noise: None,
             reacquire,
@@ -637,42 +690,27 @@ impl Smoother {
             if newest.theta_deg[j].is_none() {
                 continue;
             }
-            let ((alpha, beta, gamma), w) = if j == 3 || j == 5 {
+            let (weights, w) = if j == 3 || j == 5 {
                 (&wrist, &wk)
             } else {
                 (&plain, &kernel)
             };
-            let mut prev: Option<f64> = None;
-            let mut ys = [0.0; FIT_MAX_ROWS];
-            let (mut p, mut v, mut c2) = (0.0, 0.0, 0.0);
-            for (m, &k) in idx.iter().enumerate() {
-                let x = self.history[k].theta_deg[j].or(prev).unwrap_or(0.0);
-                let y = match prev {
-                    Some(q) => q + wrap_deg(x - q),
-                    None => x,
-                };
-                prev = Some(y);
-                ys[m] = y;
-                p += alpha[m] * y;
-                c2 += gamma[m] * y;
-                if let Some(b) = beta {
-                    v += b[m] * y;
-                }
-            }
-            let m = idx.len();
-            let mut row_sd = 0.0;
-            if m > 3 {
-                let wsum: f64 = w.iter().sum();
-                let ss: f64 = (0..m)
-                    .map(|k| w[k] * (ys[k] - p - v * taus[k] - c2 * taus[k] * taus[k]).powi(2))
-                    .sum();
-                row_sd = (ss / wsum.max(1e-300) * m as f64 / (m - 3) as f64).sqrt();
-            }
-            let vel = if beta.is_some() { v / FIT_WINDOW_S } else { 0.0 };
-            pos[j] = p + vel * dt;
+            let fit = fit_track(
+                idx.iter().map(|&k| self.history[k].theta_deg[j]),
+                &taus,
+                |k| w[k],
+                weights,
+                wrap_deg,
+            );
+            let vel = if weights.1.is_some() {
+                fit.slope / FIT_WINDOW_S
+            } else {
+                0.0
+            };
+            pos[j] = fit.value + vel * dt;
             known[j] = true;
             // One row's scatter, growing with the extrapolation.
-            sd[j] = row_sd * (1.0 + dt / FIT_WINDOW_S);
+            sd[j] = fit.residual_var.sqrt() * (1.0 + dt / FIT_WINDOW_S);
         }
         Some((pos, known, sd))
     }
@@ -788,13 +826,18 @@ impl Smoother {
     fn extend(&mut self, id: u64, r: u64) {
         let t = self.row(r).obs.time_s;
         self.row_mut(r).class = Class::Node(id);
+        if !self.row(r).steering {
+            // A hole (see `assemble`).
+            return;
+        }
         self.pin(id, r);
         self.count_violations(id, r);
         let Some(k) = self.seg_pos(id) else { return };
         let seg = &mut self.segments[k];
         seg.last = r;
         seg.t_last = t;
-        if !seg.scored && seg.t_last - seg.t_first >= FIT_WINDOW_S {
+        let full = seg.t_last - seg.t_first >= FIT_WINDOW_S;
+        if full && (!seg.scored || seg.partial && seg.committed.is_none()) {
             self.score(id);
         }
     }
@@ -804,6 +847,7 @@ impl Smoother {
         if seg.closed {
             return;
         }
+        self.last_steering = None;
         let id = seg.id;
         let (first, last, t_last) = (seg.first, seg.last, seg.t_last);
         let end = self.fit(first, last, t_last, false);
@@ -822,7 +866,10 @@ impl Smoother {
         if at_start {
             let mut r = first;
             while r <= last && r >= self.base && self.row(r).obs.time_s - t_eval <= FIT_WINDOW_S {
-                idx.push(r);
+                // Holes (rows that do not steer) are no part of the fit.
+                if r == first || self.row(r).steering {
+                    idx.push(r);
+                }
                 r += 1;
             }
         } else {
@@ -831,7 +878,9 @@ impl Smoother {
                 if r < self.base || t_eval - self.row(r).obs.time_s > FIT_WINDOW_S {
                     break;
                 }
-                idx.push(r);
+                if r == first || self.row(r).steering {
+                    idx.push(r);
+                }
                 if r == first {
                     break;
                 }
@@ -875,6 +924,8 @@ impl Smoother {
             .map(|t| (1.0 - t.abs().min(1.0).powi(3)).powi(3).max(1e-3))
             .collect();
         let plain = fit_weights(&taus, Some(&kernel));
+        // θ4's (and θ6's) noise grows like 1/|S5|: their samples are weighted by S5² (per
+        // arm configuration, the same for both wrists).
         let wrist_w: Vec<Vec<f64>> = (0..LABELS)
             .step_by(2)
             .map(|l| {
@@ -890,6 +941,8 @@ impl Smoother {
                 fit_weights(&taus, Some(&kw))
             })
             .collect();
+        // The noise weights of joint j of label l (None: all 1).
+        let noise_w = |j: usize, l: usize| (j == 3 || j == 5).then(|| &wrist_w[l / 2][..]);
         let eval_row = if at_start { idx[0] } else { *idx.last().unwrap_or(&last) };
         std::array::from_fn(|l| {
             let mut end = End {
@@ -913,49 +966,26 @@ impl Smoother {
                 if !end.known[j] {
                     continue;
                 }
-                let (alpha, beta, gamma) = if j == 3 || j == 5 {
+                let weights = if j == 3 || j == 5 {
                     &wrist_weighted[l / 2]
                 } else {
                     &plain
                 };
-                let (mut prev, mut p, mut v, mut c2) = (None::<f64>, 0.0, 0.0, 0.0);
-                let mut ys = [0.0; FIT_MAX_ROWS];
-                for (k, &r) in idx.iter().enumerate() {
-                    // Unwrapped along the track (a missing value repeats the last).
-                    let x = self.row(r).cand(l).and_then(|c| c.theta_rad[j]).or(prev).unwrap_or(0.0);
-                    let y = match prev {
-                        Some(q) => q + wrap_pi(x - q),
-                        None => x,
-                    };
-                    prev = Some(y);
-                    ys[k] = y;
-                    p += alpha[k] * y;
-                    c2 += gamma[k] * y;
-                    if let Some(b) = beta {
-                        v += b[k] * y;
-                    }
-                }
+                let extra = |k: usize| noise_w(j, l).map_or(1.0, |w| weights_of(w, k));
+                let fit = fit_track(
+                    idx.iter().map(|&r| self.row(r).cand(l).and_then(|c| c.theta_rad[j])),
+                    &taus,
+                    |k| kernel[k] * extra(k),
+                    weights,
+                    wrap_pi,
+                );
+                let (p, v) = (fit.value, fit.slope);
                 // The residuals' variance (weighted like the fit) → the spread of p and v.
-                let n = idx.len();
-                if n > 3 {
-                    let wk = |k: usize| {
-                        kernel[k]
-                            * if j == 3 || j == 5 {
-                                weights_of(&wrist_w[l / 2], k)
-                            } else {
-                                1.0
-                            }
-                    };
-                    let wsum: f64 = (0..n).map(wk).sum();
-                    let mut ss = 0.0;
-                    for (k, &tau) in taus.iter().enumerate() {
-                        let wk = wk(k);
-                        ss += wk * (ys[k] - p - v * tau - c2 * tau * tau).powi(2);
-                    }
-                    let var = ss / wsum.max(1e-300) * n as f64 / (n - 3) as f64;
+                if idx.len() > 3 {
+                    let var = fit.residual_var;
                     let (sa, sb) = (
-                        norm_sq_over(alpha, &wrist_w, j, l),
-                        beta.as_ref().map_or(0.0, |b| norm_sq_over(b, &wrist_w, j, l)),
+                        norm_sq_over(&weights.0, noise_w(j, l)),
+                        weights.1.as_ref().map_or(0.0, |b| norm_sq_over(b, noise_w(j, l))),
                     );
                     end.pos_sd_deg[j] = (var * sa).sqrt().to_degrees();
                     end.row_sd_deg[j] = var.sqrt().to_degrees();
@@ -1011,7 +1041,12 @@ impl Smoother {
                 }
             }
         }
-        let from_start = prev_end.is_none() && self.chain_from_start;
+        let rescore = self.segments[k].scored;
+        let from_start = if rescore {
+            self.segments[k].from_start
+        } else {
+            prev_end.is_none() && self.chain_from_start
+        };
         if from_start {
             self.chain_from_start = false;
         }
@@ -1026,6 +1061,8 @@ impl Smoother {
         seg.noise = prev_end.map(|_| noise);
         seg.reacquire = reacquire && !from_start;
         seg.scored = true;
+        seg.from_start = from_start;
+        seg.partial = !seg.closed && seg.t_last - seg.t_first < FIT_WINDOW_S;
         seg.start_cost = start_cost;
         self.dirty = true;
         self.recompute();
@@ -1382,7 +1419,7 @@ fn argmin(cost: &[f64; LABELS]) -> usize {
 /// Weights α (value), β (slope, per unit of τ) and γ (curvature) at τ = 0 of the
 /// (weighted) least-squares quadratic through samples at `taus` (a line with two, a
 /// constant with one).
-fn fit_weights(taus: &[f64], weights: Option<&[f64]>) -> (Vec<f64>, Option<Vec<f64>>, Vec<f64>) {
+fn fit_weights(taus: &[f64], weights: Option<&[f64]>) -> FitWeights {
     let n = taus.len();
     let w = |k: usize| weights.map_or(1.0, |w| w[k]);
     let phi = |t: f64| nalgebra::Vector3::new(1.0, t, t * t);
@@ -1430,21 +1467,73 @@ fn fit_weights(taus: &[f64], weights: Option<&[f64]>) -> (Vec<f64>, Option<Vec<f
     (alpha, None, vec![0.0; n])
 }
 
+/// The weights α, β, γ of [`fit_weights`].
+type FitWeights = (Vec<f64>, Option<Vec<f64>>, Vec<f64>);
+
+/// One joint's local quadratic fit at τ = 0 (docs/tracking.md §2, measure 4).
+struct TrackFit {
+    value: f64,
+    /// Per unit of τ; 0 without a slope.
+    slope: f64,
+    /// The residuals' variance per unit weight (0 with three samples or fewer).
+    residual_var: f64,
+}
+
+/// Fits the samples `values` (one per τ of `taus`; unwrapped along the track with `wrap`,
+/// a missing value repeating the last) with the fit weights `fw`; the residuals are
+/// weighted by `w`.
+fn fit_track(
+    values: impl Iterator<Item = Option<f64>>,
+    taus: &[f64],
+    w: impl Fn(usize) -> f64,
+    fw: &FitWeights,
+    wrap: fn(f64) -> f64,
+) -> TrackFit {
+    let (alpha, beta, gamma) = fw;
+    let mut ys = [0.0; FIT_MAX_ROWS];
+    let (mut prev, mut p, mut v, mut c2) = (None::<f64>, 0.0, 0.0, 0.0);
+    for (k, x) in values.take(FIT_MAX_ROWS).enumerate() {
+        let x = x.or(prev).unwrap_or(0.0);
+        let y = match prev {
+            Some(q) => q + wrap(x - q),
+            None => x,
+        };
+        prev = Some(y);
+        ys[k] = y;
+        p += alpha[k] * y;
+        c2 += gamma[k] * y;
+        if let Some(b) = beta {
+            v += b[k] * y;
+        }
+    }
+    let n = taus.len().min(FIT_MAX_ROWS);
+    let mut residual_var = 0.0;
+    if n > 3 {
+        let wsum: f64 = (0..n).map(&w).sum();
+        let mut ss = 0.0;
+        for (k, &tau) in taus.iter().take(n).enumerate() {
+            ss += w(k) * (ys[k] - p - v * tau - c2 * tau * tau).powi(2);
+        }
+        residual_var = ss / wsum.max(1e-300) * n as f64 / (n - 3) as f64;
+    }
+    TrackFit {
+        value: p,
+        slope: v,
+        residual_var,
+    }
+}
+
 fn weights_of(w: &[f64], k: usize) -> f64 {
     w.get(k).copied().unwrap_or(0.0)
 }
 
 /// Σ c²/w over the samples: the variance factor of a weighted estimate c·y whose
-/// samples have variance σ²/w (w = 1 for θ1–θ3, θ5; S5² for θ4, θ6).
-fn norm_sq_over(c: &[f64], wrist_w: &[Vec<f64>], j: usize, l: usize) -> f64 {
+/// samples have variance σ²/w (`w` the samples' noise weights, `None`: all 1).
+fn norm_sq_over(c: &[f64], w: Option<&[f64]>) -> f64 {
     c.iter()
         .enumerate()
         .map(|(k, &x)| {
-            let w = if j == 3 || j == 5 {
-                weights_of(&wrist_w[l / 2], k)
-            } else {
-                1.0
-            };
+            let w = w.map_or(1.0, |w| weights_of(w, k));
             if w > 0.0 { x * x / w } else { 0.0 }
         })
         .sum()

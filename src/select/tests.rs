@@ -360,3 +360,83 @@ fn holding_theta4_keeps_the_approach_vector_the_fju_found() {
         }
     }
 }
+
+/// The elbow pass of [`elbow_pass`] at 50 Hz for 2 s, 30°/s: decisions on both sides of
+/// a bridge.
+fn elbow_pass_log() -> Vec<Observation> {
+    (0..100).map(|k| elbow_pass(k as f64 / 50.0, 30.0)).collect()
+}
+
+/// Row `k` made unreliable in one of the four ways, with every candidate 25° off on θ1
+/// (a wild measurement: label l's candidate lands near label l + 1's track).
+fn spoil(o: &mut Observation, how: usize) {
+    for c in &mut o.candidates {
+        c.theta_rad[0] = c.theta_rad[0].map(|x| x + 25f64.to_radians());
+    }
+    match how {
+        0 => {
+            o.reliability = Reliability {
+                inconsistent_ranges: false,
+                receiver_rejected: true,
+                steers: false,
+            }
+        }
+        1 => {
+            o.reliability = Reliability {
+                inconsistent_ranges: true,
+                receiver_rejected: false,
+                steers: false,
+            }
+        }
+        // Far above the log's typical spread (1 mm).
+        2 => o.spread_m = 0.05,
+        _ => {
+            o.kind = Kind::NoWristFix;
+            o.candidates.clear();
+        }
+    }
+    o.index_candidates();
+}
+
+#[test]
+fn a_row_that_does_not_steer_leaves_its_neighbours_decisions_unchanged() {
+    let rig = Rig::default();
+    let clean = elbow_pass_log();
+    let run_smoother = |observations: Vec<Observation>| {
+        let mut t = Tracker::with(&rig, start_label(2), TrackerKind::Smooth, 1.0);
+        run(&mut t, observations)
+    };
+    let reference = run_smoother(clean.clone());
+    // The pass is followed: the arm starts on label 2 and ends on label 0.
+    assert_eq!(labels(&reference)[0], 2);
+    assert_eq!(*labels(&reference).last().unwrap(), 0);
+    // Rows in clean stretches on both sides, just before the elbow zone and inside it.
+    for row in [10, 30, 44, 50, 56, 75, 95] {
+        for how in 0..4 {
+            let mut observations = clean.clone();
+            spoil(&mut observations[row], how);
+            let spoiled = observations[row].clone();
+            let out = run_smoother(observations);
+            for (k, (o, r)) in out.iter().zip(&reference).enumerate() {
+                if k != row {
+                    assert_eq!(o, r, "row {k}, with row {row} spoiled ({how})");
+                }
+            }
+            match (&out[row], how) {
+                (Outcome::NoWristFix, 3) => {}
+                (Outcome::Solved(c), 0..=2) => {
+                    // Its own candidate; outside the zone, of the label its neighbours are
+                    // on (inside, the one nearest the bridge, a wild row's may be another).
+                    let own = spoiled.candidate(c.label()).unwrap();
+                    assert_eq!(c.theta_rad, own.theta_rad, "row {row} ({how})");
+                    let Outcome::Solved(r) = &reference[row] else { panic!() };
+                    if !(40..=60).contains(&row) {
+                        assert_eq!(c.label(), r.label(), "row {row} ({how})");
+                    }
+                    assert_eq!(c.notes.spread_outlier, how == 2, "row {row} ({how}): {:?}", c.notes);
+                }
+                (o, _) => panic!("row {row} ({how}): {o:?}"),
+            }
+        }
+    }
+}

@@ -3,59 +3,29 @@
 //! for contrast, the greedy rule it replaced), labels compared with the true
 //! configuration row by row (`tracking_eval`).
 
-use super::tracking_eval::{Verdict, figures, random_trajectory, sampled, samples, track, track_lag, verdict};
-use ulmd::kinematics::Joints;
+use super::tracking_eval::{
+    SCENARIOS, Verdict, ends_right, figures, random_trajectory, sampled, samples, track, track_lag, verdict,
+};
 use ulmd::rig::Rig;
 use ulmd::select::TrackerKind;
 use ulmd::simulate::sweep;
-use ulmd::trajectory::Row;
-
-/// A joint trajectory of time.
-type Path = fn(f64) -> Joints;
-
-fn deg(j: [f64; 6]) -> Joints {
-    j.map(f64::to_radians)
-}
-
-/// θ3 from −50° to −140° in 3 s: through the stretched elbow (−92.5°) at 30°/s.
-fn elbow_pass(t: f64) -> Joints {
-    deg([20.0 + 3.0 * t, 30.0, -50.0 - 30.0 * t, 30.0, -45.0, 20.0])
-}
-
-/// θ2 from 80° to 155° in 3 s at θ3 = −140°: the wrist centre over the shoulder axis
-/// (k2 = 0 near θ2 = 114°).
-fn shoulder_pass(t: f64) -> Joints {
-    deg([20.0, 80.0 + 25.0 * t, -140.0, 30.0, -45.0, 20.0])
-}
-
-/// θ5 from −25° to +26° in 3 s: through the wrist singularity.
-fn wrist_pass(t: f64) -> Joints {
-    deg([20.0 + 3.0 * t, 30.0, -140.0 + 3.0 * t, 30.0, -25.0 + 17.0 * t, 20.0])
-}
-
-/// The verdict of the last row whose labels can be compared.
-fn ends_right(rig: &Rig, rows: &[Row], traj: &[(f64, Joints)]) -> bool {
-    rows.iter()
-        .zip(traj)
-        .map(|(r, (_, j))| verdict(rig, r, j))
-        .rfind(|v| *v != Verdict::Skip)
-        == Some(Verdict::Right)
-}
-
-/// Logs of the 270 below that may end on a wrong branch (see the test).
-const SCENARIO_MISSES_MAX: usize = 1;
 
 #[test]
 fn passes_through_each_singularity_end_on_the_true_branch() {
-    let rig = Rig::default();
+    // The default AU (what users get) and the paper's.
+    for solver in [ulmd::rig::Solver::default(), ulmd::rig::Solver::Paper] {
+        let mut rig = Rig::default();
+        rig.sensor.solver = solver;
+        passes_end_on_the_true_branch(&rig);
+    }
+}
+
+/// 270 logs: each pass at 20, 50 and 200 Hz, σ = 0, 1 and 2, 10 seeds.
+fn passes_end_on_the_true_branch(rig: &Rig) {
+    let rig = rig.clone();
     let mut nearest_wrong = 0;
     let mut smooth_wrong = Vec::new();
-    let scenarios: [(&str, Path); 3] = [
-        ("elbow", elbow_pass),
-        ("shoulder", shoulder_pass),
-        ("wrist", wrist_pass),
-    ];
-    for (name, f) in scenarios {
+    for (name, f) in SCENARIOS {
         for rate_hz in [20.0, 50.0, 200.0] {
             let traj = sampled(&f, rate_hz, 3.0);
             for sigma in [0.0, 1.0, 2.0] {
@@ -73,10 +43,8 @@ fn passes_through_each_singularity_end_on_the_true_branch() {
             }
         }
     }
-    // The issue asks for every one of the 270; one (the elbow at 20 Hz, σ = 2) still ends
-    // on the mirror branch.
-    eprintln!("scenario misses: {smooth_wrong:?}");
-    assert!(smooth_wrong.len() <= SCENARIO_MISSES_MAX, "{smooth_wrong:?}");
+    // Every one of the 270.
+    assert!(smooth_wrong.is_empty(), "{:?}: {smooth_wrong:?}", rig.sensor.solver);
     // The greedy rule cannot tell a pass from a turn-back: the same logs catch it.
     assert!(nearest_wrong > 0, "the greedy rule passed every scenario");
 }
@@ -124,24 +92,21 @@ fn single_row_outliers_never_change_the_branch() {
 /// singularities, percent, that the smoother (default lag) stays under: the issue's 1%.
 const RANDOM_WRONG_PCT_MAX: f64 = 1.0;
 
-/// The smoother flags more rows than the greedy rule (ambiguity), but most stay
-/// unflagged: at least this fraction of the rows.
+/// The smoother flags more rows than the greedy rule (ambiguity), but most of those the
+/// greedy rule leaves unflagged stay so: at least this fraction of them. (Relative to the
+/// greedy rule: at σ = 2, above the rig's stated count noise of 1, the robust AU itself
+/// flags most rows `inconsistent_ranges`, whatever the tracker.)
 const RANDOM_UNFLAGGED_MIN_FRACTION: f64 = 0.8;
 
 /// At `--lag 0` the smoother decides each row from the rows up to it and still beats the
-/// greedy rule: at most this fraction of its wrong-row rate (measured 12.1% against
-/// 15.7% on these logs; on the figures' 20-s logs 4.9% against 14.9%).
+/// greedy rule: at most this fraction of its wrong-row rate (measured 13.4% against
+/// 16.2% on these logs; on the figures' 20-s logs 3.8% against 14.9%).
 const LAG_0_VS_NEAREST_MAX: f64 = 0.9;
 
 #[test]
 fn random_smooth_trajectories_through_the_singularities() {
-    // 54 logs of 10 s at 50 Hz, σ = 0, 1, 2 counts.
-    // The paper's AU, so that the bounds measure the tracker alone. With the robust AU
-    // (issue 8) the same logs give 6 stuck logs and 769 wrong of 20108 unflagged rows
-    // (3.8%), against 4 and 576 of 24178 (2.4%) here: a finding for the tracker, whose
-    // constants were tuned on the paper's AU.
-    let mut rig = Rig::default();
-    rig.sensor.solver = ulmd::rig::Solver::Paper;
+    // 54 logs of 10 s at 50 Hz, σ = 0, 1, 2 counts, with the default AU (what users get).
+    let rig = Rig::default();
     let mut all = super::tracking_eval::Figures::default();
     let mut nearest = super::tracking_eval::Figures::default();
     let mut lag0 = super::tracking_eval::Figures::default();
@@ -168,22 +133,24 @@ fn random_smooth_trajectories_through_the_singularities() {
         }
     }
     eprintln!(
-        "smooth {:.2}% of {} unflagged, {} stuck; lag 0 {:.2}%, {} stuck; nearest {:.2}%, {} stuck",
+        "smooth {:.2}% of {} unflagged, {} stuck; lag 0 {:.2}%, {} stuck; nearest {:.2}% of {} unflagged, {} stuck",
         all.wrong_pct(),
         all.unflagged,
         all.stuck_logs,
         lag0.wrong_pct(),
         lag0.stuck_logs,
         nearest.wrong_pct(),
+        nearest.unflagged,
         nearest.stuck_logs
     );
     assert_eq!(all.logs, 54);
     // None of the 54 stuck on a wrong branch (the issue).
     assert!(stuck.is_empty(), "stuck on a wrong branch: {stuck:?}");
     assert!(
-        all.unflagged as f64 > RANDOM_UNFLAGGED_MIN_FRACTION * rows_total as f64,
-        "most rows unflagged: {} of {rows_total}",
-        all.unflagged
+        all.unflagged as f64 > RANDOM_UNFLAGGED_MIN_FRACTION * nearest.unflagged as f64,
+        "most rows unflagged: {} of {rows_total} (the greedy rule {})",
+        all.unflagged,
+        nearest.unflagged
     );
     assert!(
         all.wrong_pct() < RANDOM_WRONG_PCT_MAX,

@@ -191,3 +191,42 @@ pub fn random_trajectory(rig: &Rig, seed: u64) -> impl Fn(f64) -> Joints + use<>
     });
     move |t: f64| params.map(|(c, a, f, p)| c + a * (std::f64::consts::TAU * f * t + p).sin())
 }
+
+/// A joint trajectory of time.
+pub type Path = fn(f64) -> Joints;
+
+fn deg(j: [f64; 6]) -> Joints {
+    j.map(f64::to_radians)
+}
+
+/// θ3 from −50° to −140° in 3 s: through the stretched elbow (−92.5°) at 30°/s.
+pub fn elbow_pass(t: f64) -> Joints {
+    deg([20.0 + 3.0 * t, 30.0, -50.0 - 30.0 * t, 30.0, -45.0, 20.0])
+}
+
+/// θ2 from 80° to 155° in 3 s at θ3 = −140°: the wrist centre over the shoulder axis
+/// (k2 = 0 near θ2 = 114°).
+pub fn shoulder_pass(t: f64) -> Joints {
+    deg([20.0, 80.0 + 25.0 * t, -140.0, 30.0, -45.0, 20.0])
+}
+
+/// θ5 from −25° to +26° in 3 s: through the wrist singularity.
+pub fn wrist_pass(t: f64) -> Joints {
+    deg([20.0 + 3.0 * t, 30.0, -140.0 + 3.0 * t, 30.0, -25.0 + 17.0 * t, 20.0])
+}
+
+/// The verdict of the last row whose labels can be compared.
+pub fn ends_right(rig: &Rig, rows: &[Row], traj: &[(f64, Joints)]) -> bool {
+    rows.iter()
+        .zip(traj)
+        .map(|(r, (_, j))| verdict(rig, r, j))
+        .rfind(|v| *v != Verdict::Skip)
+        == Some(Verdict::Right)
+}
+
+/// The three passes of the scenario tests, by name.
+pub const SCENARIOS: [(&str, Path); 3] = [
+    ("elbow", elbow_pass),
+    ("shoulder", shoulder_pass),
+    ("wrist", wrist_pass),
+];
