@@ -306,9 +306,9 @@ fn solve_log(
 ) -> Result<()> {
     let (rig, exec, block) = (&job.rig, job.exec, job.args.block_size);
     let mut selection = Selection::new(Tracker::with(rig, job.start, job.args.tracker, job.args.lag));
-    // Writes decided rows; `live`: hand them on now.
+    // Writes decided rows, formatted by `exec`; `live`: hand them on now.
     let mut text = Vec::new();
-    let mut emit = |rows: Vec<Row>, live: bool| -> Result<()> {
+    let mut emit = |rows: Vec<Row>, live: bool, exec: Exec| -> Result<()> {
         counts.add(&rows);
         progress.rows(counts.rows);
         for (layout, out) in sinks.iter_mut().filter(|(_, o)| o.alive()) {
@@ -331,13 +331,13 @@ fn solve_log(
                     Ok((0, _)) => break,
                     Ok((_, idle)) => {
                         let solved = solve_block(rig, std::mem::take(&mut samples), exec);
-                        emit(selection.push_block(rig, solved, exec), idle)?;
+                        emit(selection.push_block(rig, solved, exec), idle, exec)?;
                     }
                     // The rows before a bad line are still written, then the error.
                     Err(e) => {
                         let solved = solve_block(rig, std::mem::take(&mut samples), exec);
-                        emit(selection.push_block(rig, solved, exec), false)?;
-                        emit(selection.finish(rig, exec), true)?;
+                        emit(selection.push_block(rig, solved, exec), false, exec)?;
+                        emit(selection.finish(rig, exec), true, exec)?;
                         return Err(e.into());
                     }
                 }
@@ -368,8 +368,12 @@ fn solve_log(
                 }
             });
             // A two-stage pipeline: block k+1 is solved while block k is selected and
-            // written, so the sequential selection does not leave cores idle. A block cut
-            // short because the input would block is not held back for the next one.
+            // written, so the sequential selection does not leave cores idle. The writing
+            // half runs on one thread (selection, rows and text; on two cores it costs
+            // about what solving does), the solving half on the rest of the pool: handing
+            // the writer's small steps to the pool woke idle threads some fifty times a
+            // block. A block cut short because the input would block is not held back for
+            // the next one.
             let mut pending = None;
             for msg in rx {
                 let (samples, idle) = match msg {
@@ -380,9 +384,9 @@ fn solve_log(
                     Msg::Failed(e) => {
                         // What was solved before the bad line is still written.
                         if let Some(p) = pending.take() {
-                            emit(selection.push_block(rig, p, exec), false)?;
+                            emit(selection.push_block(rig, p, exec), false, exec)?;
                         }
-                        emit(selection.finish(rig, exec), true)?;
+                        emit(selection.finish(rig, exec), true, exec)?;
                         return Err(e.into());
                     }
                 };
@@ -391,30 +395,34 @@ fn solve_log(
                 // would cost more than the work.
                 let next = if samples.len() < SMALL_BLOCK {
                     if let Some(p) = prev {
-                        emit(selection.push_block(rig, p, exec), false)?;
+                        emit(selection.push_block(rig, p, exec), false, exec)?;
                     }
                     solve_block(rig, samples, Exec::Sequential)
                 } else {
                     let (next, written) = rayon::join(
                         || solve_block(rig, samples, exec),
-                        || prev.map_or(Ok(()), |p| emit(selection.push_block(rig, p, exec), false)),
+                        || {
+                            prev.map_or(Ok(()), |p| {
+                                emit(selection.push_block(rig, p, Exec::Sequential), false, Exec::Sequential)
+                            })
+                        },
                     );
                     written?;
                     next
                 };
                 if idle {
                     let ex = exec_for(next.len(), exec);
-                    emit(selection.push_block(rig, next, ex), true)?;
+                    emit(selection.push_block(rig, next, ex), true, ex)?;
                 } else {
                     pending = Some(next);
                 }
             }
             if let Some(p) = pending {
-                emit(selection.push_block(rig, p, exec), false)?;
+                emit(selection.push_block(rig, p, exec), false, exec)?;
             }
         }
     }
-    emit(selection.finish(rig, exec), true)
+    emit(selection.finish(rig, exec), true, exec)
 }
 
 /// The only output was stdout and its reader went away: not a failure.
