@@ -117,64 +117,31 @@ fn time_steps(rig: &Rig, log: &[u8], repeat: usize) -> Result<Vec<Step>> {
     }
     steps.push(("parse", ns_per_sample(repeat, n, || drop(black_box(parse())))));
 
-    // Each stage as `stages::solve` runs it: MU → AU → IJU → RU → FJU.
-    // MU: counts → ranges (eqns 1–2) and the eight corners' triples (eqns 3–5).
-    steps.push((
-        "MU",
-        ns_per_sample(repeat, n, || {
-            for s in &samples {
-                black_box(stages::mu(rig, black_box(s)));
-            }
-        }),
-    ));
+    // Each stage as `stages::solve` runs it, MU → AU → IJU → RU → FJU, timed on its own
+    // over the previous stage's outputs.
     let measured: Vec<_> = samples.iter().map(|s| stages::mu(rig, s)).collect();
-
-    // AU: eqn 7 and the solver's refinement.
-    steps.push((
-        "AU",
-        ns_per_sample(repeat, n, || {
-            for m in &measured {
-                black_box(stages::au(rig, black_box(m)));
-            }
-        }),
-    ));
     let averaged: Vec<_> = measured.iter().map(|m| stages::au(rig, m)).collect();
-
-    // IJU: θ1–θ3, four configurations (eqns 48–58).
-    steps.push((
-        "IJU",
-        ns_per_sample(repeat, n, || {
-            for a in &averaged {
-                black_box(stages::iju(rig, black_box(a)));
-            }
-        }),
-    ));
     let arms: Vec<_> = averaged.iter().map(|a| stages::iju(rig, a)).collect();
-
-    // RU: R_T6 per configuration from Q, P1 and the frozen-wrist point P2.
-    steps.push((
-        "RU",
-        ns_per_sample(repeat, n, || {
-            for (a, arm) in averaged.iter().zip(&arms) {
-                black_box(stages::ru(rig, black_box(a), arm));
-            }
+    let orientations: Vec<_> = (0..n).map(|k| stages::ru(rig, &averaged[k], &arms[k])).collect();
+    let timed: [(&str, &dyn Fn(usize)); 5] = [
+        // Counts → ranges (eqns 1–2) and the eight corners' triples (eqns 3–5).
+        ("MU", &|k| _ = black_box(stages::mu(rig, black_box(&samples[k])))),
+        // Eqn 7 and the solver's refinement.
+        ("AU", &|k| _ = black_box(stages::au(rig, black_box(&measured[k])))),
+        // θ1–θ3, four configurations (eqns 48–58).
+        ("IJU", &|k| _ = black_box(stages::iju(rig, black_box(&averaged[k])))),
+        // R_T6 per configuration from Q, P1 and the frozen-wrist point P2.
+        ("RU", &|k| {
+            _ = black_box(stages::ru(rig, black_box(&averaged[k]), &arms[k]))
         }),
-    ));
-    let orientations: Vec<_> = averaged
-        .iter()
-        .zip(&arms)
-        .map(|(a, arm)| stages::ru(rig, a, arm))
-        .collect();
-
-    // FJU: θ4–θ6, both wrist configurations (eqns 60–73).
-    steps.push((
-        "FJU",
-        ns_per_sample(repeat, n, || {
-            for (arm, o) in arms.iter().zip(&orientations) {
-                black_box(stages::fju(black_box(arm), o));
-            }
+        // θ4–θ6, both wrist configurations (eqns 60–73).
+        ("FJU", &|k| {
+            _ = black_box(stages::fju(black_box(&arms[k]), &orientations[k]))
         }),
-    ));
+    ];
+    for (name, work) in timed {
+        steps.push((name, ns_per_sample(repeat, n, || (0..n).for_each(work))));
+    }
 
     let solved: Vec<Solved> = measured
         .into_iter()
