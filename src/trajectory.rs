@@ -161,22 +161,6 @@ impl Flags {
     }
 }
 
-impl Flags {
-    /// Appends the flags' names, `;`-separated, in [`FLAG_NAMES`] order.
-    pub fn write(self, out: &mut Vec<u8>) {
-        // The set bits lowest first, which is FLAG_NAMES order.
-        let mut bits = self.0 & ((1 << FLAG_NAMES.len()) - 1);
-        while bits != 0 {
-            let k = bits.trailing_zeros() as usize;
-            out.extend_from_slice(FLAG_NAMES[k].as_bytes());
-            bits &= bits - 1;
-            if bits != 0 {
-                out.push(b';');
-            }
-        }
-    }
-}
-
 impl fmt::Display for Flags {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let mut first = true;
@@ -479,15 +463,38 @@ fn name(field: Field, units: Units) -> String {
     }
 }
 
-/// How a table is written: its columns, units and format.
+/// How a table is written: its columns, units and format, with every constant piece of a
+/// row (separators, JSON keys, labels, the empty value) laid out once, here.
 #[derive(Debug, Clone)]
 pub struct Layout {
-    fields: Vec<Field>,
+    columns: Vec<Column>,
     writer: crate::table::Writer,
-    length: (f64, usize),
-    angle: (f64, usize),
-    /// A generous size of one row, bytes (its keys, and a number's worth per field).
+    /// Each text a row may hold as the format writes it (JSON quotes it).
+    shoulder: [Piece; 2],
+    elbow: [Piece; 2],
+    wrist: [Piece; 2],
+    status: [Piece; 3],
+    /// No value: nothing, or JSON's null.
+    empty: Piece,
+    /// Around the flags and receivers: nothing, or JSON's quote.
+    quote: Piece,
+    /// The end of a row: the newline (and JSON's closing brace).
+    end: Piece,
+    /// Room for a row whose numbers all take the fast path, bytes.
     row_bytes: usize,
+}
+
+/// A column of a layout.
+#[derive(Debug, Clone)]
+struct Column {
+    field: Field,
+    /// What comes before the value: the separator and, for JSON, the key (the first
+    /// column's opens the object).
+    prefix: Piece,
+    /// For a number: SI → the output unit, 10^decimals, and the decimals.
+    scale: f64,
+    pow10: f64,
+    decimals: usize,
 }
 
 impl Layout {
@@ -506,14 +513,66 @@ impl Layout {
             .map(|(f, _)| *f)
             .collect();
         let names: Vec<String> = fields.iter().map(|f| name(*f, units)).collect();
-        let row_bytes =
-            names.iter().map(|n| n.len() + 40).sum::<usize>() + FLAG_NAMES.iter().map(|n| n.len() + 1).sum::<usize>();
+        // What table::Writer writes around the values: `{`, separators, `"name":` keys,
+        // quotes around text, null for no value, `}` and the newline.
+        let json = format == crate::table::Format::Jsonl;
+        let separator: &[u8] = match format {
+            crate::table::Format::Tsv => b"\t",
+            _ => b",",
+        };
+        let columns: Vec<Column> = fields
+            .iter()
+            .zip(&names)
+            .enumerate()
+            .map(|(k, (&field, name))| {
+                let lead: &[u8] = match (k, json) {
+                    (0, true) => b"{",
+                    (0, false) => b"",
+                    (_, _) => separator,
+                };
+                let key = if json { format!("\"{name}\":") } else { String::new() };
+                let (scale, decimals) = match field {
+                    Field::Time => (1.0, 6),
+                    Field::Wrist(_)
+                    | Field::Tool(_)
+                    | Field::WristSpread
+                    | Field::ToolSpread
+                    | Field::WristResidual
+                    | Field::ToolResidual => units.length_scale(),
+                    Field::Euler(_) | Field::Theta(_) => units.angle_scale(),
+                    Field::SoundSpeed | Field::TempEst => (1.0, 3),
+                    _ => (1.0, 0),
+                };
+                Column {
+                    field,
+                    prefix: Piece::of(&[lead, key.as_bytes()]),
+                    scale,
+                    pow10: POW10[decimals],
+                    decimals,
+                }
+            })
+            .collect();
+        let quote: &[u8] = if json { b"\"" } else { b"" };
+        let text = |s: &str| Piece::of(&[quote, s.as_bytes(), quote]);
+        let end = Piece::of(&[if json { b"}\n" } else { b"\n" }]);
+        // And a field's two windows past the last byte written.
+        let row_bytes = columns
+            .iter()
+            .map(|c| c.prefix.len + value_bytes(c.field))
+            .sum::<usize>()
+            + end.len
+            + 2 * WINDOW;
         Layout {
-            fields,
-            row_bytes,
+            columns,
             writer: crate::table::Writer::new(format, names),
-            length: units.length_scale(),
-            angle: units.angle_scale(),
+            shoulder: [Shoulder::Right, Shoulder::Left].map(|s| text(s.as_str())),
+            elbow: [Elbow::Above, Elbow::Below].map(|e| text(e.as_str())),
+            wrist: [Wrist::NoFlip, Wrist::Flip].map(|w| text(w.as_str())),
+            status: [Status::Ok, Status::Flagged, Status::NoFix].map(|s| text(s.as_str())),
+            empty: Piece::of(&[if json { b"null" } else { b"" }]),
+            quote: Piece::of(&[quote]),
+            end,
+            row_bytes,
         }
     }
 
@@ -529,209 +588,360 @@ impl Layout {
 
     /// Appends one row (with its newline).
     pub fn row(&self, out: &mut Vec<u8>, row: &Row) {
-        let w = &self.writer;
-        let ((ls, ld), (asc, ad)) = (self.length, self.angle);
-        let num = |out: &mut Vec<u8>, v: Option<f64>, scale: f64, d: usize| match v {
-            Some(v) if v.is_finite() => push_fixed(out, v * scale, d),
-            _ => w.empty(out),
-        };
-        let text = |out: &mut Vec<u8>, s: Option<&str>| match s {
-            Some(s) => {
-                w.quote(out);
-                out.extend_from_slice(s.as_bytes());
-                w.quote(out);
+        let start = out.len();
+        let mut room = self.row_bytes;
+        loop {
+            // Zeroed room first, so that the row is written in place: one capacity check
+            // a row, not one a byte.
+            out.resize(start + room, 0);
+            if let Ok(len) = self.write(&mut out[start..], row) {
+                out.truncate(start + len);
+                return;
             }
-            None => w.empty(out),
-        };
-        let receivers = |out: &mut Vec<u8>, set: ReceiverSet| {
-            // An empty set is an empty field (null), like any value that is not there.
-            if set.iter().next().is_none() {
-                return w.empty(out);
-            }
-            w.quote(out);
-            for (k, r) in set.iter().enumerate() {
-                if k > 0 {
-                    out.push(b';');
-                }
-                push_uint(out, (r + 1) as u64);
-            }
-            w.quote(out);
-        };
-        // Room for the whole row at once, so that it grows the buffer once at most.
-        out.reserve(self.row_bytes);
-        w.start(out);
-        for (k, f) in self.fields.iter().enumerate() {
-            w.field(out, k);
-            match *f {
-                Field::Time => num(out, Some(row.time_s), 1.0, 6),
-                Field::Wrist(i) => num(out, row.wrist_m.map(|p| p[i]), ls, ld),
-                Field::Tool(i) => num(out, row.tool_m.map(|p| p[i]), ls, ld),
-                Field::Euler(i) => num(out, row.euler_rad.map(|e| e[i]), asc, ad),
-                Field::Theta(i) => num(out, row.theta_rad[i], asc, ad),
-                Field::Shoulder => text(out, row.shoulder.map(Shoulder::as_str)),
-                Field::Elbow => text(out, row.elbow.map(Elbow::as_str)),
-                Field::WristLabel => text(out, row.wrist.map(Wrist::as_str)),
-                Field::WristTriples => push_uint(out, u64::from(row.wrist_triples)),
-                Field::ToolTriples => push_uint(out, u64::from(row.tool_triples)),
-                Field::WristSpread => num(out, row.wrist_spread_m, ls, ld),
-                Field::ToolSpread => num(out, row.tool_spread_m, ls, ld),
-                Field::Status => text(out, Some(row.status.as_str())),
-                Field::Flags => {
-                    w.quote(out);
-                    row.flags.write(out);
-                    w.quote(out);
-                }
-                Field::WristResidual => num(out, row.wrist_residual_m, ls, ld),
-                Field::ToolResidual => num(out, row.tool_residual_m, ls, ld),
-                Field::WristRejected => receivers(out, row.wrist_rejected),
-                Field::ToolRejected => receivers(out, row.tool_rejected),
-                Field::SoundSpeed => num(out, Some(row.sound_speed_mps), 1.0, 3),
-                Field::TempEst => num(out, row.temp_est_c, 1.0, 3),
-            }
+            // A number beyond the fast path took more than its share: again, with more.
+            room *= 2;
         }
-        w.end(out);
+    }
+
+    /// Writes the row at the start of `buf`; returns its length. Each field's prefix and
+    /// value are stored as whole windows (a few vector moves, no call to memcpy), one
+    /// bounds check for both; what a window leaves past its piece is overwritten by the
+    /// next or cut off.
+    fn write(&self, buf: &mut [u8], row: &Row) -> Result<usize, Full> {
+        let mut pos = 0;
+        for col in &self.columns {
+            let w = buf
+                .get_mut(pos..)
+                .and_then(|rest| rest.first_chunk_mut::<{ 2 * WINDOW }>())
+                .ok_or(Full)?;
+            let (head, _) = w.split_at_mut(WINDOW);
+            head.copy_from_slice(&col.prefix.bytes);
+            let at = col.prefix.len % WINDOW;
+            pos += at;
+            let w: &mut [u8; WINDOW] = w[at..].first_chunk_mut().ok_or(Full)?;
+            let v = match col.field {
+                Field::Time => Some(row.time_s),
+                Field::Wrist(i) => row.wrist_m.map(|p| p[i]),
+                Field::Tool(i) => row.tool_m.map(|p| p[i]),
+                Field::Euler(i) => row.euler_rad.map(|e| e[i]),
+                Field::Theta(i) => row.theta_rad[i],
+                Field::WristSpread => row.wrist_spread_m,
+                Field::ToolSpread => row.tool_spread_m,
+                Field::WristResidual => row.wrist_residual_m,
+                Field::ToolResidual => row.tool_residual_m,
+                Field::SoundSpeed => Some(row.sound_speed_mps),
+                Field::TempEst => row.temp_est_c,
+                Field::Shoulder => {
+                    pos += put(w, row.shoulder.map_or(&self.empty, |s| &self.shoulder[s as usize]));
+                    continue;
+                }
+                Field::Elbow => {
+                    pos += put(w, row.elbow.map_or(&self.empty, |e| &self.elbow[e as usize]));
+                    continue;
+                }
+                Field::WristLabel => {
+                    pos += put(w, row.wrist.map_or(&self.empty, |l| &self.wrist[l as usize]));
+                    continue;
+                }
+                Field::WristTriples => {
+                    pos += uint_into(w, u64::from(row.wrist_triples));
+                    continue;
+                }
+                Field::ToolTriples => {
+                    pos += uint_into(w, u64::from(row.tool_triples));
+                    continue;
+                }
+                Field::Status => {
+                    pos += put(w, &self.status[row.status as usize]);
+                    continue;
+                }
+                Field::Flags => {
+                    pos = self.flags(buf, pos, row.flags)?;
+                    continue;
+                }
+                Field::WristRejected => {
+                    pos = self.receivers(buf, pos, row.wrist_rejected)?;
+                    continue;
+                }
+                Field::ToolRejected => {
+                    pos = self.receivers(buf, pos, row.tool_rejected)?;
+                    continue;
+                }
+            };
+            // The number in the column's unit, with its decimals; no value when there is
+            // none or it is not finite. (v·scale·10^d below 10^15 says it is finite.)
+            let len = match v {
+                Some(v) => match fixed_into(w, v * col.scale, col.pow10, col.decimals) {
+                    Some(len) => len,
+                    None if v.is_finite() => {
+                        pos = fixed_slow(buf, pos, v * col.scale, col.decimals)?;
+                        continue;
+                    }
+                    None => put(w, &self.empty),
+                },
+                None => put(w, &self.empty),
+            };
+            pos += len;
+        }
+        piece_at(buf, pos, &self.end)
+    }
+
+    /// The flags' names, `;`-separated, in [`FLAG_NAMES`] order (quoted in JSON), at
+    /// `pos`; returns the position after them.
+    #[inline]
+    fn flags(&self, buf: &mut [u8], pos: usize, flags: Flags) -> Result<usize, Full> {
+        let mut pos = piece_at(buf, pos, &self.quote)?;
+        // The set bits lowest first, which is FLAG_NAMES order.
+        let mut bits = flags.0 & ((1 << FLAG_NAMES.len()) - 1);
+        if bits != 0 {
+            while bits != 0 {
+                pos = piece_at(buf, pos, &FLAG_PIECES[bits.trailing_zeros() as usize])?;
+                bits &= bits - 1;
+            }
+            // Not after the last one.
+            pos -= 1;
+        }
+        piece_at(buf, pos, &self.quote)
+    }
+
+    /// The receivers of a set, 1-based and `;`-separated (quoted in JSON), at `pos`; an
+    /// empty set is no value. Returns the position after them.
+    fn receivers(&self, buf: &mut [u8], pos: usize, set: ReceiverSet) -> Result<usize, Full> {
+        if set.is_empty() {
+            return piece_at(buf, pos, &self.empty);
+        }
+        let mut pos = piece_at(buf, pos, &self.quote)?;
+        for r in set.iter() {
+            pos += uint_into(window(buf, pos)?, (r + 1) as u64);
+            pos = piece_at(buf, pos, &Piece::of(&[b";"]))?;
+        }
+        // Not after the last one.
+        piece_at(buf, pos - 1, &self.quote)
     }
 }
 
-/// Appends a whole number.
-pub(crate) fn push_uint(out: &mut Vec<u8>, n: u64) {
-    let mut chunk = Chunk::new();
-    let start = chunk.uint(Chunk::END, n);
-    chunk.push_to(out, start);
+/// The most bytes a field's value takes on the fast path (quotes included).
+fn value_bytes(field: Field) -> usize {
+    match field {
+        Field::Shoulder | Field::Elbow | Field::WristLabel | Field::Status => 2 + 7,
+        Field::WristTriples | Field::ToolTriples => 3,
+        Field::Flags => 2 + FLAG_NAMES.iter().map(|n| n.len() + 1).sum::<usize>(),
+        Field::WristRejected | Field::ToolRejected => 2 + 2 * crate::rig::RECEIVERS,
+        _ => FIXED_BYTES,
+    }
 }
 
-/// "00", "01", … "99": two digits a step, half the divisions of one at a time.
-static DIGIT_PAIRS: [[u8; 2]; 100] = {
-    let mut t = [[0u8; 2]; 100];
-    let mut i = 0;
-    while i < 100 {
-        t[i] = [b'0' + (i / 10) as u8, b'0' + (i % 10) as u8];
-        i += 1;
+/// The bytes a piece or a number is copied in: a fixed size, so each copy is a few vector
+/// moves, not a call to memcpy.
+const WINDOW: usize = 32;
+
+/// A short constant text (a separator with a JSON key, a label, a flag's name), padded to
+/// a window so that it is copied whole.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Piece {
+    bytes: [u8; WINDOW],
+    /// Below the window's size.
+    len: usize,
+}
+
+impl Piece {
+    /// `parts` one after another. Every piece is a column name and a few bytes around it,
+    /// all shorter than the window (a test checks them all); past it they would be cut.
+    const fn of(parts: &[&[u8]]) -> Piece {
+        let mut bytes = [0; WINDOW];
+        let mut len = 0;
+        let mut p = 0;
+        while p < parts.len() {
+            let mut k = 0;
+            while k < parts[p].len() && len < WINDOW - 1 {
+                bytes[len] = parts[p][k];
+                len += 1;
+                k += 1;
+            }
+            p += 1;
+        }
+        Piece { bytes, len }
+    }
+}
+
+/// Each flag's name with the `;` that follows it when another does.
+static FLAG_PIECES: [Piece; FLAG_NAMES.len()] = {
+    let mut t = [Piece::of(&[]); FLAG_NAMES.len()];
+    let mut k = 0;
+    while k < t.len() {
+        t[k] = Piece::of(&[FLAG_NAMES[k].as_bytes(), b";"]);
+        k += 1;
     }
     t
 };
 
-/// A number being written right to left, ending at byte 32 of a 64-byte buffer, so that
-/// it leaves as one fixed-size copy (a few vector moves, no call to memcpy) whatever its
-/// length. At most 32 bytes are written, so the positions stay in the buffer (the masks
-/// only tell the compiler so).
-struct Chunk {
-    buf: [u8; 64],
+/// The row did not fit the room made for it.
+#[derive(Debug)]
+struct Full;
+
+/// The window of `buf` at `pos`.
+#[inline]
+fn window(buf: &mut [u8], pos: usize) -> Result<&mut [u8; WINDOW], Full> {
+    buf.get_mut(pos..).and_then(|rest| rest.first_chunk_mut()).ok_or(Full)
 }
 
-impl Chunk {
-    const END: usize = 32;
+/// Stores `piece` in the window `w`; returns its length.
+#[inline]
+fn put(w: &mut [u8; WINDOW], piece: &Piece) -> usize {
+    *w = piece.bytes;
+    piece.len
+}
 
-    #[inline]
-    fn new() -> Chunk {
-        Chunk { buf: [0; 64] }
-    }
+/// Stores `piece` at `pos`; returns the position after it.
+#[inline]
+fn piece_at(buf: &mut [u8], pos: usize, piece: &Piece) -> Result<usize, Full> {
+    Ok(pos + put(window(buf, pos)?, piece))
+}
 
-    /// Writes `b` before `pos`; returns the new start.
-    #[inline]
-    fn byte(&mut self, pos: usize, b: u8) -> usize {
-        let p = pos.wrapping_sub(1) & 63;
-        self.buf[p] = b;
-        p
-    }
+/// [`push_fixed`] beyond its fast path, at `pos`; returns the position after it.
+#[cold]
+fn fixed_slow(buf: &mut [u8], pos: usize, v: f64, decimals: usize) -> Result<usize, Full> {
+    let mut text = Vec::new();
+    push_fixed_slow(&mut text, v, decimals);
+    let end = pos + text.len();
+    buf.get_mut(pos..end).ok_or(Full)?.copy_from_slice(&text);
+    Ok(end)
+}
 
-    /// Writes the last two digits of `n` before `pos`; returns the new start.
-    #[inline]
-    fn pair(&mut self, pos: usize, n: u64) -> usize {
-        let [hi, lo] = DIGIT_PAIRS[(n % 100) as usize];
-        let p = pos.wrapping_sub(2) & 63;
-        self.buf[p] = hi;
-        self.buf[(p + 1) & 63] = lo;
-        p
-    }
+/// Appends a whole number.
+pub(crate) fn push_uint(out: &mut Vec<u8>, n: u64) {
+    let mut w = [0; WINDOW];
+    let len = uint_into(&mut w, n);
+    push_window(out, &w, len);
+}
 
-    /// Exactly `D` digits of `n < 10^D`, zero-padded, before `pos`.
-    #[inline]
-    fn digits<const D: usize>(&mut self, mut pos: usize, mut n: u64) -> usize {
-        for _ in 0..D / 2 {
-            pos = self.pair(pos, n);
-            n /= 100;
-        }
-        if D % 2 == 1 {
-            pos = self.byte(pos, b'0' + (n % 10) as u8);
-        }
-        pos
-    }
+/// Appends the first `len` bytes of `w`: the whole window in one fixed-size copy, cut back.
+#[inline]
+fn push_window(out: &mut Vec<u8>, w: &[u8; WINDOW], len: usize) {
+    let start = out.len();
+    out.extend_from_slice(w);
+    out.truncate(start + len);
+}
 
-    /// The digits of `n` (at most 20) before `pos`.
-    #[inline]
-    fn uint(&mut self, mut pos: usize, mut n: u64) -> usize {
-        while n >= 100 {
-            pos = self.pair(pos, n);
-            n /= 100;
-        }
-        if n >= 10 {
-            self.pair(pos, n)
-        } else {
-            self.byte(pos, b'0' + n as u8)
-        }
-    }
+/// '0' in each byte.
+const ZEROS: u64 = 0x3030_3030_3030_3030;
 
-    /// Appends the text from `start` to [`Chunk::END`]: 32 bytes in one copy, cut back.
-    #[inline]
-    fn push_to(&self, out: &mut Vec<u8>, start: usize) {
-        let len = out.len();
-        let start = start.min(Chunk::END);
-        let window: &[u8; 32] = self.buf[start..][..32].try_into().unwrap_or(&[0; 32]);
-        out.extend_from_slice(window);
-        out.truncate(len + (Chunk::END - start));
+/// The eight decimal digits of `n < 10^8` (leading zeros included), a digit's value a
+/// byte, the most significant in the lowest byte (so in order, stored little-endian).
+/// The two halves of four digits go into the two 32-bit lanes of one word, then each
+/// splits into two lanes of two digits, then of one, dividing by multiplying with a
+/// reciprocal in every lane at once (P. Khuong's method): no division, no table, no loop.
+#[inline]
+fn digits8(n: u64) -> u64 {
+    let halves = (n / 10_000) | ((n % 10_000) << 32);
+    // x·10486 >> 20 = x / 100 for x < 43 699 (each lane is below 10 000).
+    let hundreds = ((halves * 10_486) >> 20) & ((0x7f << 32) | 0x7f);
+    let pairs = ((halves - 100 * hundreds) << 16) | hundreds;
+    // x·103 >> 10 = x / 10 for x < 179 (each lane is below 100).
+    let tens = ((pairs * 103) >> 10) & 0x000f_000f_000f_000f;
+    tens | ((pairs - 10 * tens) << 8)
+}
+
+/// The decimal digits of `m < 10^16` in ASCII, sixteen with leading zeros, the most
+/// significant in the lowest byte; and how many of them count (from the first that is not
+/// a leading zero; at least one).
+#[inline]
+fn digits16(m: u64) -> (u128, usize) {
+    let (high, low) = (m / 100_000_000, m % 100_000_000);
+    // Most numbers written have eight digits or fewer: the first eight are zeros then.
+    let first = if high == 0 { 0 } else { digits8(high) };
+    let digits = u128::from(first) | (u128::from(digits8(low)) << 64);
+    // Leading zeros are the zero bytes at the low end; the last digit counts even if 0.
+    let zeros = (digits | (1 << 120)).trailing_zeros() as usize / 8;
+    let ascii = digits + (u128::from(ZEROS) | (u128::from(ZEROS) << 64));
+    (ascii, 16 - zeros)
+}
+
+/// Writes `n` at the start of `w`; returns its length (at most 20).
+#[inline]
+fn uint_into(w: &mut [u8; WINDOW], n: u64) -> usize {
+    const E16: u64 = 10_000_000_000_000_000;
+    let (ascii, len) = digits16(n % E16);
+    if n < E16 {
+        w[..16].copy_from_slice(&(ascii >> (8 * (16 - len))).to_le_bytes());
+        return len;
     }
+    // Up to four digits more in front (u64::MAX has twenty), then all sixteen.
+    let (head, k) = digits16(n / E16);
+    w[..16].copy_from_slice(&(head >> (8 * (16 - k))).to_le_bytes());
+    let k = k & 15;
+    w[k..k + 16].copy_from_slice(&ascii.to_le_bytes());
+    k + 16
 }
 
 /// 10^k for the decimals the fast path of [`push_fixed`] takes.
 const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
 
-/// `|v·10^d|` rounded must stay below this for the fast path: its digits fit a chunk and
-/// `v·10^d` is an integer exactly where it matters.
-const FAST_LIMIT: u64 = 1_000_000_000_000_000;
+/// `|v·10^d|` must stay below this for the fast path: exactly the numbers that round
+/// (half away from zero) below 10^15, so that their digits fit a window and `v·10^d` is
+/// an integer exactly where it matters. (It is a double: 10^15 is below 2^50, where the
+/// spacing is 1/8.)
+const FAST_LIMIT: f64 = 999_999_999_999_999.5;
+
+/// The most bytes [`fixed_into`] writes: a sign, fifteen digits and the point.
+const FIXED_BYTES: usize = 17;
 
 /// Rounds half away from zero, like `f64::round` (a libm call on the baseline x86-64),
-/// for `|x| < 1e15`: the truncation and the remainder `x − trunc(x)` are exact there.
+/// for `|x| < 2^52`: x plus the largest double below ½ (with x's sign), truncated. With
+/// n the integer part of |x|: when its fraction is below ½ the sum stays more than half a
+/// spacing under n + 1, so it rounds below it; from ½ on it is at most 2^-54 under n + 1,
+/// at most half the spacing there, so it rounds to it (the one tie, 1 − 2^-54, to the
+/// even 1), and it stays below n + 1.5.
 #[inline]
 fn round_half_away(x: f64) -> i64 {
-    let t = x as i64;
-    let frac = x - t as f64;
-    if frac >= 0.5 {
-        t + 1
-    } else if frac <= -0.5 {
-        t - 1
-    } else {
-        t
-    }
+    (x + (0.5 - f64::EPSILON / 4.0).copysign(x)) as i64
 }
 
-/// [`push_fixed`] for `D` decimals, `|v·10^D| < 1e15`: the sign, the integer part and the
-/// `D` fraction digits written into one chunk.
-#[inline]
-fn push_fixed_fast<const D: usize>(out: &mut Vec<u8>, v: f64) -> bool {
-    let x = v * POW10[D];
-    // Not below the limit: NaN and infinities too.
-    if x.abs().partial_cmp(&(FAST_LIMIT as f64)) != Some(std::cmp::Ordering::Less) {
-        return false;
+/// [`push_fixed`]'s fast path for `decimals ≤ 9` (`pow10` = 10^decimals), at the start
+/// of `w`: the length written, or `None` when `|v·10^decimals|` does not round below
+/// 10^15 (NaN and infinities included). The rounded number of units in the last place is
+/// converted to digits once; the integer part is stored from its first digit on and the
+/// point with the decimals after it, each as one store.
+#[inline(always)]
+fn fixed_into(w: &mut [u8; WINDOW], v: f64, pow10: f64, decimals: usize) -> Option<usize> {
+    debug_assert!(decimals < POW10.len() && pow10 == POW10[decimals]);
+    let x = v * pow10;
+    // Not below the limit: NaN too.
+    if x.abs().partial_cmp(&FAST_LIMIT) != Some(std::cmp::Ordering::Less) {
+        return None;
     }
     let n = round_half_away(x);
     let m = n.unsigned_abs();
-    if m >= FAST_LIMIT {
-        return false;
+    let sign = usize::from(n < 0);
+    w[0] = b'-';
+    if m < 100_000_000 && decimals < 8 {
+        // Eight digits at most (every number a row holds but the time after 100 s): the
+        // same in one word.
+        let digits8 = digits8(m);
+        let zeros = (digits8 | (1 << 56)).trailing_zeros() as usize / 8;
+        let ascii = digits8 + ZEROS;
+        let digits = (8 - zeros).max(decimals + 1);
+        w[sign..sign + 8].copy_from_slice(&(ascii >> (8 * (8 - digits))).to_le_bytes());
+        if decimals == 0 {
+            return Some(sign + digits);
+        }
+        let point = sign + digits - decimals;
+        let fraction = ((ascii >> (8 * (8 - decimals))) << 8) | u64::from(b'.');
+        w[point..point + 8].copy_from_slice(&fraction.to_le_bytes());
+        return Some(sign + digits + 1);
     }
-    let scale = 10u64.pow(D as u32);
-    let mut chunk = Chunk::new();
-    let mut pos = Chunk::END;
-    if D > 0 {
-        pos = chunk.digits::<D>(pos, m % scale);
-        pos = chunk.byte(pos, b'.');
+    let (ascii, significant) = digits16(m);
+    // At least one digit before the point (0.0012); at most 15 (m < 10^15, decimals ≤ 9).
+    let digits = significant.max(decimals + 1) & 15;
+    w[sign..sign + 16].copy_from_slice(&(ascii >> (8 * (16 - digits))).to_le_bytes());
+    if decimals == 0 {
+        return Some(sign + digits);
     }
-    pos = chunk.uint(pos, m / scale);
-    if n < 0 {
-        pos = chunk.byte(pos, b'-');
-    }
-    chunk.push_to(out, pos);
-    true
+    // Over what the first store wrote past the integer part.
+    let point = (sign + digits - decimals) & 15;
+    let fraction = ((ascii >> (8 * (16 - decimals))) << 8) | u128::from(b'.');
+    w[point..point + 16].copy_from_slice(&fraction.to_le_bytes());
+    Some(sign + digits + 1)
 }
 
 /// The header line of a table in CSV (with its newline).
@@ -744,24 +954,20 @@ pub fn header(table: Table, units: Units) -> String {
 /// Appends `v` with `decimals` decimals (round half away from zero of v·10^decimals);
 /// never "-0.000".
 pub fn push_fixed(out: &mut Vec<u8>, v: f64, decimals: usize) {
-    // Fast path: an integer number of units in the last place, written two digits at a
-    // time — the float formatter costs more than the whole pipeline otherwise.
-    let done = match decimals {
-        0 => push_fixed_fast::<0>(out, v),
-        1 => push_fixed_fast::<1>(out, v),
-        2 => push_fixed_fast::<2>(out, v),
-        3 => push_fixed_fast::<3>(out, v),
-        4 => push_fixed_fast::<4>(out, v),
-        5 => push_fixed_fast::<5>(out, v),
-        6 => push_fixed_fast::<6>(out, v),
-        7 => push_fixed_fast::<7>(out, v),
-        8 => push_fixed_fast::<8>(out, v),
-        9 => push_fixed_fast::<9>(out, v),
-        _ => false,
-    };
-    if done {
-        return;
+    // Fast path: an integer number of units in the last place, converted to digits in
+    // one go — the float formatter costs more than the whole pipeline otherwise.
+    let mut w = [0; WINDOW];
+    match POW10
+        .get(decimals)
+        .and_then(|&pow10| fixed_into(&mut w, v, pow10, decimals))
+    {
+        Some(len) => push_window(out, &w, len),
+        None => push_fixed_slow(out, v, decimals),
     }
+}
+
+/// [`push_fixed`] beyond the fast path: the float formatter.
+fn push_fixed_slow(out: &mut Vec<u8>, v: f64, decimals: usize) {
     let start = out.len();
     let _ = write!(out, "{v:.decimals$}");
     if out[start] == b'-' && out[start + 1..].iter().all(|&b| b == b'0' || b == b'.') {
@@ -859,6 +1065,15 @@ mod tests {
             -999_999_999_999_999.4,
             1e15,
             0.0005,
+            // Around eight digits in all (one half of the digits or both) and fifteen.
+            99.999_999_5,
+            100.0,
+            -99_999_999.5,
+            100_000_000.0,
+            123_456_789.123_456_7,
+            0.999_999_999_5,
+            -0.000_000_000_5,
+            99_999_999_999_999.4,
         ] {
             for d in 0..12 {
                 let (fast, reference) = fixed_both_ways(v, d);
@@ -869,15 +1084,193 @@ mod tests {
 
     #[test]
     fn whole_numbers_and_flags_are_written_in_full() {
-        for n in [0u64, 7, 10, 99, 100, 12345, u64::MAX] {
+        use proptest::prelude::*;
+        let mut cases = vec![0u64, 7, 10, 99, 100, 12345, 99_999_999, 100_000_000, u64::MAX];
+        cases.extend((0..20).flat_map(|k| [10u64.pow(k) - 1, 10u64.pow(k), 10u64.pow(k) + 1]));
+        for n in cases {
+            let mut a = b"x,".to_vec();
+            push_uint(&mut a, n);
+            assert_eq!(String::from_utf8(a).unwrap(), format!("x,{n}"));
+        }
+        proptest!(ProptestConfig::with_cases(5_000), |(n in any::<u64>(), shift in 0u32..64)| {
+            let n = n >> shift;
             let mut a = Vec::new();
             push_uint(&mut a, n);
-            assert_eq!(String::from_utf8(a).unwrap(), format!("{n}"));
-        }
+            prop_assert_eq!(String::from_utf8(a).unwrap(), format!("{n}"));
+        });
+        let csv = Layout::new(Table::Combined, Units::default(), crate::table::Format::Csv);
         for bits in 0..(1u16 << FLAG_NAMES.len()) {
-            let mut a = Vec::new();
-            Flags(bits).write(&mut a);
-            assert_eq!(String::from_utf8(a).unwrap(), Flags(bits).to_string());
+            let mut buf = [0; 512];
+            let len = csv.flags(&mut buf, 0, Flags(bits)).unwrap();
+            assert_eq!(String::from_utf8(buf[..len].to_vec()).unwrap(), Flags(bits).to_string());
+        }
+    }
+
+    /// `Layout::row` as it was before the row was written in place: through
+    /// `table::Writer`'s pieces, the flags by `Display` and the numbers by
+    /// `push_fixed_reference`. The reference for the rows.
+    fn row_reference(layout: &Layout, units: Units, out: &mut Vec<u8>, row: &Row) {
+        let w = &layout.writer;
+        let num = |out: &mut Vec<u8>, v: Option<f64>, scale: f64, d: usize| match v {
+            Some(v) if v.is_finite() => push_fixed_reference(out, v * scale, d),
+            _ => w.empty(out),
+        };
+        let text = |out: &mut Vec<u8>, s: Option<&str>| match s {
+            Some(s) => {
+                w.quote(out);
+                out.extend_from_slice(s.as_bytes());
+                w.quote(out);
+            }
+            None => w.empty(out),
+        };
+        let receivers = |out: &mut Vec<u8>, set: ReceiverSet| {
+            if set.iter().next().is_none() {
+                return w.empty(out);
+            }
+            let list: Vec<String> = set.iter().map(|r| (r + 1).to_string()).collect();
+            text(out, Some(&list.join(";")));
+        };
+        w.start(out);
+        let ((ls, ld), (asc, ad)) = (units.length_scale(), units.angle_scale());
+        for (k, col) in layout.columns.iter().enumerate() {
+            w.field(out, k);
+            match col.field {
+                Field::Time => num(out, Some(row.time_s), 1.0, 6),
+                Field::Wrist(i) => num(out, row.wrist_m.map(|p| p[i]), ls, ld),
+                Field::Tool(i) => num(out, row.tool_m.map(|p| p[i]), ls, ld),
+                Field::Euler(i) => num(out, row.euler_rad.map(|e| e[i]), asc, ad),
+                Field::Theta(i) => num(out, row.theta_rad[i], asc, ad),
+                Field::Shoulder => text(out, row.shoulder.map(Shoulder::as_str)),
+                Field::Elbow => text(out, row.elbow.map(Elbow::as_str)),
+                Field::WristLabel => text(out, row.wrist.map(Wrist::as_str)),
+                Field::WristTriples => out.extend_from_slice(row.wrist_triples.to_string().as_bytes()),
+                Field::ToolTriples => out.extend_from_slice(row.tool_triples.to_string().as_bytes()),
+                Field::WristSpread => num(out, row.wrist_spread_m, ls, ld),
+                Field::ToolSpread => num(out, row.tool_spread_m, ls, ld),
+                Field::Status => text(out, Some(row.status.as_str())),
+                Field::Flags => {
+                    w.quote(out);
+                    out.extend_from_slice(row.flags.to_string().as_bytes());
+                    w.quote(out);
+                }
+                Field::WristResidual => num(out, row.wrist_residual_m, ls, ld),
+                Field::ToolResidual => num(out, row.tool_residual_m, ls, ld),
+                Field::WristRejected => receivers(out, row.wrist_rejected),
+                Field::ToolRejected => receivers(out, row.tool_rejected),
+                Field::SoundSpeed => num(out, Some(row.sound_speed_mps), 1.0, 3),
+                Field::TempEst => num(out, row.temp_est_c, 1.0, 3),
+            }
+        }
+        w.end(out);
+    }
+
+    #[test]
+    fn rows_are_written_as_the_table_writer_wrote_them() {
+        use crate::table::Format;
+        use proptest::prelude::*;
+        // Values a row holds, values at rounding ties, and values no row should hold:
+        // huge (past the fast path, some only once scaled to mm or degrees), NaN, ±inf, -0.
+        let ties = (-10_000_000i64..10_000_000, 0i32..7).prop_map(|(k, d)| (k as f64 + 0.5) / 10f64.powi(d));
+        let value = prop_oneof![
+            8 => -400.0f64..400.0,
+            2 => -1e-3f64..1e-3,
+            2 => ties,
+            1 => any::<u64>().prop_map(f64::from_bits),
+            1 => prop::sample::select(vec![0.0, -0.0, f64::NAN, f64::INFINITY, -f64::INFINITY, 1e20, -3e305, 1e308, 9.9e14]),
+        ];
+        let opt = prop::option::weighted(0.8, value.clone());
+        let point = prop::option::weighted(0.8, prop::array::uniform3(value.clone()).prop_map(Vector3::from));
+        let labels = (any::<Option<bool>>(), any::<Option<bool>>(), any::<Option<bool>>());
+        let counts = (
+            any::<u8>(),
+            any::<u8>(),
+            any::<u16>(),
+            any::<u8>(),
+            any::<u8>(),
+            0usize..3,
+        );
+        let row = (
+            (
+                value.clone(),
+                point.clone(),
+                point,
+                prop::option::weighted(0.8, prop::array::uniform3(value.clone())),
+            ),
+            prop::array::uniform6(opt.clone()),
+            labels,
+            counts,
+            (opt.clone(), opt.clone(), opt.clone(), opt.clone(), value, opt),
+        )
+            .prop_map(
+                |((t, q, p1, e), theta, (s, el, w), (wt, tt, flags, wr, tr, status), (ws, ts, wres, tres, c, te))| {
+                    Row {
+                        time_s: t,
+                        wrist_m: q,
+                        tool_m: p1,
+                        euler_rad: e,
+                        theta_rad: theta,
+                        shoulder: s.map(|b| if b { Shoulder::Right } else { Shoulder::Left }),
+                        elbow: el.map(|b| if b { Elbow::Above } else { Elbow::Below }),
+                        wrist: w.map(|b| if b { Wrist::NoFlip } else { Wrist::Flip }),
+                        wrist_triples: wt,
+                        tool_triples: tt,
+                        wrist_spread_m: ws,
+                        tool_spread_m: ts,
+                        status: [Status::Ok, Status::Flagged, Status::NoFix][status],
+                        flags: Flags(flags),
+                        wrist_residual_m: wres,
+                        tool_residual_m: tres,
+                        wrist_rejected: ReceiverSet(wr),
+                        tool_rejected: ReceiverSet(tr),
+                        sound_speed_mps: c,
+                        temp_est_c: te,
+                    }
+                },
+            );
+        let layouts: Vec<(Layout, Units)> = [Table::Combined, Table::Cartesian, Table::Joints]
+            .into_iter()
+            .flat_map(|t| [Format::Csv, Format::Tsv, Format::Jsonl].map(move |f| (t, f)))
+            .flat_map(|(t, f)| {
+                [LengthUnit::M, LengthUnit::Mm].into_iter().flat_map(move |length| {
+                    [AngleUnit::Deg, AngleUnit::Rad].map(move |angle| {
+                        let units = Units { length, angle };
+                        (Layout::new(t, units, f), units)
+                    })
+                })
+            })
+            .collect();
+        proptest!(ProptestConfig::with_cases(3_000), |(rows in prop::collection::vec(row, 1..4))| {
+            for (layout, units) in &layouts {
+                // Rows one after another into one buffer, as a block is written.
+                let (mut a, mut b) = (b"x\n".to_vec(), b"x\n".to_vec());
+                for r in &rows {
+                    layout.row(&mut a, r);
+                    row_reference(layout, *units, &mut b, r);
+                }
+                prop_assert_eq!(String::from_utf8_lossy(&a), String::from_utf8_lossy(&b), "{:?}", layout.columns.len());
+            }
+        });
+    }
+
+    #[test]
+    fn every_piece_fits_its_window() {
+        use crate::table::Format;
+        for table in [Table::Combined, Table::Cartesian, Table::Joints] {
+            for format in [Format::Csv, Format::Tsv, Format::Jsonl] {
+                for length in [LengthUnit::M, LengthUnit::Mm] {
+                    for angle in [AngleUnit::Deg, AngleUnit::Rad] {
+                        let layout = Layout::new(table, Units { length, angle }, format);
+                        for (col, name) in layout.columns.iter().zip(layout.names()) {
+                            // The separator (or `{`), and for JSON the quoted name and colon.
+                            let want = 1 + if format == Format::Jsonl { name.len() + 3 } else { 0 };
+                            assert!(col.prefix.len == want || col.prefix.len == want - 1, "{name}");
+                        }
+                    }
+                }
+            }
+        }
+        for (piece, name) in FLAG_PIECES.iter().zip(FLAG_NAMES) {
+            assert_eq!(&piece.bytes[..piece.len], format!("{name};").as_bytes());
         }
     }
 
