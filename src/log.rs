@@ -250,12 +250,19 @@ impl<'a> Trimmed<'a> {
         self.0.get(col).unwrap_or_default().trim_ascii()
     }
 
-    /// The count in a field: [`parse_count`] of it.
-    #[inline]
+    /// The count in a field: [`parse_count`] of it. Inlined into the sixteen counts of a
+    /// row: one to eight digits (a count as loggers write it) are read from one word here,
+    /// anything else out of line.
+    #[inline(always)]
     fn count(&self, col: usize) -> Option<u32> {
-        if let Some(n) = self.0.word(col).and_then(|(word, len)| eight_digits(word, len)) {
-            return Some(n);
+        match self.0.word(col).and_then(|(word, len)| eight_digits(word, len)) {
+            Some(n) => Some(n),
+            None => self.count_otherwise(col),
         }
+    }
+
+    #[inline(never)]
+    fn count_otherwise(&self, col: usize) -> Option<u32> {
         parse_count(self.field(col))
     }
 }
@@ -269,7 +276,7 @@ fn eight_digits(word: [u8; 8], len: usize) -> Option<u32> {
     let shift = 8 * (8 - len.clamp(1, 8)) as u32;
     // The field's first byte is the word's lowest: shifting up puts its last byte at the
     // top; what is shifted in below becomes '0's, leading zeros of the number.
-    let x = u64::from_le_bytes(word).checked_shl(shift).unwrap_or(0) | ZEROS.checked_shr(64 - shift).unwrap_or(0);
+    let x = (u64::from_le_bytes(word) << shift) | (ZEROS & ((1 << shift) - 1));
     let is_digits =
         x & 0xf0f0_f0f0_f0f0_f0f0 == ZEROS && x.wrapping_add(0x0606_0606_0606_0606) & 0xf0f0_f0f0_f0f0_f0f0 == ZEROS;
     if !is_digits {
