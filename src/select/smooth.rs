@@ -229,6 +229,9 @@ struct Segment {
     noise: Option<Box<[[f64; LABELS]; LABELS]>>,
     /// Starts afresh (no bridge from the previous segment).
     reacquire: bool,
+    /// … because the data refuted the path (the decided label left its limits, or no
+    /// bridge the arm could take joins it): the label it starts on is a guess.
+    refuted: bool,
     /// A chain's first segment: what each label costs at the start.
     start_cost: [f64; LABELS],
     cost: [f64; LABELS],
@@ -603,6 +606,7 @@ impl Smoother {
             bridge: None,
             noise: None,
             reacquire,
+            refuted: reacquire,
             start_cost: [0.0; LABELS],
             cost: [0.0; LABELS],
             back: [0; LABELS],
@@ -1029,6 +1033,7 @@ impl Smoother {
                 let best = bridge[pbest].iter().copied().fold(f64::INFINITY, f64::min);
                 if (best / gap).sqrt() > REACQUIRE_ACCEL_DEG_S2 {
                     reacquire = true;
+                    self.segments[k].refuted = true;
                 }
             } else {
                 reacquire = true;
@@ -1158,6 +1163,18 @@ impl Smoother {
                         if cost[b] - cost[b1]
                             < AMBIGUITY_SIGMAS * AMBIGUITY_SIGMAS * yardstick + AMBIGUITY_MODEL_FRACTION * bridge_best
                         {
+                            amb |= b ^ b1;
+                        }
+                    }
+                }
+                // Starting afresh where the data refuted the path, the labels compete on
+                // the new data alone, and a singularity-free stretch fits every label's
+                // track as well as any other: only the joint limits refute a label, the
+                // nearest pose is a guess (after a blackout it is the pose the arm was
+                // left in, and is trusted).
+                if seg.reacquire && seg.refuted {
+                    for b in (0..LABELS).filter(|&b| b != b1) {
+                        if cost[b] - cost[b1] < 0.5 * LIMIT_PENALTY {
                             amb |= b ^ b1;
                         }
                     }
