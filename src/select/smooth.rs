@@ -240,6 +240,8 @@ struct Segment {
     ambiguous: Notes,
     /// Which zones (shoulder, elbow, wrist bits as in a label) the gap before it holds.
     zones_before: usize,
+    /// The gap before it holds a row that does not steer (no fix, unreliable).
+    blind_before: bool,
 }
 
 /// The smoother's state over one log.
@@ -292,6 +294,8 @@ pub struct Smoother {
     arm_uncertain_since: Option<u64>,
     /// The zones of the gap rows since the last segment (label bits).
     gap_zones: usize,
+    /// … and whether one of them does not steer.
+    gap_blind: bool,
 }
 
 /// A decided row of the path: its time, joints (degrees; `None` unknown or assumed) and
@@ -334,6 +338,7 @@ impl Smoother {
             history: VecDeque::new(),
             arm_uncertain_since: None,
             gap_zones: 0,
+            gap_blind: false,
         }
     }
 
@@ -613,6 +618,7 @@ impl Smoother {
             committed: None,
             ambiguous: Notes::default(),
             zones_before: std::mem::take(&mut self.gap_zones),
+            blind_before: std::mem::take(&mut self.gap_blind),
         });
         self.count_violations(id, first);
         self.row_mut(first).class = Class::Node(id);
@@ -624,8 +630,10 @@ impl Smoother {
 
     fn note_gap_zones(&mut self, r: u64) {
         let row = self.row(r);
+        let blind = !row.steering;
         self.gap_zones |=
             usize::from(row.near_shoulder) << 2 | usize::from(row.near_elbow) << 1 | usize::from(row.near_wrist);
+        self.gap_blind |= blind;
     }
 
     /// A segment whose row `r` was already written (decided causally) keeps its label.
@@ -1037,6 +1045,12 @@ impl Smoother {
                 }
             } else {
                 reacquire = true;
+                // A gap too long to bridge, every row of it seen and steering, through a
+                // shoulder or elbow zone: the arm passed a singularity (or two) the
+                // programme cannot bridge, and the label after it is a guess. After a
+                // blackout the pose the arm was left in is trusted.
+                let seg = &mut self.segments[k];
+                seg.refuted |= gap > MAX_BRIDGE_S && seg.zones_before & 6 != 0 && !seg.blind_before;
             }
             if reacquire {
                 for a in 0..LABELS {
