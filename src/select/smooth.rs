@@ -1424,11 +1424,18 @@ impl Smoother {
                 c
             }
             // Far from any decided end (a long zone, a blackout, the start): the greedy
-            // rule, following what was written.
-            None => match self.fallback.select(&row.obs) {
-                Outcome::Solved(c) => c,
-                _ => row.obs.candidates[0],
-            },
+            // rule, following what was written. In a zone that is a guess between the
+            // branches that meet there: no path to tell them apart.
+            None => {
+                let mut c = match self.fallback.select(&row.obs) {
+                    Outcome::Solved(c) => c,
+                    _ => row.obs.candidates[0],
+                };
+                c.notes.shoulder_ambiguous |= row.near_shoulder;
+                c.notes.elbow_ambiguous |= row.near_elbow;
+                c.notes.wrist_ambiguous |= row.near_wrist && c.wrist.is_some();
+                c
+            }
         };
         if new_gap_state.is_some() {
             self.gap_state = new_gap_state;
