@@ -194,6 +194,9 @@ struct PendingRow {
     near_elbow: bool,
     near_wrist: bool,
     spread_outlier: bool,
+    /// The shoulder and elbow zones (label bits) passed since the last segment was
+    /// scored, when the row came in: the arm it is on is not known.
+    arm_zones: usize,
     /// The row steers the path (and so the causal prediction once decided).
     steering: bool,
     /// The label written, when the row was decided before its class was known.
@@ -292,6 +295,8 @@ pub struct Smoother {
     history: VecDeque<Decided>,
     /// The last row in a shoulder or elbow zone, until a segment after it is scored.
     arm_uncertain_since: Option<u64>,
+    /// Meanwhile, the kinds of those zones (label bits).
+    arm_zones: usize,
     /// The zones of the gap rows since the last segment (label bits).
     gap_zones: usize,
     /// … and whether one of them does not steer.
@@ -337,6 +342,7 @@ impl Smoother {
             fallback: Nearest::new(rig, start),
             history: VecDeque::new(),
             arm_uncertain_since: None,
+            arm_zones: 0,
             gap_zones: 0,
             gap_blind: false,
         }
@@ -359,6 +365,7 @@ impl Smoother {
             near_elbow: false,
             near_wrist: false,
             spread_outlier: false,
+            arm_zones: 0,
             steering: false,
             emitted_label: None,
             obs,
@@ -389,7 +396,14 @@ impl Smoother {
             row.near_wrist = near(2, ZONE_S5.max(self.wrist_sin));
             self.prev_k = Some((k, rate));
             if row.near_shoulder || row.near_elbow {
+                if self.arm_uncertain_since.is_none() {
+                    self.arm_zones = 0;
+                }
                 self.arm_uncertain_since = Some(self.next);
+                self.arm_zones |= usize::from(row.near_shoulder) << 2 | usize::from(row.near_elbow) << 1;
+            }
+            if self.arm_uncertain_since.is_some() {
+                row.arm_zones = self.arm_zones;
             }
         }
         // A row steers with every candidate (a fix and an orientation for each arm
@@ -1424,15 +1438,16 @@ impl Smoother {
                 c
             }
             // Far from any decided end (a long zone, a blackout, the start): the greedy
-            // rule, following what was written. In a zone that is a guess between the
-            // branches that meet there: no path to tell them apart.
+            // rule, following what was written. In a zone, or after a shoulder or elbow
+            // zone that no bridge has crossed yet, that is a guess between the branches
+            // that meet there: no path to tell them apart.
             None => {
                 let mut c = match self.fallback.select(&row.obs) {
                     Outcome::Solved(c) => c,
                     _ => row.obs.candidates[0],
                 };
-                c.notes.shoulder_ambiguous |= row.near_shoulder;
-                c.notes.elbow_ambiguous |= row.near_elbow;
+                c.notes.shoulder_ambiguous |= row.near_shoulder || row.arm_zones & 4 != 0;
+                c.notes.elbow_ambiguous |= row.near_elbow || row.arm_zones & 2 != 0;
                 c.notes.wrist_ambiguous |= row.near_wrist && c.wrist.is_some();
                 c
             }
