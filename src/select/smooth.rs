@@ -60,7 +60,13 @@
 //! by less than what [`AMBIGUITY_SIGMAS`] standard deviations of the fits' noise (from
 //! their residuals) make of it, the segment's branch is ambiguous: its rows are
 //! flagged as the singularity of each label that differs. A gap row whose candidate
-//! contradicts both decided ends is flagged the same way.
+//! contradicts both decided ends is flagged the same way. So are the smoother's guesses
+//! (docs/tracking.md §4): a segment re-acquired where the data refuted the path (its
+//! label out of its limits, no bridge the arm could take, or a gap too long to bridge
+//! through a shoulder or elbow zone whose rows all steer), in every bit where a label
+//! within its limits differs; and a row the greedy rule decides far from any decided
+//! end, for the zones it is in and the shoulder and elbow zones passed since the last
+//! segment was scored.
 
 use std::collections::VecDeque;
 

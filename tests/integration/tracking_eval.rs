@@ -115,7 +115,9 @@ pub struct Figures {
     pub unflagged: usize,
     /// … of which on a wrong branch.
     pub wrong_unflagged: usize,
-    /// Logs with a run of STUCK_ROWS wrong rows with status ok.
+    /// Logs with a run of STUCK_ROWS wrong rows with status ok (issue 7: "stays on a
+    /// wrong branch … with status ok"): flagged rows on a wrong branch neither count
+    /// nor end a run, a right row ends it.
     pub stuck_logs: usize,
     /// The last solved row on the true branch.
     pub ends_right: usize,
