@@ -167,3 +167,28 @@ fn random_smooth_trajectories_through_the_singularities() {
         nearest.wrong_pct()
     );
 }
+
+#[test]
+fn where_the_smoother_guesses_it_says_so() {
+    // Logs of the figures' 900 (`examples/tracking_figures.rs`: trajectory 1000 + seed,
+    // 20 s) where the smoother guessed and wrote 25 rows or more on a wrong branch with
+    // status ok: re-acquired on the nearest pose after the mirror path ran into θ4's
+    // limit (50 Hz σ 0 seed 26); a shoulder and an elbow crossing in one gap too long
+    // to bridge (20 Hz σ 0 seed 89); the arm hovering 9–11 mm off the shoulder axis, no
+    // segment ever formed (50 Hz σ 0 seed 58); the greedy rule after an elbow zone no
+    // bridge had crossed (20 Hz σ 0 seed 62). Those rows are flagged now: most of each
+    // log, all but one row of seed 58's, since the data do not tell the branches apart
+    // there (that flags do not swallow ordinary logs is the random trajectories' test).
+    let rig = Rig::default();
+    let mut stuck = Vec::new();
+    for (rate_hz, seed) in [(50.0, 26), (20.0, 89), (50.0, 58), (20.0, 62)] {
+        let f = random_trajectory(&rig, 1000 + seed);
+        let traj = sampled(&f, rate_hz, 20.0);
+        let s = samples(&rig, &traj, 0.0, seed, &|_, _| {});
+        let fig = figures(&rig, &track(&rig, &traj, &s, TrackerKind::Smooth), &traj);
+        if fig.stuck_logs > 0 {
+            stuck.push(format!("{rate_hz} Hz seed {seed}: {fig:?}"));
+        }
+    }
+    assert!(stuck.is_empty(), "stuck on a wrong branch with status ok: {stuck:?}");
+}
