@@ -1461,7 +1461,13 @@ impl Smoother {
         if new_gap_state.is_some() {
             self.gap_state = new_gap_state;
         }
-        if let Some((_, _, amb, _)) = b {
+        // A row still on the branch decided before the gap is as ambiguous as that
+        // branch; the segment after it says what the branch it leads to is.
+        let before_amb = before
+            .zip(a)
+            .filter(|(_, (l, _))| *l == chosen.label())
+            .map(|(k, _)| self.segments[k].ambiguous);
+        for amb in before_amb.into_iter().chain(b.map(|x| x.2)) {
             chosen.notes.shoulder_ambiguous |= amb.shoulder_ambiguous;
             chosen.notes.elbow_ambiguous |= amb.elbow_ambiguous;
             chosen.notes.wrist_ambiguous |= amb.wrist_ambiguous;
