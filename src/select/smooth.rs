@@ -66,7 +66,8 @@
 //! through a shoulder or elbow zone whose rows all steer), in every bit where a label
 //! within its limits differs; and a row the greedy rule decides far from any decided
 //! end, for the zones it is in and the shoulder and elbow zones passed since the last
-//! segment was scored.
+//! segment was scored. A gap row still on the label decided before the gap carries
+//! that segment's flags, and every gap row those of the segment after it.
 
 use std::collections::VecDeque;
 
