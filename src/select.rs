@@ -112,6 +112,27 @@ pub struct Candidate {
 }
 
 impl Candidate {
+    /// What fills the unused slots of [`Candidates`]: never read.
+    const PLACEHOLDER: Candidate = Candidate {
+        shoulder: Shoulder::Right,
+        elbow: Elbow::Above,
+        wrist: None,
+        theta_rad: [None; 6],
+        feasible: false,
+        within_tolerance: false,
+        s5: 0.0,
+        wrist_singular: false,
+        theta4_held: false,
+        theta6_assumed: false,
+        notes: Notes {
+            reacquired: false,
+            shoulder_ambiguous: false,
+            elbow_ambiguous: false,
+            wrist_ambiguous: false,
+            spread_outlier: false,
+        },
+    };
+
     /// The label index 0..8: shoulder, elbow, wrist bits (right, above, noflip = 0).
     pub fn label(&self) -> usize {
         label_index(self.shoulder, self.elbow, self.wrist.unwrap_or(Wrist::NoFlip))
@@ -155,6 +176,105 @@ impl Candidate {
                 self.theta_rad[j] = Some(fit_to_limits(t, limits[j], reference[j]).0);
             }
         }
+    }
+}
+
+/// The up to eight candidates of a sample (four arm configurations × two wrist
+/// configurations), held inline: a sample's candidates cost no heap allocation. Reads as
+/// a slice of the candidates present.
+#[derive(Clone, Copy)]
+pub struct Candidates {
+    len: u8,
+    items: [Candidate; 8],
+}
+
+impl Candidates {
+    /// None yet.
+    pub const fn new() -> Candidates {
+        Candidates {
+            len: 0,
+            items: [Candidate::PLACEHOLDER; 8],
+        }
+    }
+
+    /// Appends a candidate; a ninth has no place and is not kept (a sample has at most
+    /// eight labels).
+    pub fn push(&mut self, c: Candidate) {
+        if let Some(slot) = self.items.get_mut(usize::from(self.len)) {
+            *slot = c;
+            self.len += 1;
+        }
+    }
+
+    /// Removes every candidate.
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+}
+
+impl Default for Candidates {
+    fn default() -> Self {
+        Candidates::new()
+    }
+}
+
+impl std::ops::Deref for Candidates {
+    type Target = [Candidate];
+    fn deref(&self) -> &[Candidate] {
+        &self.items[..usize::from(self.len)]
+    }
+}
+
+impl std::ops::DerefMut for Candidates {
+    fn deref_mut(&mut self) -> &mut [Candidate] {
+        &mut self.items[..usize::from(self.len)]
+    }
+}
+
+impl PartialEq for Candidates {
+    fn eq(&self, other: &Candidates) -> bool {
+        **self == **other
+    }
+}
+
+impl std::fmt::Debug for Candidates {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.iter()).finish()
+    }
+}
+
+impl<'a> IntoIterator for &'a Candidates {
+    type Item = &'a Candidate;
+    type IntoIter = std::slice::Iter<'a, Candidate>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter()
+    }
+}
+
+impl<'a> IntoIterator for &'a mut Candidates {
+    type Item = &'a mut Candidate;
+    type IntoIter = std::slice::IterMut<'a, Candidate>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter_mut()
+    }
+}
+
+impl IntoIterator for Candidates {
+    type Item = Candidate;
+    type IntoIter = std::iter::Take<std::array::IntoIter<Candidate, 8>>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.items.into_iter().take(usize::from(self.len))
+    }
+}
+
+impl FromIterator<Candidate> for Candidates {
+    /// The first eight of `iter` (see [`Candidates::push`]).
+    fn from_iter<I: IntoIterator<Item = Candidate>>(iter: I) -> Candidates {
+        let mut out = Candidates::new();
+        for c in iter {
+            out.push(c);
+        }
+        out
     }
 }
 
@@ -249,7 +369,7 @@ pub struct Observation {
     /// No fix, unreachable, or solved with these candidates.
     pub kind: Kind,
     /// Empty unless solved; one per arm configuration × wrist configuration.
-    pub candidates: Vec<Candidate>,
+    pub candidates: Candidates,
     pub reliability: Reliability,
     /// |k2| and |k6| of the IJU, metres (0 when not solved).
     pub k2_abs_m: f64,
@@ -311,7 +431,7 @@ pub fn observe(rig: &Rig, sample: &Sample, solved: &Solved) -> Observation {
     let mut obs = Observation {
         time_s: sample.time_s,
         kind: Kind::NoWristFix,
-        candidates: Vec::new(),
+        candidates: Candidates::new(),
         reliability: reliability(rig, solved),
         k2_abs_m: 0.0,
         k6_abs_m: 0.0,
@@ -333,7 +453,8 @@ pub fn observe(rig: &Rig, sample: &Sample, solved: &Solved) -> Observation {
             obs.kind = Kind::Solved;
             obs.k2_abs_m = arms.k2_abs_m;
             obs.k6_abs_m = arms.k6_abs_m;
-            obs.candidates = candidates(
+            push_candidates(
+                &mut obs.candidates,
                 &rig.robot,
                 rig.thresholds.wrist_sin,
                 sample.theta6_rad,
@@ -424,9 +545,22 @@ pub fn candidates(
     theta6_encoder_rad: Option<f64>,
     arms: &ArmSolutions,
     wrist_solutions: &[Option<[WristSolution; 2]>; 4],
-) -> Vec<Candidate> {
+) -> Candidates {
+    let mut out = Candidates::new();
+    push_candidates(&mut out, robot, wrist_sin, theta6_encoder_rad, arms, wrist_solutions);
+    out
+}
+
+/// [`candidates`], appended to `out` (built where they are kept, not copied there).
+fn push_candidates(
+    out: &mut Candidates,
+    robot: &Robot,
+    wrist_sin: f64,
+    theta6_encoder_rad: Option<f64>,
+    arms: &ArmSolutions,
+    wrist_solutions: &[Option<[WristSolution; 2]>; 4],
+) {
     let limits = robot.limits_rad;
-    let mut out = Vec::with_capacity(8);
     for (k, arm) in arms.candidates.iter().enumerate() {
         let [t1, t2, t3] = arm.theta_rad;
         let wrists: [Option<WristSolution>; 2] = match wrist_solutions[k] {
@@ -477,7 +611,6 @@ pub fn candidates(
             });
         }
     }
-    out
 }
 
 /// Which tracker `run` uses.

@@ -1,5 +1,6 @@
 //! Integration tests: one binary, one module per topic. They run the real `ulmd` binary.
 
+mod alloc;
 mod comfort;
 mod commands;
 mod common;
