@@ -92,9 +92,12 @@ pub struct Candidate {
     pub elbow: Elbow,
     /// `None` without an orientation (no tool fix).
     pub wrist: Option<Wrist>,
-    /// θ1…θ6, radians, each moved by ±360° into its limits where possible; θ4–θ6 `None`
-    /// when not known (θ6 is known from an encoder even without a tool fix).
-    pub theta_rad: [Option<f64>; 6],
+    /// θ1…θ6, radians, each moved by ±360° into its limits where possible; joint j is
+    /// known when bit j of `known` is set, 0 otherwise ([`Candidate::theta`]). θ4–θ6 are
+    /// not known without a tool fix, but θ6 is from an encoder. Not `[Option<f64>; 6]`:
+    /// half the size, and every sample's eight candidates are copied along the pipeline.
+    theta_rad: [f64; 6],
+    known: u8,
     /// Every known joint inside its limits.
     pub feasible: bool,
     /// Every known joint within the soft tolerance of its limits
@@ -117,7 +120,8 @@ impl Candidate {
         shoulder: Shoulder::Right,
         elbow: Elbow::Above,
         wrist: None,
-        theta_rad: [None; 6],
+        theta_rad: [0.0; 6],
+        known: 0,
         feasible: false,
         within_tolerance: false,
         s5: 0.0,
@@ -133,6 +137,25 @@ impl Candidate {
         },
     };
 
+    /// θ(j+1), radians, if known (j = 0…5).
+    pub fn theta(&self, j: usize) -> Option<f64> {
+        let t = *self.theta_rad.get(j)?;
+        (self.known & (1 << j) != 0).then_some(t)
+    }
+
+    /// θ1…θ6, radians, those known.
+    pub fn joints(&self) -> [Option<f64>; 6] {
+        std::array::from_fn(|j| self.theta(j))
+    }
+
+    /// Sets θ(j+1), radians (j = 0…5; others are ignored), now known.
+    pub fn set_theta(&mut self, j: usize, theta_rad: f64) {
+        if let Some(t) = self.theta_rad.get_mut(j) {
+            *t = theta_rad;
+            self.known |= 1 << j;
+        }
+    }
+
     /// The label index 0..8: shoulder, elbow, wrist bits (right, above, noflip = 0).
     pub fn label(&self) -> usize {
         label_index(self.shoulder, self.elbow, self.wrist.unwrap_or(Wrist::NoFlip))
@@ -143,27 +166,23 @@ impl Candidate {
     /// solution: tan θ5' = tan θ5 · cos δ (eqns 64–65 with θ4 given); θ6 = −θ4 unless an
     /// encoder gives it (docs/equations.md §4). The wrist label follows the sign of S5.
     pub fn held(&self, theta4_rad: f64, limits: &[[f64; 2]; 6]) -> Candidate {
-        let (Some(t4), Some(t5)) = (self.theta_rad[3], self.theta_rad[4]) else {
+        let (Some(t4), Some(t5)) = (self.theta(3), self.theta(4)) else {
             return *self;
         };
         let mut c = *self;
         let t5h = (t5.sin() * (theta4_rad - t4).cos()).atan2(t5.cos());
         let (v4, ok4) = fit_to_limits(wrap_pi(theta4_rad), limits[3], Some(theta4_rad));
-        c.theta_rad[3] = Some(v4);
-        c.theta_rad[4] = Some(t5h);
+        c.set_theta(3, v4);
+        c.set_theta(4, t5h);
         if self.theta6_assumed {
-            let (v6, _) = fit_to_limits(wrap_pi(-theta4_rad), limits[5], self.theta_rad[5]);
-            c.theta_rad[5] = Some(v6);
+            let (v6, _) = fit_to_limits(wrap_pi(-theta4_rad), limits[5], self.theta(5));
+            c.set_theta(5, v6);
         }
         if t5h != 0.0 {
             c.wrist = Some(if t5h < 0.0 { Wrist::NoFlip } else { Wrist::Flip });
         }
         c.s5 = t5h.sin();
-        c.feasible = ok4
-            && c.theta_rad
-                .iter()
-                .zip(limits)
-                .all(|(t, &l)| t.is_none_or(|t| fit_to_limits(t, l, None).1));
+        c.feasible = ok4 && (0..6).all(|j| c.theta(j).is_none_or(|t| fit_to_limits(t, limits[j], None).1));
         c.theta4_held = true;
         c
     }
@@ -172,8 +191,8 @@ impl Candidate {
     /// more than a turn; outside the limits, nearest the reference).
     pub fn refit(&mut self, limits: &[[f64; 2]; 6], reference: &[Option<f64>; 6]) {
         for j in 0..6 {
-            if let Some(t) = self.theta_rad[j] {
-                self.theta_rad[j] = Some(fit_to_limits(t, limits[j], reference[j]).0);
+            if let Some(t) = self.theta(j) {
+                self.theta_rad[j] = fit_to_limits(t, limits[j], reference[j]).0;
             }
         }
     }
@@ -408,7 +427,7 @@ impl Observation {
         }
         for (arm, theta) in self.arm_theta_rad.iter_mut().enumerate() {
             let c = self.candidates.get(usize::from(self.by_label[2 * arm]));
-            *theta = std::array::from_fn(|j| c.and_then(|c| c.theta_rad[j]).unwrap_or(f64::NAN));
+            *theta = std::array::from_fn(|j| c.and_then(|c| c.theta(j)).unwrap_or(f64::NAN));
         }
     }
 
@@ -551,7 +570,41 @@ pub fn candidates(
     out
 }
 
-/// [`candidates`], appended to `out` (built where they are kept, not copied there).
+/// A joint moved by ±360° into its limits: the value and whether it is inside, as
+/// [`fit_to_limits`] without a reference gives them, and whether it is within
+/// `tolerance_rad` of them (inside, or [`limit_excess`] at most that). Outside, one pass
+/// over the seven turns answers all three (the two functions take three).
+fn fit_joint(theta: f64, limits: [f64; 2], tolerance_rad: impl FnOnce() -> f64) -> (f64, bool, bool) {
+    let [lo, hi] = limits;
+    // fit_to_limits's first test, its target being `theta` itself.
+    if theta >= lo - LIMIT_SLACK_RAD && theta <= hi + LIMIT_SLACK_RAD {
+        return (theta + 0.0, true, true);
+    }
+    let tolerance_rad = tolerance_rad();
+    // The nearest turn inside (nearest_turn's rule, the first of equals, in the same
+    // order; with `theta` as the target, trying k = −1…1 first finds the same turn), and
+    // whether any turn is within the tolerance (the minimum excess is at most the
+    // tolerance when one turn's is).
+    let (mut nearest, mut within) = (None::<f64>, false);
+    for k in -3..=3 {
+        let t = theta + f64::from(k) * TAU;
+        if t >= lo - LIMIT_SLACK_RAD
+            && t <= hi + LIMIT_SLACK_RAD
+            && nearest.is_none_or(|b| (t - theta).abs() < (b - theta).abs())
+        {
+            nearest = Some(t);
+        }
+        within |= (lo - t).max(t - hi).max(0.0) <= tolerance_rad;
+    }
+    match nearest {
+        Some(t) => (t, true, true),
+        None => (theta, false, within),
+    }
+}
+
+/// [`candidates`], appended to `out` (built where they are kept, not copied there). An
+/// arm configuration's θ1–θ3, and the encoder's θ6, are fitted once for the candidates
+/// that share them.
 fn push_candidates(
     out: &mut Candidates,
     robot: &Robot,
@@ -560,55 +613,65 @@ fn push_candidates(
     arms: &ArmSolutions,
     wrist_solutions: &[Option<[WristSolution; 2]>; 4],
 ) {
-    let limits = robot.limits_rad;
-    for (k, arm) in arms.candidates.iter().enumerate() {
-        let [t1, t2, t3] = arm.theta_rad;
-        let wrists: [Option<WristSolution>; 2] = match wrist_solutions[k] {
-            Some(w) => w.map(Some),
-            None => [None, None],
+    const ARM: u8 = 0b000_111;
+    const WRIST: u8 = 0b111_000;
+    const THETA6: u8 = 0b100_000;
+    let limits = &robot.limits_rad;
+    let encoder = theta6_encoder_rad.map(|t| fit_joint(t, limits[5], || LIMIT_TOLERANCE_RAD));
+    for (arm, wrists) in arms.candidates.iter().zip(wrist_solutions) {
+        let mut theta_rad = [0.0; 6];
+        let (mut arm_feasible, mut arm_within) = (true, true);
+        for j in 0..3 {
+            let (v, ok, within) = fit_joint(arm.theta_rad[j], limits[j], || LIMIT_TOLERANCE_RAD);
+            theta_rad[j] = v;
+            arm_feasible &= ok;
+            arm_within &= within;
+        }
+        let mut candidate = Candidate {
+            shoulder: arm.shoulder,
+            elbow: arm.elbow,
+            wrist: None,
+            theta_rad,
+            known: ARM,
+            feasible: arm_feasible,
+            within_tolerance: arm_within,
+            s5: 0.0,
+            wrist_singular: false,
+            theta4_held: false,
+            theta6_assumed: false,
+            notes: Notes::default(),
         };
-        let n = if wrist_solutions[k].is_some() { 2 } else { 1 };
-        for w in &wrists[..n] {
-            let mut theta = [Some(t1), Some(t2), Some(t3), None, None, None];
-            if let Some(w) = w {
-                theta[3] = Some(w.theta_rad[0]);
-                theta[4] = Some(w.theta_rad[1]);
-                theta[5] = Some(w.theta_rad[2]);
-            }
-            if let Some(t6) = theta6_encoder_rad {
-                theta[5] = Some(t6);
-            }
-            let s5 = w.map_or(0.0, |w| w.s5);
-            let (mut feasible, mut within) = (true, true);
-            for j in 0..6 {
-                if let Some(t) = theta[j] {
-                    let (v, ok) = fit_to_limits(t, limits[j], None);
-                    theta[j] = Some(v);
-                    feasible &= ok;
-                    // A joint inside (within the slack) is within the tolerance.
-                    if !ok {
-                        let tol = if j == 3 {
-                            LIMIT_TOLERANCE_RAD + LIMIT_TOLERANCE_THETA4_RAD / s5.abs().max(1e-3)
-                        } else {
-                            LIMIT_TOLERANCE_RAD
-                        };
-                        within &= limit_excess(t, limits[j]) <= tol;
-                    }
-                }
-            }
-            out.push(Candidate {
-                shoulder: arm.shoulder,
-                elbow: arm.elbow,
-                wrist: w.map(|w| w.wrist),
-                theta_rad: theta,
-                feasible,
-                within_tolerance: within,
-                s5,
-                wrist_singular: w.is_some() && s5.abs() < wrist_sin,
-                theta4_held: false,
-                theta6_assumed: theta6_encoder_rad.is_none() && w.is_some(),
-                notes: Notes::default(),
-            });
+        if let Some((v6, ok6, within6)) = encoder {
+            candidate.theta_rad[5] = v6;
+            candidate.known |= THETA6;
+            candidate.feasible &= ok6;
+            candidate.within_tolerance &= within6;
+        }
+        let Some(wrists) = wrists else {
+            out.push(candidate);
+            continue;
+        };
+        for w in wrists {
+            let mut c = candidate;
+            let s5 = w.s5;
+            let theta4_tolerance = || LIMIT_TOLERANCE_RAD + LIMIT_TOLERANCE_THETA4_RAD / s5.abs().max(1e-3);
+            let (v4, ok4, within4) = fit_joint(w.theta_rad[0], limits[3], theta4_tolerance);
+            let (v5, ok5, within5) = fit_joint(w.theta_rad[1], limits[4], || LIMIT_TOLERANCE_RAD);
+            let (v6, ok6, within6) = match encoder {
+                Some(fitted) => fitted,
+                None => fit_joint(w.theta_rad[2], limits[5], || LIMIT_TOLERANCE_RAD),
+            };
+            c.theta_rad[3] = v4;
+            c.theta_rad[4] = v5;
+            c.theta_rad[5] = v6;
+            c.known = ARM | WRIST;
+            c.wrist = Some(w.wrist);
+            c.feasible = arm_feasible && ok4 && ok5 && ok6;
+            c.within_tolerance = arm_within && within4 && within5 && within6;
+            c.s5 = s5;
+            c.wrist_singular = s5.abs() < wrist_sin;
+            c.theta6_assumed = encoder.is_none();
+            out.push(c);
         }
     }
 }
@@ -707,6 +770,41 @@ mod fit_tests {
             };
             prop_assert_eq!((v.to_bits(), ok), (w.to_bits(), ok2));
             prop_assert_eq!(limit_excess(theta, limits).to_bits(), excess_by_search(theta, limits).to_bits());
+        }
+
+        #[test]
+        fn fit_joint_is_fit_to_limits_and_limit_excess_bit_for_bit(
+            theta in prop_oneof![
+                -4.0f64..4.0,
+                -40.0f64..40.0,
+                Just(0.0),
+                Just(-0.0),
+                Just(f64::NAN),
+                Just(f64::INFINITY),
+                Just(f64::NEG_INFINITY),
+                Just(1e17),
+                Just(-1e17),
+            ],
+            lo in -5.0f64..1.0,
+            // Up to more than two turns: k = −1 and 1 both inside.
+            width in 0.0f64..14.0,
+            // θ4's tolerance grows to 1°/1e-3.
+            tolerance in prop_oneof![0.0f64..0.3, 0.0f64..20.0, Just(LIMIT_TOLERANCE_RAD), Just(f64::NAN)],
+            // Or theta a few turns off the edge of the tolerance (or of the slack).
+            edge in proptest::option::of((-3i32..=3, prop_oneof![Just(0.0), -1e-12f64..1e-12], any::<bool>(), any::<bool>())),
+        ) {
+            let limits = [lo, lo + width];
+            let theta = match edge {
+                Some((k, eps, at_hi, slack)) => {
+                    let m = if slack { LIMIT_SLACK_RAD } else { tolerance };
+                    (if at_hi { limits[1] + m } else { limits[0] - m }) + eps - f64::from(k) * TAU
+                }
+                None => theta,
+            };
+            let (v, ok, within) = fit_joint(theta, limits, || tolerance);
+            let (w, ok2) = fit_to_limits(theta, limits, None);
+            let within2 = ok2 || limit_excess(theta, limits) <= tolerance;
+            prop_assert_eq!((v.to_bits(), ok, within), (w.to_bits(), ok2, within2));
         }
     }
 }

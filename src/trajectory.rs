@@ -332,11 +332,11 @@ impl Measured {
             row.tool_m = Some(p1);
             row.tool_spread_m = Some(spread);
         }
-        row.theta_rad = chosen.theta_rad;
+        row.theta_rad = chosen.joints();
         row.shoulder = Some(chosen.shoulder);
         row.elbow = Some(chosen.elbow);
         row.wrist = chosen.wrist;
-        if let [Some(t1), Some(t2), Some(t3), Some(t4), Some(t5), Some(t6)] = chosen.theta_rad {
+        if let [Some(t1), Some(t2), Some(t3), Some(t4), Some(t5), Some(t6)] = chosen.joints() {
             let rotation = kinematics::rotation06(&[t1, t2, t3, t4, t5, t6]);
             row.euler_rad = Some(kinematics::euler_zxz(&rotation));
         }

@@ -58,7 +58,7 @@ fn rows(
         cells.push(Cell::Text(c.shoulder.as_str()));
         cells.push(Cell::Text(c.elbow.as_str()));
         cells.push(c.wrist.map_or(Cell::Empty, |w| Cell::Text(w.as_str())));
-        cells.extend(c.theta_rad.map(|t| Cell::opt(t.map(|t| t * asc), ad)));
+        cells.extend(c.joints().map(|t| Cell::opt(t.map(|t| t * asc), ad)));
         cells.push(Cell::Bool(c.feasible && consistent));
         cells.push(Cell::Text(&flags));
         w.row(out, &cells);

@@ -14,7 +14,7 @@
 
 use crate::kinematics::{Elbow, Shoulder, Wrist};
 use crate::rig::Rig;
-use crate::select::{Candidate, Kind, Observation, Outcome, Start};
+use crate::select::{Candidate, Candidates, Kind, Observation, Outcome, Start};
 use crate::stages::arm::wrap_pi;
 
 /// A feasible candidate is preferred to a nearer infeasible one only while its squared
@@ -37,9 +37,12 @@ fn elbow_branch(shoulder: Shoulder, elbow: Elbow) -> bool {
     (shoulder == Shoulder::Right) == (elbow == Elbow::Above)
 }
 
-/// Sum of squared wrapped differences over the joints both vectors have, from `joints`.
-fn distance(a: &[Option<f64>; 6], b: &[Option<f64>; 6], joints: std::ops::Range<usize>) -> f64 {
-    joints.filter_map(|j| Some(wrap_pi(a[j]? - b[j]?).powi(2))).sum()
+/// Sum of squared wrapped differences over the joints both the candidate and the
+/// reference have, from `joints`.
+fn distance(c: &Candidate, reference: &[Option<f64>; 6], joints: std::ops::Range<usize>) -> f64 {
+    joints
+        .filter_map(|j| Some(wrap_pi(c.theta(j)? - reference[j]?).powi(2)))
+        .sum()
 }
 
 /// Greedy configuration tracking across the samples of one log.
@@ -78,7 +81,7 @@ impl Nearest {
     /// Continues from a selection made elsewhere (the smoother's).
     pub fn follow(&mut self, c: &Candidate) {
         for j in 0..6 {
-            if let Some(t) = c.theta_rad[j] {
+            if let Some(t) = c.theta(j) {
                 self.last[j] = Some(t);
             }
         }
@@ -93,7 +96,7 @@ impl Nearest {
             Kind::Solved => {}
         }
         let reference = self.reference();
-        let cands: Vec<Candidate> = obs
+        let cands: Candidates = obs
             .candidates
             .iter()
             .map(|c| {
@@ -114,7 +117,7 @@ impl Nearest {
         let last_branch = last_labels.map(|(s, e, _)| elbow_branch(s, e));
         let dist = |c: &Candidate| {
             let change = last_branch.is_some_and(|b| b != elbow_branch(c.shoulder, c.elbow));
-            distance(&c.theta_rad, &reference, joints.clone())
+            distance(c, &reference, joints.clone())
                 + if change {
                     ELBOW_BRANCH_CHANGE_RAD * ELBOW_BRANCH_CHANGE_RAD
                 } else {
@@ -142,22 +145,20 @@ impl Nearest {
         let wrist_tracked = self.last[3].is_some();
         // Until a configuration is tracked it comes from the start: its labels, or the
         // nearest candidate to the start joints (through `reference`).
-        let pool: Vec<&Candidate> = match self.start {
-            Start::Configuration(cfg) => cands
-                .iter()
-                .filter(|c| {
-                    (arm_tracked || (c.shoulder == cfg.shoulder && c.elbow == cfg.elbow))
-                        && (wrist_tracked || c.wrist.is_none_or(|w| w == cfg.wrist))
-                })
-                .collect(),
-            Start::Joints(_) => cands.iter().collect(),
+        let in_pool = |c: &&Candidate| match self.start {
+            Start::Configuration(cfg) => {
+                (arm_tracked || (c.shoulder == cfg.shoulder && c.elbow == cfg.elbow))
+                    && (wrist_tracked || c.wrist.is_none_or(|w| w == cfg.wrist))
+            }
+            Start::Joints(_) => true,
         };
+        let pool = || cands.iter().filter(in_pool);
         let chosen = if arm_tracked {
             // The feasible candidate nearest the previous; none feasible, the nearest
             // anyway (flagged). A feasible candidate much farther than the nearest one is
             // another branch: a measurement just past a limit stays on its branch.
-            let any = nearest(&mut pool.iter().copied());
-            let feasible = nearest(&mut pool.iter().copied().filter(|c| c.feasible));
+            let any = nearest(&mut pool());
+            let feasible = nearest(&mut pool().filter(|c| c.feasible));
             match (any, feasible) {
                 (Some(a), Some(f)) => {
                     if dist(&f) <= dist(&a) + BRANCH_JUMP_RAD.powi(2) {
@@ -171,17 +172,12 @@ impl Nearest {
         } else {
             // The first solved sample takes the start configuration even when it breaks a
             // limit (flagged).
-            nearest(&mut pool.iter().copied())
+            nearest(&mut pool())
         };
         let Some(c) = chosen else {
             return Outcome::NoWristFix;
         };
-        for j in 0..6 {
-            if let Some(t) = c.theta_rad[j] {
-                self.last[j] = Some(t);
-            }
-        }
-        self.last_labels = Some((c.shoulder, c.elbow, c.wrist));
+        self.follow(&c);
         Outcome::Solved(c)
     }
 }

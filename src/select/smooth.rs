@@ -669,11 +669,7 @@ impl Smoother {
 
     /// Adds a decided row to the path the causal prediction is fitted to.
     fn remember(&mut self, t: f64, c: &Candidate) {
-        let theta_deg = std::array::from_fn(|j| {
-            c.theta_rad[j]
-                .filter(|_| j < 5 || !c.theta6_assumed)
-                .map(f64::to_degrees)
-        });
+        let theta_deg = std::array::from_fn(|j| c.theta(j).filter(|_| j < 5 || !c.theta6_assumed).map(f64::to_degrees));
         self.history.push_back(Decided {
             time_s: t,
             theta_deg,
@@ -775,8 +771,8 @@ impl Smoother {
             }
         };
         chosen.notes.spread_outlier = self.row(r).spread_outlier;
-        if let (Some(t6), Some(r6)) = (chosen.theta_rad[5], self.last.and_then(|l| l.theta_rad[5])) {
-            chosen.theta_rad[5] = Some(super::fit_to_limits(t6, self.limits[5], Some(r6)).0);
+        if let (Some(t6), Some(r6)) = (chosen.theta(5), self.last.and_then(|l| l.theta(5))) {
+            chosen.set_theta(5, super::fit_to_limits(t6, self.limits[5], Some(r6)).0);
         }
         Outcome::Solved(chosen)
     }
@@ -992,7 +988,7 @@ impl Smoother {
             if let Some(c) = self.row(eval_row).cand(l) {
                 end.s5_sq = c.s5 * c.s5;
                 for j in 0..6 {
-                    end.known[j] = c.theta_rad[j].is_some() && (j < 5 || !c.theta6_assumed);
+                    end.known[j] = c.theta(j).is_some() && (j < 5 || !c.theta6_assumed);
                 }
             }
             for j in 0..6 {
@@ -1006,7 +1002,7 @@ impl Smoother {
                 };
                 let extra = |k: usize| noise_w(j, l).map_or(1.0, |w| weights_of(w, k));
                 let fit = fit_track(
-                    idx.iter().map(|&r| self.row(r).cand(l).and_then(|c| c.theta_rad[j])),
+                    idx.iter().map(|&r| self.row(r).cand(l).and_then(|c| c.theta(j))),
                     &taus,
                     |k| kernel[k] * extra(k),
                     weights,
@@ -1126,7 +1122,7 @@ impl Smoother {
         } else if let Some(last) = &self.last {
             for (l, c) in cost.iter_mut().enumerate() {
                 if let Some(cand) = row.cand(l) {
-                    *c = REACQUIRE_POSE_WEIGHT * plain_distance_deg2(&cand.theta_rad, &last.theta_rad);
+                    *c = REACQUIRE_POSE_WEIGHT * plain_distance_deg2(&cand.joints(), &last.joints());
                 }
             }
         } else {
@@ -1355,8 +1351,8 @@ impl Smoother {
         chosen.notes.spread_outlier = self.row(r).spread_outlier;
         // θ6's range spans more than a turn: continue from the last row's (every other
         // joint's range is less than a turn, its value in it unique).
-        if let (Some(t6), Some(r6)) = (chosen.theta_rad[5], self.last.and_then(|l| l.theta_rad[5])) {
-            chosen.theta_rad[5] = Some(super::fit_to_limits(t6, self.limits[5], Some(r6)).0);
+        if let (Some(t6), Some(r6)) = (chosen.theta(5), self.last.and_then(|l| l.theta(5))) {
+            chosen.set_theta(5, super::fit_to_limits(t6, self.limits[5], Some(r6)).0);
         }
         Outcome::Solved(chosen)
     }
@@ -1720,7 +1716,7 @@ fn curve_distance(c: &Candidate, pos: &[f64; 6], known: &[bool; 6]) -> f64 {
     let s5_sq = c.s5 * c.s5;
     (0..6)
         .filter(|&j| known[j])
-        .filter_map(|j| Some(weight(j, s5_sq) * wrap_deg(c.theta_rad[j]?.to_degrees() - pos[j]).powi(2)))
+        .filter_map(|j| Some(weight(j, s5_sq) * wrap_deg(c.theta(j)?.to_degrees() - pos[j]).powi(2)))
         .sum()
 }
 
@@ -1739,7 +1735,7 @@ fn nearest_label(row: &PendingRow, reference: &[Option<f64>; 6], encoder: bool) 
         .iter()
         .map(|c| {
             let d: f64 = (0..n)
-                .filter_map(|j| Some(wrap_pi(c.theta_rad[j]? - reference[j]?).powi(2)))
+                .filter_map(|j| Some(wrap_pi(c.theta(j)? - reference[j]?).powi(2)))
                 .sum();
             (d, c.label())
         })

@@ -32,7 +32,8 @@ fn obs(t: f64, joints: impl Fn(usize) -> [f64; 6], k2_m: f64, k6_m: f64, outside
                 shoulder: cfg.shoulder,
                 elbow: cfg.elbow,
                 wrist: Some(cfg.wrist),
-                theta_rad: j.map(|x| Some(x.to_radians())),
+                theta_rad: j.map(f64::to_radians),
+                known: 0b111_111,
                 feasible: outside != Some(l),
                 within_tolerance: outside != Some(l),
                 s5: j[4].to_radians().sin(),
@@ -201,7 +202,7 @@ fn a_row_that_does_not_steer_is_bridged_and_keeps_its_own_candidate() {
         steers: false,
     };
     for c in &mut bad.candidates {
-        c.theta_rad[0] = c.theta_rad[0].map(|x| x + 25f64.to_radians());
+        c.theta_rad[0] += 25f64.to_radians();
     }
     bad.index_candidates();
     let mut t = Tracker::with(&rig, start_label(0), TrackerKind::Smooth, 1.0);
@@ -209,7 +210,7 @@ fn a_row_that_does_not_steer_is_bridged_and_keeps_its_own_candidate() {
     assert!(labels(&out).iter().all(|&l| l == 0));
     let Outcome::Solved(c) = out[70] else { panic!() };
     assert_eq!(
-        c.theta_rad[0],
+        c.theta(0),
         bad_theta(&observations[70], 0),
         "its own candidate is reported"
     );
@@ -219,7 +220,7 @@ fn bad_theta(o: &Observation, label: usize) -> Option<f64> {
     o.candidates
         .iter()
         .find(|c| c.label() == label)
-        .and_then(|c| c.theta_rad[0])
+        .and_then(|c| c.theta(0))
 }
 
 #[test]
@@ -331,14 +332,8 @@ fn holding_theta4_keeps_the_approach_vector_the_fju_found() {
             shoulder: Shoulder::Right,
             elbow: Elbow::Above,
             wrist: Some(free.wrist),
-            theta_rad: [
-                Some(0.3),
-                Some(0.6),
-                Some(-2.4),
-                Some(free.theta_rad[0]),
-                Some(free.theta_rad[1]),
-                Some(free.theta_rad[2]),
-            ],
+            theta_rad: [0.3, 0.6, -2.4, free.theta_rad[0], free.theta_rad[1], free.theta_rad[2]],
+            known: 0b111_111,
             feasible: true,
             within_tolerance: true,
             s5: free.s5,
@@ -350,9 +345,9 @@ fn holding_theta4_keeps_the_approach_vector_the_fju_found() {
         for h in [t4 + 0.1, t4 - 0.7, t4 + 2.0] {
             let held = c.held(h, &rig.robot.limits_rad);
             let fju = solve_wrist_held(&arm, &r, h)[0];
-            assert!(wrap_pi(held.theta_rad[3].unwrap() - h).abs() < 1e-12);
+            assert!(wrap_pi(held.theta(3).unwrap() - h).abs() < 1e-12);
             assert!(
-                wrap_pi(held.theta_rad[4].unwrap() - fju.theta_rad[1]).abs() < 1e-9,
+                wrap_pi(held.theta(4).unwrap() - fju.theta_rad[1]).abs() < 1e-9,
                 "θ5 {held:?} vs {fju:?}"
             );
             assert_eq!(held.wrist, Some(if fju.s5 > 0.0 { Wrist::Flip } else { Wrist::NoFlip }));
@@ -371,7 +366,7 @@ fn elbow_pass_log() -> Vec<Observation> {
 /// (a wild measurement: label l's candidate lands near label l + 1's track).
 fn spoil(o: &mut Observation, how: usize) {
     for c in &mut o.candidates {
-        c.theta_rad[0] = c.theta_rad[0].map(|x| x + 25f64.to_radians());
+        c.theta_rad[0] += 25f64.to_radians();
     }
     match how {
         0 => {

@@ -7,7 +7,8 @@ use std::cell::Cell;
 
 use ulmd::pipeline::{Exec, Selection, format_rows_to, solve_block};
 use ulmd::rig::Rig;
-use ulmd::select::{Start, Tracker};
+use ulmd::select::smooth::DEFAULT_LAG_S;
+use ulmd::select::{Start, Tracker, TrackerKind};
 use ulmd::simulate::sweep;
 use ulmd::table::Format;
 use ulmd::trajectory::{Layout as RowLayout, Table, Units};
@@ -83,38 +84,41 @@ fn the_steady_state_allocates_per_block_not_per_row() {
     let traj = sampled(&|t| sweep(t, duration_s), rate_hz, duration_s);
     let all = samples(&rig, &traj, 1.0, 10, &|_, _| {});
     assert!(all.len() >= blocks * BLOCK, "{}", all.len());
-    // The blocks as the reader hands them over (their vectors are made before counting).
-    let mut input: Vec<_> = all.chunks(BLOCK).take(blocks).map(<[_]>::to_vec).collect();
-    input.reverse();
-
-    let mut selection = Selection::new(Tracker::new(&rig, Start::Joints(traj[0].1)));
-    let layouts = [Format::Csv, Format::Jsonl].map(|f| RowLayout::new(Table::Combined, Units::default(), f));
-    let mut text = Vec::new();
-    let (mut rows_out, mut bytes_out) = (0, 0);
-    let mut per_block = Vec::new();
-    while let Some(block) = input.pop() {
-        let before = allocations();
-        let solved = solve_block(&rig, block, Exec::Sequential);
-        let rows = selection.push_block(&rig, solved, Exec::Sequential);
-        for layout in &layouts {
-            let _ = format_rows_to(&rows, layout, Exec::Sequential, &mut text, |b| {
-                bytes_out += b.len();
-                Ok::<(), std::convert::Infallible>(())
-            });
+    for kind in [TrackerKind::Smooth, TrackerKind::Nearest] {
+        // The blocks as the reader hands them over (their vectors are made before
+        // counting).
+        let mut input: Vec<_> = all.chunks(BLOCK).take(blocks).map(<[_]>::to_vec).collect();
+        input.reverse();
+        let tracker = Tracker::with(&rig, Start::Joints(traj[0].1), kind, DEFAULT_LAG_S);
+        let mut selection = Selection::new(tracker);
+        let layouts = [Format::Csv, Format::Jsonl].map(|f| RowLayout::new(Table::Combined, Units::default(), f));
+        let mut text = Vec::new();
+        let (mut rows_out, mut bytes_out) = (0, 0);
+        let mut per_block = Vec::new();
+        while let Some(block) = input.pop() {
+            let before = allocations();
+            let solved = solve_block(&rig, block, Exec::Sequential);
+            let rows = selection.push_block(&rig, solved, Exec::Sequential);
+            for layout in &layouts {
+                let _ = format_rows_to(&rows, layout, Exec::Sequential, &mut text, |b| {
+                    bytes_out += b.len();
+                    Ok::<(), std::convert::Infallible>(())
+                });
+            }
+            rows_out += rows.len();
+            drop(rows);
+            per_block.push(allocations() - before);
         }
-        rows_out += rows.len();
-        drop(rows);
-        per_block.push(allocations() - before);
-    }
-    // The tracker holds rows back for its lag, but the blocks kept coming: most rows were
-    // decided and formatted.
-    assert!(rows_out >= (blocks - 2) * BLOCK, "{rows_out} rows");
-    assert!(bytes_out > 100 * rows_out, "{bytes_out} bytes");
-    // The first blocks fill the tracker's window and grow the reused buffers.
-    for (k, &n) in per_block.iter().enumerate().skip(2) {
-        assert!(
-            n <= STEADY_PER_BLOCK,
-            "block {k} made {n} allocations for {BLOCK} rows (all blocks: {per_block:?})"
-        );
+        // The smoother holds rows back for its lag, but the blocks kept coming: most rows
+        // were decided and formatted.
+        assert!(rows_out >= (blocks - 2) * BLOCK, "{kind:?}: {rows_out} rows");
+        assert!(bytes_out > 100 * rows_out, "{kind:?}: {bytes_out} bytes");
+        // The first blocks fill the smoother's window and grow the reused buffers.
+        for (k, &n) in per_block.iter().enumerate().skip(2) {
+            assert!(
+                n <= STEADY_PER_BLOCK,
+                "{kind:?}: block {k} made {n} allocations for {BLOCK} rows (all blocks: {per_block:?})"
+            );
+        }
     }
 }
