@@ -115,11 +115,12 @@ pub struct Candidate {
 }
 
 impl Candidate {
-    /// What fills the unused slots of [`Candidates`]: never read.
+    /// What fills the unused slots of [`Candidates`]: never read. All its bytes are
+    /// zero (`Some(NoFlip)` rather than `None`), so filling is clearing memory.
     const PLACEHOLDER: Candidate = Candidate {
         shoulder: Shoulder::Right,
         elbow: Elbow::Above,
-        wrist: None,
+        wrist: Some(Wrist::NoFlip),
         theta_rad: [0.0; 6],
         known: 0,
         feasible: false,
@@ -573,7 +574,8 @@ pub fn candidates(
 /// A joint moved by ±360° into its limits: the value and whether it is inside, as
 /// [`fit_to_limits`] without a reference gives them, and whether it is within
 /// `tolerance_rad` of them (inside, or [`limit_excess`] at most that). Outside, one pass
-/// over the seven turns answers all three (the two functions take three).
+/// over the turns towards the limits answers all three (the two functions take three
+/// passes over all seven).
 fn fit_joint(theta: f64, limits: [f64; 2], tolerance_rad: impl FnOnce() -> f64) -> (f64, bool, bool) {
     let [lo, hi] = limits;
     // fit_to_limits's first test, its target being `theta` itself.
@@ -581,6 +583,24 @@ fn fit_joint(theta: f64, limits: [f64; 2], tolerance_rad: impl FnOnce() -> f64) 
         return (theta + 0.0, true, true);
     }
     let tolerance_rad = tolerance_rad();
+    let excess = |t: f64| (lo - t).max(t - hi).max(0.0);
+    let inside = |t: f64| t >= lo - LIMIT_SLACK_RAD && t <= hi + LIMIT_SLACK_RAD;
+    if lo <= hi && !theta.is_nan() {
+        // Below the limits only turns up can come inside or within the tolerance (a turn
+        // down is farther below both limits: its excess is larger), and the first turn up
+        // that is inside is the nearest one (each is a whole turn farther); above them,
+        // likewise down.
+        let step = if theta < lo { 1 } else { -1 };
+        let mut within = excess(theta + 0.0) <= tolerance_rad;
+        for k in 1..=3 {
+            let t = theta + f64::from(step * k) * TAU;
+            if inside(t) {
+                return (t, true, true);
+            }
+            within |= excess(t) <= tolerance_rad;
+        }
+        return (theta, false, within);
+    }
     // The nearest turn inside (nearest_turn's rule, the first of equals, in the same
     // order; with `theta` as the target, trying k = −1…1 first finds the same turn), and
     // whether any turn is within the tolerance (the minimum excess is at most the
@@ -588,13 +608,10 @@ fn fit_joint(theta: f64, limits: [f64; 2], tolerance_rad: impl FnOnce() -> f64) 
     let (mut nearest, mut within) = (None::<f64>, false);
     for k in -3..=3 {
         let t = theta + f64::from(k) * TAU;
-        if t >= lo - LIMIT_SLACK_RAD
-            && t <= hi + LIMIT_SLACK_RAD
-            && nearest.is_none_or(|b| (t - theta).abs() < (b - theta).abs())
-        {
+        if inside(t) && nearest.is_none_or(|b| (t - theta).abs() < (b - theta).abs()) {
             nearest = Some(t);
         }
-        within |= (lo - t).max(t - hi).max(0.0) <= tolerance_rad;
+        within |= excess(t) <= tolerance_rad;
     }
     match nearest {
         Some(t) => (t, true, true),
@@ -786,8 +803,9 @@ mod fit_tests {
                 Just(-1e17),
             ],
             lo in -5.0f64..1.0,
-            // Up to more than two turns: k = −1 and 1 both inside.
-            width in 0.0f64..14.0,
+            // Up to more than two turns (k = −1 and 1 both inside), and limits the wrong
+            // way round.
+            width in prop_oneof![0.0f64..14.0, -1.0f64..0.0],
             // θ4's tolerance grows to 1°/1e-3.
             tolerance in prop_oneof![0.0f64..0.3, 0.0f64..20.0, Just(LIMIT_TOLERANCE_RAD), Just(f64::NAN)],
             // Or theta a few turns off the edge of the tolerance (or of the slack).
