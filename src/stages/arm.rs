@@ -56,8 +56,21 @@ pub fn wrap_pi(a: f64) -> f64 {
         return a;
     }
     // floor rather than rem_euclid: this runs dozens of times per sample in selection.
-    let w = a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor();
+    let w = a - 2.0 * PI * floor((a + PI) / (2.0 * PI));
     if w <= -PI { w + 2.0 * PI } else { w.min(PI) }
+}
+
+/// `x.floor()` without the libm call it is on the baseline target: below 2⁵² in
+/// magnitude by truncation (exact there), one less where that rounded a negative value
+/// up; beyond, `x` is an integer already (or infinite, or NaN).
+fn floor(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        // In range for i64, and the truncation is exact as an f64.
+        let t = x as i64 as f64;
+        if t > x { t - 1.0 } else { t }
+    } else {
+        x
+    }
 }
 
 /// The sines and cosines of one arm configuration's θ1 and θ2 + θ3: all of θ1–θ3 that

@@ -199,7 +199,7 @@ fn wrap_pi_maps_into_the_half_open_turn() {
 }
 
 #[test]
-fn wrap_pi_leaves_inner_angles_bit_for_bit_as_the_formula_does() {
+fn wrap_pi_is_the_formula_bit_for_bit() {
     use std::f64::consts::PI;
     // The formula wrap_pi skips for |a| < 3: a − 2π·⌊(a + π)/2π⌋, then into (−π, π].
     let formula = |a: f64| {
@@ -213,6 +213,35 @@ fn wrap_pi_leaves_inner_angles_bit_for_bit_as_the_formula_does() {
         assert_eq!(wrap_pi(a).to_bits(), formula(a).to_bits(), "{a}");
     }
     for a in [0.0, -0.0, 2.999_999_999_999_999_6, -2.999_999_999_999_999_6, 1e-310] {
+        assert_eq!(wrap_pi(a).to_bits(), formula(a).to_bits(), "{a}");
+    }
+    // And every angle the formula itself takes (its floor is not libm's): several turns
+    // either way, turns and half turns exactly, and far out.
+    for _ in 0..100_000 {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let a = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 60.0;
+        assert_eq!(wrap_pi(a).to_bits(), formula(a).to_bits(), "{a}");
+    }
+    for k in -20..=20 {
+        for a in [f64::from(k) * PI, f64::from(k) * 2.0 * PI, f64::from(k) * PI + 1e-15] {
+            for a in [a, -a, a.next_up(), a.next_down()] {
+                assert_eq!(wrap_pi(a).to_bits(), formula(a).to_bits(), "{a}");
+            }
+        }
+    }
+    for a in [
+        1e15,
+        -1e15,
+        4.6e15,
+        -4.6e15,
+        3e16,
+        -3e16,
+        1e300,
+        -1e300,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NAN,
+    ] {
         assert_eq!(wrap_pi(a).to_bits(), formula(a).to_bits(), "{a}");
     }
 }
