@@ -646,41 +646,50 @@ pub fn refine(
         }
     }
     x0[6] = 1.0;
-    // Rejection from `obs` on, with or without the speed as an unknown; what is rejected
-    // is taken out of `obs` and added to `rejected` in place (the fit, the ranges and the
-    // sets are some 600 bytes: passed in and out by value they were copied each time).
-    let fit_all =
-        |active: [bool; 2], fit_speed: bool, obs: &mut Obs, rejected: &mut [ReceiverSet; 2], mut x: Params| {
-            loop {
-                let fit = gauss_newton(positions, obs, active, fit_speed, x)?;
-                if fit_speed && !(1.0 / MAX_SPEED_RATIO..=MAX_SPEED_RATIO).contains(&fit.x[6]) {
-                    return None;
-                }
-                if settings.solver != Solver::Robust {
-                    return Some(fit);
-                }
-                let reject = match worst(&fit, obs, sigma_m) {
-                    Some(i) => Some(i),
-                    // A large echo can bend the fit so far that the linearised residuals no
-                    // longer point at it: an array that fails the residual test is tested
-                    // exactly.
-                    None => (0..2).filter(|&a| active[a]).find_map(|a| {
-                        if array_residual(&fit, obs, a, sigma_m).1 {
-                            leave_each_out(positions, &fit, obs, a, active, fit_speed, sigma_m)
-                        } else {
-                            None
-                        }
-                    }),
-                };
-                let Some(i) = reject else {
-                    return Some(fit);
-                };
-                obs[i] = None;
-                rejected[i / RECEIVERS].insert(i % RECEIVERS);
-                // Test again after a rejection, from where this fit ended.
-                x = fit.x;
+    // Rejection from `obs` on, with or without the speed as an unknown, into `fit` (`None`
+    // where no fit is made); what is rejected is taken out of `obs` and added to
+    // `rejected`. All in place: the fit, the ranges and the sets are some 600 bytes, and
+    // passed in and out by value they were copied each time.
+    let fit_all = |active: [bool; 2],
+                   fit_speed: bool,
+                   obs: &mut Obs,
+                   rejected: &mut [ReceiverSet; 2],
+                   mut x: Params,
+                   fit: &mut Option<Fitted>| {
+        loop {
+            *fit = gauss_newton(positions, obs, active, fit_speed, x);
+            let Some(f) = fit.as_ref() else {
+                return;
+            };
+            if fit_speed && !(1.0 / MAX_SPEED_RATIO..=MAX_SPEED_RATIO).contains(&f.x[6]) {
+                *fit = None;
+                return;
             }
-        };
+            if settings.solver != Solver::Robust {
+                return;
+            }
+            let reject = match worst(f, obs, sigma_m) {
+                Some(i) => Some(i),
+                // A large echo can bend the fit so far that the linearised residuals no
+                // longer point at it: an array that fails the residual test is tested
+                // exactly.
+                None => (0..2).filter(|&a| active[a]).find_map(|a| {
+                    if array_residual(f, obs, a, sigma_m).1 {
+                        leave_each_out(positions, f, obs, a, active, fit_speed, sigma_m)
+                    } else {
+                        None
+                    }
+                }),
+            };
+            let Some(i) = reject else {
+                return;
+            };
+            obs[i] = None;
+            rejected[i / RECEIVERS].insert(i % RECEIVERS);
+            // Test again after a rejection, from where this fit ended.
+            x = f.x;
+        }
+    };
     // At the nominal speed the two arrays are separate problems: one that cannot be fitted
     // leaves the other's fit alone.
     let mut x = x0;
@@ -696,11 +705,13 @@ pub fn refine(
         let mut own: Obs = [None; 2 * RECEIVERS];
         own[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&obs[a * RECEIVERS..(a + 1) * RECEIVERS]);
         let mut r = rejected;
-        if let Some(fit) = fit_all(only, false, &mut own, &mut r, x0) {
+        let mut fit = None;
+        fit_all(only, false, &mut own, &mut r, x0, &mut fit);
+        if let Some(fit) = &fit {
             x.fixed_rows_mut::<3>(3 * a).copy_from(&fit.x.fixed_rows::<3>(3 * a));
             kept[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&own[a * RECEIVERS..(a + 1) * RECEIVERS]);
             rejected[a] = r[a];
-            stats[a] = array_residual(&fit, &own, a, sigma_m);
+            stats[a] = array_residual(fit, &own, a, sigma_m);
             fitted[a] = true;
         }
     }
@@ -711,13 +722,15 @@ pub fn refine(
     if settings.fit_speed && fitted.iter().any(|&f| f) {
         // A failed fit leaves what the nominal speed kept and rejected.
         let (mut o, mut r) = (kept, rejected);
-        if let Some(fit) = fit_all(fitted, true, &mut o, &mut r, x) {
+        let mut fit = None;
+        fit_all(fitted, true, &mut o, &mut r, x, &mut fit);
+        if let Some(fit) = &fit {
             out.fitted_speed_mps = Some(fit.x[6] * settings.speed_mps);
             x = fit.x;
             kept = o;
             rejected = r;
             for a in (0..2).filter(|&a| fitted[a]) {
-                stats[a] = array_residual(&fit, &kept, a, sigma_m);
+                stats[a] = array_residual(fit, &kept, a, sigma_m);
             }
         }
     }
