@@ -146,19 +146,15 @@ fn tracker_bench(c: &mut Criterion) {
     g.sample_size(20);
     for (name, kind) in [("smooth", TrackerKind::Smooth), ("nearest", TrackerKind::Nearest)] {
         g.bench_function(name, |b| {
-            b.iter_batched(
-                || observations.clone(),
-                |obs| {
-                    let mut t = Tracker::with(&rig, Start::default(), kind, ulmd::select::smooth::DEFAULT_LAG_S);
-                    let mut out = Vec::with_capacity(obs.len());
-                    for o in obs {
-                        t.push(o, &mut out);
-                    }
-                    t.finish(&mut out);
-                    out
-                },
-                criterion::BatchSize::LargeInput,
-            )
+            b.iter(|| {
+                let mut t = Tracker::with(&rig, Start::default(), kind, ulmd::select::smooth::DEFAULT_LAG_S);
+                let mut out = Vec::with_capacity(observations.len());
+                for o in &observations {
+                    t.push(o, &mut out);
+                }
+                t.finish(&mut out);
+                out
+            })
         });
     }
     g.finish();

@@ -52,15 +52,32 @@ impl SolvedBlock {
 /// MU → AU → IJU → RU → FJU and the candidates for every sample of a block (pure: any
 /// order, any thread).
 pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
-    let one = |s: &Sample| {
-        let solved = stages::solve(rig, s);
-        (select::observe(rig, s, &solved), Measured::new(rig, s, &solved))
-    };
-    let (observations, measured) = match exec {
-        Exec::Sequential => samples.iter().map(one).unzip(),
-        Exec::Parallel => samples.par_iter().with_min_len(64).map(one).unzip(),
-    };
-    SolvedBlock { observations, measured }
+    match exec {
+        Exec::Sequential => {
+            // Each result pushed where it is kept (unzipping moves each through a pair).
+            let mut block = SolvedBlock {
+                observations: Vec::with_capacity(samples.len()),
+                measured: Vec::with_capacity(samples.len()),
+            };
+            for s in &samples {
+                let solved = stages::solve(rig, s);
+                block.observations.push(select::observe(rig, s, &solved));
+                block.measured.push(Measured::new(rig, s, &solved));
+            }
+            block
+        }
+        Exec::Parallel => {
+            let (observations, measured) = samples
+                .par_iter()
+                .with_min_len(64)
+                .map(|s| {
+                    let solved = stages::solve(rig, s);
+                    (select::observe(rig, s, &solved), Measured::new(rig, s, &solved))
+                })
+                .unzip();
+            SolvedBlock { observations, measured }
+        }
+    }
 }
 
 /// Selection over one log: solved blocks in, decided rows out, in sample order. The
@@ -69,7 +86,11 @@ pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
 #[derive(Debug)]
 pub struct Selection {
     tracker: Tracker,
-    waiting: VecDeque<Measured>,
+    /// The measured parts of the samples not yet made into rows: the blocks' vectors as
+    /// they came (not moved into one queue), the first `done` of the front one already
+    /// made into rows.
+    waiting: VecDeque<Vec<Measured>>,
+    done: usize,
     outcomes: Vec<Outcome>,
 }
 
@@ -78,6 +99,7 @@ impl Selection {
         Selection {
             tracker,
             waiting: VecDeque::new(),
+            done: 0,
             outcomes: Vec::new(),
         }
     }
@@ -86,8 +108,10 @@ impl Selection {
     /// earlier blocks, possibly none).
     pub fn push_block(&mut self, rig: &Rig, block: SolvedBlock, exec: Exec) -> Vec<Row> {
         let SolvedBlock { observations, measured } = block;
-        self.waiting.extend(measured);
-        for obs in observations {
+        if !measured.is_empty() {
+            self.waiting.push_back(measured);
+        }
+        for obs in &observations {
             self.tracker.push(obs, &mut self.outcomes);
         }
         self.rows(rig, exec)
@@ -102,26 +126,34 @@ impl Selection {
     /// The rows of the decided outcomes (forward kinematics for the orientation), which
     /// are independent again.
     fn rows(&mut self, rig: &Rig, exec: Exec) -> Vec<Row> {
-        let n = self.outcomes.len().min(self.waiting.len());
-        let (done, _) = self.waiting.as_slices();
-        let rows = if done.len() >= n {
-            rows_of(rig, &done[..n], &self.outcomes[..n], exec)
-        } else {
-            self.waiting.make_contiguous();
-            rows_of(rig, &self.waiting.as_slices().0[..n], &self.outcomes[..n], exec)
-        };
-        self.waiting.drain(..n);
-        self.outcomes.drain(..n);
+        let mut rows = Vec::with_capacity(self.outcomes.len());
+        let mut outcomes = &self.outcomes[..];
+        while let Some(block) = self.waiting.front() {
+            let measured = &block[self.done..];
+            let n = measured.len().min(outcomes.len());
+            if n == 0 {
+                break;
+            }
+            push_rows(&mut rows, rig, &measured[..n], &outcomes[..n], exec);
+            outcomes = &outcomes[n..];
+            self.done += n;
+            if self.done == block.len() {
+                self.waiting.pop_front();
+                self.done = 0;
+            }
+        }
+        self.outcomes.drain(..rows.len());
         rows
     }
 }
 
-/// The rows of decided samples (forward kinematics for the orientation), independent again.
-fn rows_of(rig: &Rig, measured: &[Measured], outcomes: &[Outcome], exec: Exec) -> Vec<Row> {
+/// Appends the rows of decided samples (forward kinematics for the orientation),
+/// independent again, to `rows`.
+fn push_rows(rows: &mut Vec<Row>, rig: &Rig, measured: &[Measured], outcomes: &[Outcome], exec: Exec) {
     let row = |(m, o): (&Measured, &Outcome)| m.select(rig, o);
     match exec {
-        Exec::Sequential => measured.iter().zip(outcomes).map(row).collect(),
-        Exec::Parallel => measured.par_iter().zip(outcomes).with_min_len(64).map(row).collect(),
+        Exec::Sequential => rows.extend(measured.iter().zip(outcomes).map(row)),
+        Exec::Parallel => rows.par_extend(measured.par_iter().zip(outcomes).with_min_len(64).map(row)),
     }
 }
 

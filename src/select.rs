@@ -736,11 +736,11 @@ impl Tracker {
     }
 
     /// Takes the next observation; appends to `out` the outcomes that are now decided,
-    /// in sample order.
-    pub fn push(&mut self, obs: Observation, out: &mut Vec<Outcome>) {
+    /// in sample order. By reference: a tracker copies what it keeps.
+    pub fn push(&mut self, obs: &Observation, out: &mut Vec<Outcome>) {
         match self {
             Tracker::Smooth(s) => s.push(obs, out),
-            Tracker::Nearest(n) => out.push(n.select(&obs)),
+            Tracker::Nearest(n) => out.push(n.select(obs)),
         }
     }
 

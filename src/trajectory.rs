@@ -315,7 +315,7 @@ impl Measured {
     }
 
     /// The whole row, with what selection chose.
-    pub fn select(self, _rig: &Rig, outcome: &Outcome) -> Row {
+    pub fn select(&self, _rig: &Rig, outcome: &Outcome) -> Row {
         let mut row = self.row;
         let (chosen, q) = match (outcome, self.located) {
             (Outcome::Solved(c), Some(q)) => (c, q),

@@ -56,7 +56,7 @@ fn solve_one(rig: &Rig, start: Start, sample: &Sample) -> (Solved, Outcome, Row)
     let solved = solve(rig, sample);
     let mut tracker = Tracker::new(rig, start);
     let mut outcomes = Vec::with_capacity(1);
-    tracker.push(observe(rig, sample, &solved), &mut outcomes);
+    tracker.push(&observe(rig, sample, &solved), &mut outcomes);
     tracker.finish(&mut outcomes);
     let outcome = outcomes.first().copied().unwrap_or(Outcome::NoWristFix);
     let row = Row::new(rig, sample, &solved, &outcome);

@@ -356,7 +356,7 @@ impl Smoother {
     }
 
     /// Takes the next sample; appends the outcomes now decided, in order.
-    pub fn push(&mut self, obs: Observation, out: &mut Vec<Outcome>) {
+    pub fn push(&mut self, obs: &Observation, out: &mut Vec<Outcome>) {
         if obs.time_s < self.newest_time_s {
             // Time ran backwards (logs joined end to end): decide everything so far and
             // start afresh.
@@ -365,66 +365,68 @@ impl Smoother {
         }
         let increasing = obs.time_s > self.newest_time_s;
         self.newest_time_s = self.newest_time_s.max(obs.time_s);
-        let mut row = PendingRow {
-            class: Class::Pending,
-            emitted: false,
-            near_shoulder: false,
-            near_elbow: false,
-            near_wrist: false,
-            spread_outlier: false,
-            arm_zones: 0,
-            steering: false,
-            emitted_label: None,
-            obs,
-        };
-        row.spread_outlier = row.obs.reliability.steers && spread_outlier(row.obs.spread_m, self.typical_spread_m);
-        let solved = row.obs.kind == Kind::Solved;
+        // The row's tests are made from `obs`, and the row is built once they are known:
+        // the observation is copied once, into the row's place in the queue.
+        let (mut near_shoulder, mut near_elbow, mut near_wrist) = (false, false, false);
+        let mut arm_zones = 0;
+        let solved = obs.kind == Kind::Solved;
         if solved {
             // The wrist zone of the arm configuration being tracked: another arm
             // configuration's wrist singularity is no reason to stop steering. After a
             // shoulder or elbow zone, until a segment beyond it is scored, the arm is
             // not known: every arm configuration's wrist zone counts.
             let s5 = if self.arm_uncertain_since.is_some() {
-                row.obs.s5_abs_min
+                obs.s5_abs_min
             } else {
-                let arm = self.arm_hint(&row);
-                row.cand(arm)
+                let arm = self.arm_hint(obs);
+                obs.candidate(arm)
                     .map_or(1.0, |c| if c.wrist.is_some() { c.s5.abs() } else { 1.0 })
             };
-            let k = [row.obs.k2_abs_m, row.obs.k6_abs_m, s5];
+            let k = [obs.k2_abs_m, obs.k6_abs_m, s5];
             let (prev, prev_rate) = self.prev_k.unwrap_or((k, [0.0; 3]));
             let mut rate = [0.0; 3];
             for j in 0..3 {
                 rate[j] = (k[j] - prev[j]).abs();
             }
             let near = |j: usize, zone: f64| k[j] < zone + ZONE_RATE_FACTOR * rate[j].max(prev_rate[j]);
-            row.near_shoulder = near(0, ZONE_K_M);
-            row.near_elbow = near(1, ZONE_K_M);
-            row.near_wrist = near(2, ZONE_S5.max(self.wrist_sin));
+            near_shoulder = near(0, ZONE_K_M);
+            near_elbow = near(1, ZONE_K_M);
+            near_wrist = near(2, ZONE_S5.max(self.wrist_sin));
             self.prev_k = Some((k, rate));
-            if row.near_shoulder || row.near_elbow {
+            if near_shoulder || near_elbow {
                 if self.arm_uncertain_since.is_none() {
                     self.arm_zones = 0;
                 }
                 self.arm_uncertain_since = Some(self.next);
-                self.arm_zones |= usize::from(row.near_shoulder) << 2 | usize::from(row.near_elbow) << 1;
+                self.arm_zones |= usize::from(near_shoulder) << 2 | usize::from(near_elbow) << 1;
             }
             if self.arm_uncertain_since.is_some() {
-                row.arm_zones = self.arm_zones;
+                arm_zones = self.arm_zones;
             }
         }
+        let spread_outlier = obs.reliability.steers && spread_outlier(obs.spread_m, self.typical_spread_m);
         // A row steers with every candidate (a fix and an orientation for each arm
         // configuration) and when `steers` says so.
-        let has_all = solved && row.obs.candidates.len() == LABELS;
-        let steering = has_all && steers(&row.obs, self.typical_spread_m);
-        row.steering = steering;
+        let has_all = solved && obs.candidates.len() == LABELS;
+        let steering = has_all && steers(obs, self.typical_spread_m);
         if steering {
-            self.typical_spread_m = Some(update_typical_spread(self.typical_spread_m, row.obs.spread_m));
+            self.typical_spread_m = Some(update_typical_spread(self.typical_spread_m, obs.spread_m));
         }
+        self.rows.push_back(PendingRow {
+            obs: obs.clone(),
+            class: Class::Pending,
+            emitted: false,
+            near_shoulder,
+            near_elbow,
+            near_wrist,
+            spread_outlier,
+            arm_zones,
+            steering,
+            emitted_label: None,
+        });
         // Zones are widened; a row that does not steer outside them is a hole (see
         // `assemble`), not a zone.
-        let eligible = increasing && !(row.near_shoulder || row.near_elbow || row.near_wrist);
-        self.rows.push_back(row);
+        let eligible = increasing && !(near_shoulder || near_elbow || near_wrist);
         self.next += 1;
         self.eligible_bits = (self.eligible_bits << 1) | u64::from(eligible);
         // A row's widened class needs the ZONE_WIDEN_ROWS rows after it.
@@ -439,15 +441,15 @@ impl Smoother {
     }
 
     /// The arm configuration (label with the wrist bit clear) the path is on, as far as
-    /// is known when `row` comes in.
-    fn arm_hint(&self, row: &PendingRow) -> usize {
+    /// is known when `obs` comes in.
+    fn arm_hint(&self, obs: &Observation) -> usize {
         let newest = self.segments.iter().rev().find(|s| s.scored);
         let label = match newest {
             Some(s) => s.committed.unwrap_or_else(|| argmin(&s.cost)),
             None => match (&self.last, self.start) {
                 (Some(c), _) => c.label(),
                 (None, Start::Configuration(cfg)) => label_index(cfg.shoulder, cfg.elbow, cfg.wrist),
-                (None, Start::Joints(j)) => nearest_label(row, &j.map(Some), row.obs.encoder).unwrap_or(0),
+                (None, Start::Joints(j)) => nearest_label(obs, &j.map(Some)).unwrap_or(0),
             },
         };
         label & !1
@@ -1114,7 +1116,7 @@ impl Smoother {
                 Start::Configuration(cfg) => cost[label_index(cfg.shoulder, cfg.elbow, cfg.wrist)] = 0.0,
                 Start::Joints(j) => {
                     let reference = j.map(Some);
-                    if let Some(l) = nearest_label(row, &reference, row.obs.encoder) {
+                    if let Some(l) = nearest_label(&row.obs, &reference) {
                         cost[l] = 0.0;
                     }
                 }
@@ -1728,10 +1730,9 @@ fn plain_distance_deg2(a: &[Option<f64>; 6], b: &[Option<f64>; 6]) -> f64 {
 }
 
 /// The label of the candidate nearest `reference` (θ1–θ5, θ6 too with an encoder).
-fn nearest_label(row: &PendingRow, reference: &[Option<f64>; 6], encoder: bool) -> Option<usize> {
-    let n = if encoder { 6 } else { 5 };
-    row.obs
-        .candidates
+fn nearest_label(obs: &Observation, reference: &[Option<f64>; 6]) -> Option<usize> {
+    let n = if obs.encoder { 6 } else { 5 };
+    obs.candidates
         .iter()
         .map(|c| {
             let d: f64 = (0..n)

@@ -82,7 +82,7 @@ fn smooth_path(t: f64) -> [f64; 6] {
 
 fn run(tracker: &mut Tracker, observations: Vec<Observation>) -> Vec<Outcome> {
     let mut out = Vec::new();
-    for o in observations {
+    for o in &observations {
         tracker.push(o, &mut out);
     }
     tracker.finish(&mut out);
@@ -111,7 +111,7 @@ fn a_sample_is_decided_once_the_lag_has_passed() {
     let mut out = Vec::new();
     for k in 0..300 {
         let time = k as f64 / rate_hz;
-        t.push(obs(time, separated(smooth_path(time)), 0.3, 0.3, None), &mut out);
+        t.push(&obs(time, separated(smooth_path(time)), 0.3, 0.3, None), &mut out);
         // Decided: the samples at least the lag before the newest, never more (±1 for
         // the rounding of the times).
         let expect = (k as i64 + 1 - (lag_s * rate_hz).round() as i64).max(0) as usize;

@@ -163,7 +163,7 @@ fn time_steps(rig: &Rig, log: &[u8], repeat: usize) -> Result<Vec<Step>> {
         let mut tracker = Tracker::new(rig, select::Start::default());
         let mut outcomes = Vec::with_capacity(n);
         for (s, sol) in samples.iter().zip(&solved) {
-            tracker.push(select::observe(rig, s, sol), &mut outcomes);
+            tracker.push(&select::observe(rig, s, sol), &mut outcomes);
         }
         tracker.finish(&mut outcomes);
         outcomes
