@@ -613,15 +613,20 @@ pub fn refine(
     let sigma_m = settings.range_sigma_m;
     let mut out = eqn7;
     let ranges = [wrist_ranges, tool_ranges];
-    // The paper's points, with their residual as a diagnostic.
-    for (a, arr) in [&mut out.wrist, &mut out.tool].into_iter().enumerate() {
-        if let Some(f) = arr.fix {
-            let (rms, excess) = point_residual(positions, &f.env_m, ranges[a], sigma_m);
-            arr.residual_m = Some(rms);
-            arr.residual_excess = excess;
+    // The paper's points, with their residual as a diagnostic, for the arrays not `fitted`
+    // (a fit's own residual replaces it: computed first, it was thrown away).
+    let diagnose = |out: &mut Averaged, fitted: [bool; 2]| {
+        for (a, arr) in [&mut out.wrist, &mut out.tool].into_iter().enumerate() {
+            if let Some(f) = arr.fix.filter(|_| !fitted[a]) {
+                (arr.residual_m, arr.residual_excess) = {
+                    let (rms, excess) = point_residual(positions, &f.env_m, ranges[a], sigma_m);
+                    (Some(rms), excess)
+                };
+            }
         }
-    }
+    };
     if settings.solver == Solver::Paper {
+        diagnose(&mut out, [false; 2]);
         return out;
     }
     let start = [eqn7.wrist.fix, eqn7.tool.fix];
@@ -629,6 +634,7 @@ pub fn refine(
     let valid = |a: usize| ranges[a].0.iter().filter(|r| r.is_some()).count();
     let active = [0, 1].map(|a| start[a].is_some() && valid(a) >= 3);
     if !active[0] && !active[1] {
+        diagnose(&mut out, [false; 2]);
         return out;
     }
     let mut obs: Obs = [None; 2 * RECEIVERS];
@@ -647,15 +653,17 @@ pub fn refine(
     }
     x0[6] = 1.0;
     // Rejection from `obs` on, with or without the speed as an unknown, into `fit` (`None`
-    // where no fit is made); what is rejected is taken out of `obs` and added to
-    // `rejected`. All in place: the fit, the ranges and the sets are some 600 bytes, and
-    // passed in and out by value they were copied each time.
+    // where no fit is made) and the active arrays' `stats` (RMS residual and χ² test);
+    // what is rejected is taken out of `obs` and added to `rejected`. All in place: the
+    // fit, the ranges and the sets are some 600 bytes, and passed in and out by value they
+    // were copied each time.
     let fit_all = |active: [bool; 2],
                    fit_speed: bool,
                    obs: &mut Obs,
                    rejected: &mut [ReceiverSet; 2],
                    mut x: Params,
-                   fit: &mut Option<Fitted>| {
+                   fit: &mut Option<Fitted>,
+                   stats: &mut [(f64, bool); 2]| {
         loop {
             *fit = gauss_newton(positions, obs, active, fit_speed, x);
             let Some(f) = fit.as_ref() else {
@@ -665,7 +673,13 @@ pub fn refine(
                 *fit = None;
                 return;
             }
+            let residual_test = |stats: &mut [(f64, bool); 2]| {
+                for a in (0..2).filter(|&a| active[a]) {
+                    stats[a] = array_residual(f, obs, a, sigma_m);
+                }
+            };
             if settings.solver != Solver::Robust {
+                residual_test(stats);
                 return;
             }
             let reject = match worst(f, obs, sigma_m) {
@@ -673,13 +687,12 @@ pub fn refine(
                 // A large echo can bend the fit so far that the linearised residuals no
                 // longer point at it: an array that fails the residual test is tested
                 // exactly.
-                None => (0..2).filter(|&a| active[a]).find_map(|a| {
-                    if array_residual(f, obs, a, sigma_m).1 {
-                        leave_each_out(positions, f, obs, a, active, fit_speed, sigma_m)
-                    } else {
-                        None
-                    }
-                }),
+                None => {
+                    residual_test(stats);
+                    (0..2)
+                        .filter(|&a| active[a] && stats[a].1)
+                        .find_map(|a| leave_each_out(positions, f, obs, a, active, fit_speed, sigma_m))
+                }
             };
             let Some(i) = reject else {
                 return;
@@ -706,12 +719,13 @@ pub fn refine(
         own[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&obs[a * RECEIVERS..(a + 1) * RECEIVERS]);
         let mut r = rejected;
         let mut fit = None;
-        fit_all(only, false, &mut own, &mut r, x0, &mut fit);
+        let mut s = stats;
+        fit_all(only, false, &mut own, &mut r, x0, &mut fit, &mut s);
         if let Some(fit) = &fit {
             x.fixed_rows_mut::<3>(3 * a).copy_from(&fit.x.fixed_rows::<3>(3 * a));
             kept[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&own[a * RECEIVERS..(a + 1) * RECEIVERS]);
             rejected[a] = r[a];
-            stats[a] = array_residual(fit, &own, a, sigma_m);
+            stats[a] = s[a];
             fitted[a] = true;
         }
     }
@@ -721,17 +735,14 @@ pub fn refine(
     // there).
     if settings.fit_speed && fitted.iter().any(|&f| f) {
         // A failed fit leaves what the nominal speed kept and rejected.
-        let (mut o, mut r) = (kept, rejected);
+        let (mut o, mut r, mut s) = (kept, rejected, stats);
         let mut fit = None;
-        fit_all(fitted, true, &mut o, &mut r, x, &mut fit);
+        fit_all(fitted, true, &mut o, &mut r, x, &mut fit, &mut s);
         if let Some(fit) = &fit {
             out.fitted_speed_mps = Some(fit.x[6] * settings.speed_mps);
             x = fit.x;
-            kept = o;
             rejected = r;
-            for a in (0..2).filter(|&a| fitted[a]) {
-                stats[a] = array_residual(fit, &kept, a, sigma_m);
-            }
+            stats = s;
         }
     }
     for (a, arr) in [&mut out.wrist, &mut out.tool].into_iter().enumerate() {
@@ -744,6 +755,7 @@ pub fn refine(
         (arr.residual_m, arr.residual_excess) = (Some(stats[a].0), stats[a].1);
         arr.rejected_receivers = rejected[a];
     }
+    diagnose(&mut out, fitted);
     out
 }
 
