@@ -301,9 +301,9 @@ fn cholesky3_solve(l: &Sym3, b: [f64; 3]) -> [f64; 3] {
 }
 
 /// Gauss–Newton for one point from `p0` over array `a`'s observations in `obs`: the
-/// three-unknown case of [`least_squares`], the same iteration and the same arithmetic, on
-/// plain arrays (lower triangle only, no pass through generic matrices; the last
-/// factorisation is kept for the leverages rather than taken again).
+/// three-unknown case of [`least_squares`], the same iteration ([`damped_gauss_newton`])
+/// and the same arithmetic, on plain arrays (lower triangle only, no pass through generic
+/// matrices).
 #[allow(clippy::type_complexity)]
 fn point_least_squares(
     positions: &[Vector3<f64>; RECEIVERS],
@@ -336,47 +336,18 @@ fn point_least_squares(
             .iter()
             .fold(v[0].abs(), |m, s| if m >= s.abs() { m } else { s.abs() })
     };
-    let mut x = p0;
-    let (mut jtj, mut jte, mut current) = eval(&x)?;
-    let mut factor = None;
-    let mut converged = false;
-    for _ in 0..MAX_ITERATIONS {
-        let l = cholesky3(&jtj)?;
-        factor = Some(l);
-        let s = cholesky3_solve(&l, jte);
-        let step = [-s[0], -s[1], -s[2]];
-        // Far below a count (0.3 mm): the last step is taken without a line search.
-        if amax(&step) < STEP_TOLERANCE {
-            x = [x[0] + step[0], x[1] + step[1], x[2] + step[2]];
-            converged = true;
-            break;
-        }
-        // Halve a step that does not lower the cost (far from the minimum).
-        let mut t = 1.0;
-        let mut accepted = false;
-        for _ in 0..20 {
-            let trial = [x[0] + step[0] * t, x[1] + step[1] * t, x[2] + step[2] * t];
-            if let Some((j2, e2, c2)) = eval(&trial)
-                && c2 <= current
-            {
-                (x, jtj, jte, current) = (trial, j2, e2, c2);
-                accepted = true;
-                break;
-            }
-            t *= 0.5;
-        }
-        if !accepted {
-            // No step lowers the cost: x is the minimum to rounding.
-            converged = true;
-            break;
-        }
-    }
-    if !converged || !x.iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    // The leverages from the last normal matrix (at most STEP_TOLERANCE from x), whose
-    // factor the last iteration took.
-    let l = factor?;
+    let (x, l) = damped_gauss_newton(
+        p0,
+        eval,
+        |jtj, jte| {
+            let l = cholesky3(jtj)?;
+            let s = cholesky3_solve(&l, *jte);
+            Some((l, [-s[0], -s[1], -s[2]]))
+        },
+        amax,
+        |x, step, t| [x[0] + step[0] * t, x[1] + step[1] * t, x[2] + step[2] * t],
+    )?;
+    // The leverages from the last normal matrix (at most STEP_TOLERANCE from x).
     let mut residual = [0.0; 2 * RECEIVERS];
     let mut leverage = [0.0; 2 * RECEIVERS];
     for (k, o) in own.iter().enumerate() {
@@ -388,6 +359,55 @@ fn point_least_squares(
         }
     }
     Some((x, residual, leverage))
+}
+
+/// Damped Gauss–Newton from `x0`, the iteration of both solvers: `eval(x)` gives the normal
+/// matrix JᵀJ, the gradient JᵀE and the cost EᵀE at x (`None`: no fit there), `factor(m, g)`
+/// the factor of the normal matrix and the step −m⁻¹g (`None`: singular), `amax` a step's
+/// largest magnitude and `advance(x, step, t)` x + t · step. Returns the solution and the
+/// factor of the last normal matrix (the one at most [`STEP_TOLERANCE`] from it), `None`
+/// without convergence or with a non-finite solution.
+fn damped_gauss_newton<X: Copy, M, L>(
+    x0: X,
+    eval: impl Fn(&X) -> Option<(M, X, f64)>,
+    factor: impl Fn(&M, &X) -> Option<(L, X)>,
+    amax: impl Fn(&X) -> f64,
+    advance: impl Fn(&X, &X, f64) -> X,
+) -> Option<(X, L)>
+where
+    for<'x> &'x X: IntoIterator<Item = &'x f64>,
+{
+    let mut x = x0;
+    let (mut jtj, mut jte, mut current) = eval(&x)?;
+    for _ in 0..MAX_ITERATIONS {
+        let (l, step) = factor(&jtj, &jte)?;
+        // Far below a count (0.3 mm): the last step is taken without a line search (t = 1
+        // scales it exactly).
+        if amax(&step) < STEP_TOLERANCE {
+            x = advance(&x, &step, 1.0);
+            return (&x).into_iter().all(|v| v.is_finite()).then_some((x, l));
+        }
+        // Halve a step that does not lower the cost (far from the minimum).
+        let mut t = 1.0;
+        let mut accepted = false;
+        for _ in 0..20 {
+            let trial = advance(&x, &step, t);
+            if let Some((j2, e2, c2)) = eval(&trial)
+                && c2 <= current
+            {
+                (x, jtj, jte, current) = (trial, j2, e2, c2);
+                accepted = true;
+                break;
+            }
+            t *= 0.5;
+        }
+        if !accepted {
+            // No step lowers the cost: x is the minimum to rounding (and jtj unchanged,
+            // so `l` is its factor).
+            return (&x).into_iter().all(|v| v.is_finite()).then_some((x, l));
+        }
+    }
+    None
 }
 
 /// Damped Gauss–Newton for `N` unknowns: `row(x, i, range)` gives observation `i`'s
@@ -415,42 +435,18 @@ fn least_squares<const N: usize>(
         }
         Some((jtj, jte, cost))
     };
-    let mut x = x0;
-    let (mut jtj, mut jte, mut current) = eval(&x)?;
-    let mut converged = false;
-    for _ in 0..MAX_ITERATIONS {
-        let step = -jtj.cholesky()?.solve(&jte);
-        // Far below a count (0.3 mm): the last step is taken without a line search.
-        if step.amax() < STEP_TOLERANCE {
-            x += step;
-            converged = true;
-            break;
-        }
-        // Halve a step that does not lower the cost (far from the minimum).
-        let mut t = 1.0;
-        let mut accepted = false;
-        for _ in 0..20 {
-            let trial = x + step * t;
-            if let Some((j2, e2, c2)) = eval(&trial)
-                && c2 <= current
-            {
-                (x, jtj, jte, current) = (trial, j2, e2, c2);
-                accepted = true;
-                break;
-            }
-            t *= 0.5;
-        }
-        if !accepted {
-            // No step lowers the cost: x is the minimum to rounding.
-            converged = true;
-            break;
-        }
-    }
-    if !converged || !x.iter().all(|v| v.is_finite()) {
-        return None;
-    }
+    let (x, chol) = damped_gauss_newton(
+        x0,
+        eval,
+        |jtj, jte| {
+            let chol = jtj.cholesky()?;
+            let step = -chol.solve(jte);
+            Some((chol, step))
+        },
+        |step| step.amax(),
+        |x, step, t| x + step * t,
+    )?;
     // The leverages from the last normal matrix (at most STEP_TOLERANCE from x).
-    let chol = jtj.cholesky()?;
     let mut residual = [0.0; 2 * RECEIVERS];
     let mut leverage = [0.0; 2 * RECEIVERS];
     for (i, o) in obs.iter().enumerate() {
