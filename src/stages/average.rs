@@ -211,36 +211,46 @@ fn row(
     Some((dist - scale * range_m, j))
 }
 
-/// Gauss–Newton from `x0` over the observations `obs`; `active[a]`: array `a` is fitted.
-/// `None` on singular normal equations, a point on a receiver, or no convergence.
+/// Gauss–Newton from `x0` over the observations `obs`, into `fit`; `active[a]`: array `a`
+/// is fitted. `None` on singular normal equations, a point on a receiver, or no
+/// convergence. In place: a fit is 312 bytes, and returned by value it was copied twice.
 fn gauss_newton(
     positions: &[Vector3<f64>; RECEIVERS],
     obs: &Obs,
     active: [bool; 2],
     fit_speed: bool,
     x0: Params,
-) -> Option<Fitted> {
+    fit: &mut Option<Fitted>,
+) {
     let params = 3 * active.iter().filter(|&&a| a).count() + usize::from(fit_speed);
     if obs.iter().filter(|o| o.is_some()).count() < params {
-        return None;
+        *fit = None;
+        return;
     }
+    let f = fit.insert(Fitted {
+        x: x0,
+        residual: [0.0; 2 * RECEIVERS],
+        leverage: [0.0; 2 * RECEIVERS],
+    });
     // One array at the nominal speed: three unknowns, a 3 × 3 system (the common case; a
     // quarter of the work of the general one).
-    if !fit_speed && active[0] != active[1] {
+    let solved = if !fit_speed && active[0] != active[1] {
         let a = usize::from(active[1]);
         let p0 = [x0[3 * a], x0[3 * a + 1], x0[3 * a + 2]];
-        let (p, residual, leverage) = point_least_squares(positions, obs, a, p0)?;
-        let mut x = x0;
-        x.fixed_rows_mut::<3>(3 * a).copy_from_slice(&p);
-        return Some(Fitted { x, residual, leverage });
+        point_least_squares(positions, obs, a, p0, &mut f.residual, &mut f.leverage)
+            .map(|p| f.x.fixed_rows_mut::<3>(3 * a).copy_from_slice(&p))
+    } else {
+        // Parameters not in the problem: a unit diagonal, a zero step.
+        let pad = Params::from_fn(|c, _| {
+            let inactive = if c < 6 { !active[c / 3] } else { !fit_speed };
+            if inactive { 1.0 } else { 0.0 }
+        });
+        let row = |x: &Params, i, r| row(positions, x, i, r, fit_speed);
+        least_squares(obs, x0, row, pad, &mut f.residual, &mut f.leverage).map(|x| f.x = x)
+    };
+    if solved.is_none() {
+        *fit = None;
     }
-    // Parameters not in the problem: a unit diagonal, a zero step.
-    let pad = Params::from_fn(|c, _| {
-        let inactive = if c < 6 { !active[c / 3] } else { !fit_speed };
-        if inactive { 1.0 } else { 0.0 }
-    });
-    let (x, residual, leverage) = least_squares(obs, x0, |x, i, r| row(positions, x, i, r, fit_speed), pad)?;
-    Some(Fitted { x, residual, leverage })
 }
 
 /// A symmetric 3 × 3 matrix by rows; only the lower triangle is kept up to date.
@@ -303,14 +313,16 @@ fn cholesky3_solve(l: &Sym3, b: [f64; 3]) -> [f64; 3] {
 /// Gauss–Newton for one point from `p0` over array `a`'s observations in `obs`: the
 /// three-unknown case of [`least_squares`], the same iteration ([`damped_gauss_newton`])
 /// and the same arithmetic, on plain arrays (lower triangle only, no pass through generic
-/// matrices).
-#[allow(clippy::type_complexity)]
+/// matrices). The residuals and leverages go into array `a`'s slots of `residual` and
+/// `leverage`.
 fn point_least_squares(
     positions: &[Vector3<f64>; RECEIVERS],
     obs: &Obs,
     a: usize,
     p0: [f64; 3],
-) -> Option<([f64; 3], [f64; 2 * RECEIVERS], [f64; 2 * RECEIVERS])> {
+    residual: &mut [f64; 2 * RECEIVERS],
+    leverage: &mut [f64; 2 * RECEIVERS],
+) -> Option<[f64; 3]> {
     let own = &obs[a * RECEIVERS..(a + 1) * RECEIVERS];
     let eval = |x: &[f64; 3]| -> Option<(Sym3, [f64; 3], f64)> {
         let mut jtj = [[0.0; 3]; 3];
@@ -348,8 +360,6 @@ fn point_least_squares(
         |x, step, t| [x[0] + step[0] * t, x[1] + step[1] * t, x[2] + step[2] * t],
     )?;
     // The leverages from the last normal matrix (at most STEP_TOLERANCE from x).
-    let mut residual = [0.0; 2 * RECEIVERS];
-    let mut leverage = [0.0; 2 * RECEIVERS];
     for (k, o) in own.iter().enumerate() {
         if let Some(r) = o {
             let (e, j) = point_row(&positions[k], &x, *r)?;
@@ -358,7 +368,7 @@ fn point_least_squares(
             leverage[a * RECEIVERS + k] = j[0] * s[0] + j[1] * s[1] + j[2] * s[2];
         }
     }
-    Some((x, residual, leverage))
+    Some(x)
 }
 
 /// Damped Gauss–Newton from `x0`, the iteration of both solvers: `eval(x)` gives the normal
@@ -412,14 +422,16 @@ where
 
 /// Damped Gauss–Newton for `N` unknowns: `row(x, i, range)` gives observation `i`'s
 /// residual and Jacobian row; `pad` is added to the normal matrix's diagonal. Returns the
-/// solution, the residuals and the leverages h_ii = J_i (JᵀJ)⁻¹ J_iᵀ there.
-#[allow(clippy::type_complexity)]
+/// solution, and leaves the residuals and the leverages h_ii = J_i (JᵀJ)⁻¹ J_iᵀ there in
+/// the observed slots of `residual` and `leverage`.
 fn least_squares<const N: usize>(
     obs: &Obs,
     x0: SVector<f64, N>,
     row: impl Fn(&SVector<f64, N>, usize, f64) -> Option<(f64, SVector<f64, N>)>,
     pad: SVector<f64, N>,
-) -> Option<(SVector<f64, N>, [f64; 2 * RECEIVERS], [f64; 2 * RECEIVERS])> {
+    residual: &mut [f64; 2 * RECEIVERS],
+    leverage: &mut [f64; 2 * RECEIVERS],
+) -> Option<SVector<f64, N>> {
     // The normal equations and the cost at x, in one pass over the ranges.
     let eval = |x: &SVector<f64, N>| -> Option<(SMatrix<f64, N, N>, SVector<f64, N>, f64)> {
         let mut jtj = SMatrix::<f64, N, N>::from_diagonal(&pad);
@@ -447,8 +459,6 @@ fn least_squares<const N: usize>(
         |x, step, t| x + step * t,
     )?;
     // The leverages from the last normal matrix (at most STEP_TOLERANCE from x).
-    let mut residual = [0.0; 2 * RECEIVERS];
-    let mut leverage = [0.0; 2 * RECEIVERS];
     for (i, o) in obs.iter().enumerate() {
         if let Some(r) = o {
             let (e, j) = row(&x, i, *r)?;
@@ -456,7 +466,7 @@ fn least_squares<const N: usize>(
             leverage[i] = j.dot(&chol.solve(&j));
         }
     }
-    Some((x, residual, leverage))
+    Some(x)
 }
 
 /// The observation whose linearised leave-one-out studentised residual most exceeds its
@@ -533,10 +543,12 @@ fn leave_each_out(
         .map(|j| fit.residual[j].powi(2))
         .sum();
     let mut best: Option<(usize, f64)> = None;
+    let mut refit = None;
     for i in range.clone().filter(|&i| obs[i].is_some()) {
         let mut without = *obs;
         without[i] = None;
-        let Some(f) = gauss_newton(positions, &without, active, fit_speed, fit.x) else {
+        gauss_newton(positions, &without, active, fit_speed, fit.x, &mut refit);
+        let Some(f) = &refit else {
             continue;
         };
         let Some((miss, _)) = row(positions, &f.x, i, obs[i].unwrap_or_default(), fit_speed) else {
@@ -661,7 +673,7 @@ pub fn refine(
                    fit: &mut Option<Fitted>,
                    stats: &mut [(f64, bool); 2]| {
         loop {
-            *fit = gauss_newton(positions, obs, active, fit_speed, x);
+            gauss_newton(positions, obs, active, fit_speed, x, fit);
             let Some(f) = fit.as_ref() else {
                 return;
             };
@@ -970,10 +982,12 @@ mod tests {
             if obs.iter().flatten().count() < 3 {
                 continue;
             }
-            let fast = point_least_squares(positions, &obs, a, [p0.x, p0.y, p0.z]);
-            let slow = least_squares(&obs, p0, generic_row, Vector3::zeros());
+            let (mut res, mut lev) = ([0.0; 2 * RECEIVERS], [0.0; 2 * RECEIVERS]);
+            let fast = point_least_squares(positions, &obs, a, [p0.x, p0.y, p0.z], &mut res, &mut lev);
+            let (mut res2, mut lev2) = ([0.0; 2 * RECEIVERS], [0.0; 2 * RECEIVERS]);
+            let slow = least_squares(&obs, p0, generic_row, Vector3::zeros(), &mut res2, &mut lev2);
             match (fast, slow) {
-                (Some((p, res, lev)), Some((q, res2, lev2))) => {
+                (Some(p), Some(q)) => {
                     assert_eq!(p.map(f64::to_bits), [q.x, q.y, q.z].map(f64::to_bits), "{n}");
                     assert_eq!(res.map(f64::to_bits), res2.map(f64::to_bits), "{n}");
                     assert_eq!(lev.map(f64::to_bits), lev2.map(f64::to_bits), "{n}");
