@@ -227,11 +227,15 @@ fn gauss_newton(
         *fit = None;
         return;
     }
-    let f = fit.insert(Fitted {
+    // Field by field: a whole new Fitted would be built aside and copied in.
+    let f = fit.get_or_insert_with(|| Fitted {
         x: x0,
         residual: [0.0; 2 * RECEIVERS],
         leverage: [0.0; 2 * RECEIVERS],
     });
+    f.x = x0;
+    f.residual.fill(0.0);
+    f.leverage.fill(0.0);
     // One array at the nominal speed: three unknowns, a 3 × 3 system (the common case; a
     // quarter of the work of the general one).
     let solved = if !fit_speed && active[0] != active[1] {
