@@ -145,6 +145,10 @@ pub const MIN_RECEIVERS: usize = 4;
 /// some 40 σ. With five receivers (one degree of freedom) no range can be singled out.
 pub const REJECT_T_QUANTILE: [f64; 5] = [f64::INFINITY, 6366.2, 70.70, 22.20, 13.03];
 
+/// The share of the rejection bound below which [`worst`] passes a range without the full
+/// test: far enough below 1 that no rounding crosses it.
+const SCREEN_SHARE: f64 = 0.99;
+
 fn reject_threshold(dof: usize) -> f64 {
     REJECT_T_QUANTILE.get(dof).copied().unwrap_or(REJECT_T_QUANTILE[4])
 }
@@ -487,23 +491,34 @@ fn worst(fit: &Fitted, obs: &Obs, sigma_m: f64) -> Option<usize> {
         }
         // Three coordinates per array, one range left out.
         let dof = n - 4;
-        let rss: f64 = range
-            .clone()
-            .filter(|&i| obs[i].is_some())
-            .map(|i| fit.residual[i].powi(2))
-            .sum();
-        for i in range.filter(|&i| obs[i].is_some()) {
+        let threshold = reject_threshold(dof);
+        // The variance below is never under σ², so a range with e² < threshold² σ² (1 − h)
+        // cannot exceed the threshold: screened with SCREEN_SHARE to spare (the rounding of
+        // either side is some 1e-15), most rows test no range fully and need no rss.
+        let screen_m2 = SCREEN_SHARE * threshold * threshold * sigma_m * sigma_m;
+        let mut rss = None;
+        for i in range.clone().filter(|&i| obs[i].is_some()) {
             let one_minus_h = 1.0 - fit.leverage[i];
             // A range the fit passes through exactly (leverage 1) cannot be tested.
             if one_minus_h.is_nan() || one_minus_h <= 1e-6 {
                 continue;
             }
             let e = fit.residual[i];
+            if e * e < screen_m2 * one_minus_h {
+                continue;
+            }
+            let rss = *rss.get_or_insert_with(|| {
+                range
+                    .clone()
+                    .filter(|&j| obs[j].is_some())
+                    .map(|j| fit.residual[j].powi(2))
+                    .sum::<f64>()
+            });
             // The variance without observation i (the deletion formula), floored at the
             // stated noise so that a row of tiny residuals does not make noise look like
             // an echo.
             let s2 = ((rss - e * e / one_minus_h) / dof as f64).max(sigma_m * sigma_m);
-            let excess = e.abs() / (s2 * one_minus_h).sqrt() / reject_threshold(dof);
+            let excess = e.abs() / (s2 * one_minus_h).sqrt() / threshold;
             if excess > 1.0 && best.is_none_or(|(_, b)| excess > b) {
                 best = Some((i, excess));
             }
@@ -1002,6 +1017,57 @@ mod tests {
             }
         }
         assert!(compared > 2000, "{compared}");
+    }
+
+    #[test]
+    fn the_screen_of_the_linearised_test_decides_as_the_full_test() {
+        // worst passes a range whose residual is below the bound at the stated noise
+        // without the full test: on fits whose largest residual lies within 1.5% either
+        // side of the rejection threshold it must pick what the full test of every range
+        // (the deletion formula) picks.
+        let sigma_m = 3e-4;
+        let full = |fit: &Fitted, obs: &Obs| {
+            let mut best: Option<(usize, f64)> = None;
+            let kept: Vec<usize> = (0..RECEIVERS).filter(|&i| obs[i].is_some()).collect();
+            let dof = kept.len() - 4;
+            let rss: f64 = kept.iter().map(|&j| fit.residual[j] * fit.residual[j]).sum();
+            for &i in &kept {
+                let (e, omh) = (fit.residual[i], 1.0 - fit.leverage[i]);
+                let s2 = ((rss - e * e / omh) / dof as f64).max(sigma_m * sigma_m);
+                let excess = e.abs() / (s2 * omh).sqrt() / REJECT_T_QUANTILE[dof];
+                if excess > 1.0 && best.is_none_or(|(_, b)| excess > b) {
+                    best = Some((i, excess));
+                }
+            }
+            best.map(|(i, _)| i)
+        };
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut rejected, mut kept) = (0, 0);
+        for n in 0..20000 {
+            let heard = 6 + n % 3;
+            let mut obs: Obs = [None; 2 * RECEIVERS];
+            let mut fit = Fitted {
+                x: Params::zeros(),
+                residual: [0.0; 2 * RECEIVERS],
+                leverage: [0.0; 2 * RECEIVERS],
+            };
+            for (k, o) in obs.iter_mut().take(heard).enumerate() {
+                *o = Some(1.0);
+                fit.leverage[k] = 0.05 + 0.5 * next();
+                fit.residual[k] = (next() - 0.5) * sigma_m;
+            }
+            let i = n % heard;
+            let bound = REJECT_T_QUANTILE[heard - 4] * sigma_m * (1.0 - fit.leverage[i]).sqrt();
+            fit.residual[i] = bound * (0.985 + 0.03 * next()) * if n % 2 == 0 { 1.0 } else { -1.0 };
+            let got = worst(&fit, &obs, sigma_m);
+            assert_eq!(got, full(&fit, &obs), "{n}");
+            if got.is_some() { rejected += 1 } else { kept += 1 }
+        }
+        assert!(rejected > 5000 && kept > 5000, "{rejected} {kept}");
     }
 
     #[test]
