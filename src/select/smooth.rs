@@ -746,16 +746,32 @@ impl Smoother {
         Some((pos, known, sd))
     }
 
+    /// The outcome of row `r` when it has no candidates to choose from.
+    fn unsolved(&self, r: u64) -> Option<Outcome> {
+        let obs = &self.row(r).obs;
+        match obs.kind {
+            Kind::NoWristFix => Some(Outcome::NoWristFix),
+            Kind::Unreachable(u) => Some(Outcome::Unreachable(u)),
+            Kind::Solved if obs.candidates.is_empty() => Some(Outcome::NoWristFix),
+            Kind::Solved => None,
+        }
+    }
+
+    /// The greedy rule's choice for row `r`, which has candidates (its first if none is
+    /// feasible).
+    fn greedy(&mut self, r: u64) -> Candidate {
+        let row = &self.rows[(r - self.base) as usize];
+        match self.fallback.select(&row.obs) {
+            Outcome::Solved(c) => c,
+            _ => row.obs.candidates[0],
+        }
+    }
+
     /// Row `r` decided from the rows up to it: the candidate nearest the decided path
     /// carried on at its velocity (the greedy rule without a decided past).
     fn emit_causal(&mut self, r: u64) -> Outcome {
-        match self.row(r).obs.kind {
-            Kind::NoWristFix => return Outcome::NoWristFix,
-            Kind::Unreachable(u) => return Outcome::Unreachable(u),
-            Kind::Solved => {}
-        }
-        if self.row(r).obs.candidates.is_empty() {
-            return Outcome::NoWristFix;
+        if let Some(o) = self.unsolved(r) {
+            return o;
         }
         let t = self.row(r).obs.time_s;
         let current = self.last.map(|c| c.label());
@@ -764,13 +780,7 @@ impl Smoother {
                 let hold4 = known[3].then_some(pos[3]);
                 self.nearest_to_curve(r, &pos, &known, &sd, current, hold4)
             }
-            _ => {
-                let row = &self.rows[(r - self.base) as usize];
-                match self.fallback.select(&row.obs) {
-                    Outcome::Solved(c) => c,
-                    _ => row.obs.candidates[0],
-                }
-            }
+            _ => self.greedy(r),
         };
         chosen.notes.spread_outlier = self.row(r).spread_outlier;
         if let (Some(t6), Some(r6)) = (chosen.theta(5), self.last.and_then(|l| l.theta(5))) {
@@ -1326,13 +1336,8 @@ impl Smoother {
 
     /// The outcome of row `r`.
     fn emit(&mut self, r: u64) -> Outcome {
-        match self.row(r).obs.kind {
-            Kind::NoWristFix => return Outcome::NoWristFix,
-            Kind::Unreachable(u) => return Outcome::Unreachable(u),
-            Kind::Solved => {}
-        }
-        if self.row(r).obs.candidates.is_empty() {
-            return Outcome::NoWristFix;
+        if let Some(o) = self.unsolved(r) {
+            return o;
         }
         let mut chosen = match self.row(r).class {
             Class::Node(id) => match self.seg_pos(id) {
@@ -1426,7 +1431,6 @@ impl Smoother {
             _ => (None, None),
         };
         let mut new_gap_state = None;
-        let row = &self.rows[(r - self.base) as usize];
         let mut chosen = match curve {
             Some((pos, known, sd)) => {
                 // The candidate nearest the curve, with hysteresis: a gap row keeps the
@@ -1447,10 +1451,8 @@ impl Smoother {
             // zone that no bridge has crossed yet, that is a guess between the branches
             // that meet there: no path to tell them apart.
             None => {
-                let mut c = match self.fallback.select(&row.obs) {
-                    Outcome::Solved(c) => c,
-                    _ => row.obs.candidates[0],
-                };
+                let mut c = self.greedy(r);
+                let row = &self.rows[(r - self.base) as usize];
                 c.notes.shoulder_ambiguous |= row.near_shoulder || row.arm_zones & 4 != 0;
                 c.notes.elbow_ambiguous |= row.near_elbow || row.arm_zones & 2 != 0;
                 c.notes.wrist_ambiguous |= row.near_wrist && c.wrist.is_some();
