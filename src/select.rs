@@ -446,25 +446,38 @@ pub enum Kind {
     Solved,
 }
 
+impl Default for Observation {
+    /// A sample at time 0 without a wrist fix: no candidates, nothing indexed.
+    fn default() -> Self {
+        Observation {
+            time_s: 0.0,
+            kind: Kind::NoWristFix,
+            candidates: Candidates::new(),
+            reliability: Reliability::default(),
+            k2_abs_m: 0.0,
+            k6_abs_m: 0.0,
+            s5_abs_min: 1.0,
+            encoder: false,
+            spread_m: 0.0,
+            by_label: [u8::MAX; 8],
+            beyond_tolerance: 0,
+            arm_theta_rad: [[f64::NAN; 3]; 4],
+        }
+    }
+}
+
 /// The observation of one sample from its stage outputs (pure).
 pub fn observe(rig: &Rig, sample: &Sample, solved: &Solved) -> Observation {
     let mut obs = Observation {
         time_s: sample.time_s,
-        kind: Kind::NoWristFix,
-        candidates: Candidates::new(),
         reliability: reliability(rig, solved),
-        k2_abs_m: 0.0,
-        k6_abs_m: 0.0,
-        s5_abs_min: 1.0,
         encoder: sample.theta6_rad.is_some(),
         spread_m: [solved.averaged.wrist.fix, solved.averaged.tool.fix]
             .iter()
             .flatten()
             .map(|f| f.spread_m)
             .fold(0.0, f64::max),
-        by_label: [u8::MAX; 8],
-        beyond_tolerance: 0,
-        arm_theta_rad: [[f64::NAN; 3]; 4],
+        ..Observation::default()
     };
     match &solved.arm {
         None => {}
@@ -474,21 +487,15 @@ pub fn observe(rig: &Rig, sample: &Sample, solved: &Solved) -> Observation {
             obs.k2_abs_m = arms.k2_abs_m;
             obs.k6_abs_m = arms.k6_abs_m;
             push_candidates(
-                &mut obs.candidates,
+                &mut obs,
                 &rig.robot,
                 rig.thresholds.wrist_sin,
                 sample.theta6_rad,
                 arms,
                 &solved.wrists,
             );
-            for c in &obs.candidates {
-                if c.wrist.is_some() {
-                    obs.s5_abs_min = obs.s5_abs_min.min(c.s5.abs());
-                }
-            }
         }
     }
-    obs.index_candidates();
     obs
 }
 
@@ -566,9 +573,9 @@ pub fn candidates(
     arms: &ArmSolutions,
     wrist_solutions: &[Option<[WristSolution; 2]>; 4],
 ) -> Candidates {
-    let mut out = Candidates::new();
-    push_candidates(&mut out, robot, wrist_sin, theta6_encoder_rad, arms, wrist_solutions);
-    out
+    let mut obs = Observation::default();
+    push_candidates(&mut obs, robot, wrist_sin, theta6_encoder_rad, arms, wrist_solutions);
+    obs.candidates
 }
 
 /// A joint moved by ±360° into its limits: the value and whether it is inside, as
@@ -598,6 +605,11 @@ fn fit_joint(theta: f64, limits: [f64; 2], tolerance_rad: impl FnOnce() -> f64) 
                 return (t, true, true);
             }
             within |= excess(t) <= tolerance_rad;
+            // Past the limits: every further turn is farther past them (not inside, its
+            // excess no smaller).
+            if if step > 0 { t > hi } else { t < lo } {
+                break;
+            }
         }
         return (theta, false, within);
     }
@@ -619,11 +631,12 @@ fn fit_joint(theta: f64, limits: [f64; 2], tolerance_rad: impl FnOnce() -> f64) 
     }
 }
 
-/// [`candidates`], appended to `out` (built where they are kept, not copied there). An
-/// arm configuration's θ1–θ3, and the encoder's θ6, are fitted once for the candidates
-/// that share them.
+/// [`candidates`], appended to `obs.candidates` (built where they are kept, not copied
+/// there) and indexed as they come, as [`Observation::index_candidates`] would index
+/// them, with the smallest |S5| (`obs` has none yet). An arm configuration's θ1–θ3,
+/// and the encoder's θ6, are fitted once for the candidates that share them.
 fn push_candidates(
-    out: &mut Candidates,
+    obs: &mut Observation,
     robot: &Robot,
     wrist_sin: f64,
     theta6_encoder_rad: Option<f64>,
@@ -635,6 +648,24 @@ fn push_candidates(
     const THETA6: u8 = 0b100_000;
     let limits = &robot.limits_rad;
     let encoder = theta6_encoder_rad.map(|t| fit_joint(t, limits[5], || LIMIT_TOLERANCE_RAD));
+    // What index_candidates makes of the candidate pushed next, whose labels are
+    // `labels` (both wrists for one without a wrist): the later of equal labels wins.
+    let push = |obs: &mut Observation, c: Candidate, labels: [usize; 2]| {
+        let k = obs.candidates.len();
+        if k == obs.candidates.items.len() {
+            return;
+        }
+        for l in labels {
+            obs.by_label[l] = k as u8;
+            if !c.within_tolerance {
+                obs.beyond_tolerance |= 1 << l;
+            }
+        }
+        if labels[0] & 1 == 0 {
+            obs.arm_theta_rad[labels[0] / 2] = [c.theta_rad[0], c.theta_rad[1], c.theta_rad[2]];
+        }
+        obs.candidates.push(c);
+    };
     for (arm, wrists) in arms.candidates.iter().zip(wrist_solutions) {
         let mut theta_rad = [0.0; 6];
         let (mut arm_feasible, mut arm_within) = (true, true);
@@ -664,8 +695,9 @@ fn push_candidates(
             candidate.feasible &= ok6;
             candidate.within_tolerance &= within6;
         }
+        let arm_label = label_index(arm.shoulder, arm.elbow, Wrist::NoFlip);
         let Some(wrists) = wrists else {
-            out.push(candidate);
+            push(obs, candidate, [arm_label, arm_label | 1]);
             continue;
         };
         for w in wrists {
@@ -688,7 +720,9 @@ fn push_candidates(
             c.s5 = s5;
             c.wrist_singular = s5.abs() < wrist_sin;
             c.theta6_assumed = encoder.is_none();
-            out.push(c);
+            obs.s5_abs_min = obs.s5_abs_min.min(s5.abs());
+            let l = arm_label | usize::from(w.wrist == Wrist::Flip);
+            push(obs, c, [l, l]);
         }
     }
 }
