@@ -383,7 +383,7 @@ pub fn update_typical_spread(typical_spread_m: Option<f64>, spread_m: f64) -> f6
 }
 
 /// One sample as selection sees it.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observation {
     pub time_s: f64,
     /// No fix, unreachable, or solved with these candidates.

@@ -191,11 +191,13 @@ enum Class {
     Gap,
 }
 
+/// What the smoother notes of a row waiting for its decision (its observation is kept
+/// beside it, in `Smoother::observations`).
 #[derive(Debug, Clone)]
 struct PendingRow {
-    obs: Observation,
+    /// The observation's time, seconds (read far more often than the rest of it).
+    time_s: f64,
     class: Class,
-    emitted: bool,
     /// The raw zone tests (for ambiguity flags of gap rows).
     near_shoulder: bool,
     near_elbow: bool,
@@ -208,12 +210,6 @@ struct PendingRow {
     steering: bool,
     /// The label written, when the row was decided before its class was known.
     emitted_label: Option<u8>,
-}
-
-impl PendingRow {
-    fn cand(&self, label: usize) -> Option<&Candidate> {
-        self.obs.candidate(label)
-    }
 }
 
 #[derive(Debug, Clone)]
@@ -262,6 +258,9 @@ pub struct Smoother {
     lag_s: f64,
     start: Start,
     rows: VecDeque<PendingRow>,
+    /// The rows' observations, `observations[k]` that of `rows[k]`: apart, so that each
+    /// is copied once, straight into its place.
+    observations: VecDeque<Observation>,
     /// Absolute index of `rows[0]`.
     base: u64,
     /// Absolute index of the next row pushed.
@@ -328,6 +327,7 @@ impl Smoother {
             lag_s: if lag_s.is_finite() { lag_s.max(0.0) } else { 0.0 },
             start,
             rows: VecDeque::new(),
+            observations: VecDeque::new(),
             base: 0,
             next: 0,
             emitted: 0,
@@ -365,8 +365,7 @@ impl Smoother {
         }
         let increasing = obs.time_s > self.newest_time_s;
         self.newest_time_s = self.newest_time_s.max(obs.time_s);
-        // The row's tests are made from `obs`, and the row is built once they are known:
-        // the observation is copied once, into the row's place in the queue.
+        // The row's tests are made from `obs`, and the row is built once they are known.
         let (mut near_shoulder, mut near_elbow, mut near_wrist) = (false, false, false);
         let mut arm_zones = 0;
         let solved = obs.kind == Kind::Solved;
@@ -412,10 +411,10 @@ impl Smoother {
         if steering {
             self.typical_spread_m = Some(update_typical_spread(self.typical_spread_m, obs.spread_m));
         }
+        self.observations.push_back(*obs);
         self.rows.push_back(PendingRow {
-            obs: obs.clone(),
+            time_s: obs.time_s,
             class: Class::Pending,
-            emitted: false,
             near_shoulder,
             near_elbow,
             near_wrist,
@@ -490,6 +489,16 @@ impl Smoother {
         &mut self.rows[(r - self.base) as usize]
     }
 
+    /// Row `r`'s observation.
+    fn obs(&self, r: u64) -> &Observation {
+        &self.observations[(r - self.base) as usize]
+    }
+
+    /// Row `r`'s candidate of label `label`, if any.
+    fn cand(&self, r: u64, label: usize) -> Option<&Candidate> {
+        self.obs(r).candidate(label)
+    }
+
     fn seg_pos(&self, id: u64) -> Option<usize> {
         let first = self.segments.front()?.id;
         let k = id.checked_sub(first)? as usize;
@@ -500,10 +509,7 @@ impl Smoother {
     fn assemble(&mut self, r: u64, clean: bool) {
         // The start fixes the first solved sample, wherever it is: it is a segment of its
         // own, bridged to the first clean one.
-        if self.chain_from_start
-            && self.segments.is_empty()
-            && self.run.is_none()
-            && !self.row(r).obs.candidates.is_empty()
+        if self.chain_from_start && self.segments.is_empty() && self.run.is_none() && !self.obs(r).candidates.is_empty()
         {
             self.open_segment(r, 1, false);
             self.classified = r + 1;
@@ -514,11 +520,9 @@ impl Smoother {
         // label, no part of the fits, no reason to split (docs/tracking.md §2: a single
         // bad row no longer breaks a segment in two too short to be costed).
         let steering = self.row(r).steering;
-        let t = self.row(r).obs.time_s;
+        let t = self.row(r).time_s;
         let open = self.run.is_some() || self.segments.back().is_some_and(|s| !s.closed);
-        let near_steering = self
-            .last_steering
-            .is_some_and(|l| t - self.row(l).obs.time_s <= HOLE_MAX_S);
+        let near_steering = self.last_steering.is_some_and(|l| t - self.row(l).time_s <= HOLE_MAX_S);
         if clean && !steering && open && near_steering {
             match &mut self.run {
                 Some((_, len)) => *len += 1,
@@ -547,7 +551,7 @@ impl Smoother {
         {
             let (id, last, committed) = (seg.id, seg.last, seg.committed);
             let jump = self.jumps(prev.unwrap_or(last), r);
-            let stuck = committed.is_some_and(|l| self.row(r).obs.beyond_tolerance & (1 << l) != 0);
+            let stuck = committed.is_some_and(|l| self.obs(r).beyond_tolerance & (1 << l) != 0);
             if !jump && !stuck {
                 self.extend(id, r);
                 self.classified = r + 1;
@@ -574,7 +578,7 @@ impl Smoother {
         }
         if let Some((first, len)) = self.run
             && len >= MIN_RUN_ROWS
-            && self.row(r).obs.time_s - self.row(first).obs.time_s >= MIN_SEGMENT_S
+            && self.row(r).time_s - self.row(first).time_s >= MIN_SEGMENT_S
         {
             self.run = None;
             let reacquire = std::mem::take(&mut self.reacquire_next);
@@ -599,7 +603,7 @@ impl Smoother {
 
     /// Whether some label's θ1–θ3 jump between rows `a` and `b`.
     fn jumps(&self, a: u64, b: u64) -> bool {
-        let (ra, rb) = (&self.row(a).obs.arm_theta_rad, &self.row(b).obs.arm_theta_rad);
+        let (ra, rb) = (&self.obs(a).arm_theta_rad, &self.obs(b).arm_theta_rad);
         // θ1–θ3 are the same for both wrist labels: one per arm configuration (NaN, no
         // candidate: never a jump).
         ra.iter().zip(rb).any(|(x, y)| {
@@ -617,7 +621,7 @@ impl Smoother {
     fn open_segment(&mut self, first: u64, len: usize, reacquire: bool) {
         let id = self.next_segment;
         self.next_segment += 1;
-        let t = self.row(first).obs.time_s;
+        let t = self.row(first).time_s;
         self.segments.push_back(Segment {
             id,
             first,
@@ -748,7 +752,7 @@ impl Smoother {
 
     /// The outcome of row `r` when it has no candidates to choose from.
     fn unsolved(&self, r: u64) -> Option<Outcome> {
-        let obs = &self.row(r).obs;
+        let obs = self.obs(r);
         match obs.kind {
             Kind::NoWristFix => Some(Outcome::NoWristFix),
             Kind::Unreachable(u) => Some(Outcome::Unreachable(u)),
@@ -760,10 +764,10 @@ impl Smoother {
     /// The greedy rule's choice for row `r`, which has candidates (its first if none is
     /// feasible).
     fn greedy(&mut self, r: u64) -> Candidate {
-        let row = &self.rows[(r - self.base) as usize];
-        match self.fallback.select(&row.obs) {
+        let obs = &self.observations[(r - self.base) as usize];
+        match self.fallback.select(obs) {
             Outcome::Solved(c) => c,
-            _ => row.obs.candidates[0],
+            _ => obs.candidates[0],
         }
     }
 
@@ -773,7 +777,7 @@ impl Smoother {
         if let Some(o) = self.unsolved(r) {
             return o;
         }
-        let t = self.row(r).obs.time_s;
+        let t = self.row(r).time_s;
         let current = self.last.map(|c| c.label());
         let mut chosen = match (self.predict(t), current) {
             (Some((pos, known, sd)), Some(current)) => {
@@ -802,7 +806,7 @@ impl Smoother {
         current: usize,
         hold4: Option<f64>,
     ) -> Candidate {
-        let row = self.row(r);
+        let (row, obs) = (self.row(r), self.obs(r));
         let noise_of = |c: &Candidate| -> f64 {
             (0..6)
                 .filter(|&j| known[j])
@@ -810,9 +814,11 @@ impl Smoother {
                 .sum()
         };
         let mut label = current;
-        let held_d = row.cand(label).map_or(f64::INFINITY, |c| curve_distance(c, pos, known));
+        let held_d = obs
+            .candidate(label)
+            .map_or(f64::INFINITY, |c| curve_distance(c, pos, known));
         let mut best = (held_d, label);
-        for o in &row.obs.candidates {
+        for o in &obs.candidates {
             let d = curve_distance(o, pos, known);
             if d < best.0 {
                 best = (d, o.label());
@@ -824,11 +830,11 @@ impl Smoother {
                     < held_d
                         - AMBIGUITY_SIGMAS
                             * AMBIGUITY_SIGMAS
-                            * noise_of(row.cand(best.1).unwrap_or(&row.obs.candidates[0])))
+                            * noise_of(obs.candidate(best.1).unwrap_or(&obs.candidates[0])))
         {
             label = best.1;
         }
-        let mut c = *row.cand(label).unwrap_or(&row.obs.candidates[0]);
+        let mut c = *obs.candidate(label).unwrap_or(&obs.candidates[0]);
         if c.wrist_singular
             && let Some(h) = hold4
         {
@@ -837,7 +843,7 @@ impl Smoother {
         if row.near_shoulder || row.near_elbow || row.near_wrist {
             let noise = noise_of(&c);
             let dc = curve_distance(&c, pos, known);
-            for o in &row.obs.candidates {
+            for o in &obs.candidates {
                 let d = o.label() ^ c.label();
                 if d != 0 && curve_distance(o, pos, known) - dc < AMBIGUITY_SIGMAS * AMBIGUITY_SIGMAS * noise {
                     c.notes.shoulder_ambiguous |= d & 4 != 0;
@@ -852,7 +858,7 @@ impl Smoother {
     fn count_violations(&mut self, id: u64, r: u64) {
         let mut v = [0u32; LABELS];
         for (l, x) in v.iter_mut().enumerate() {
-            *x = u32::from(self.row(r).obs.beyond_tolerance & (1 << l) != 0);
+            *x = u32::from(self.obs(r).beyond_tolerance & (1 << l) != 0);
         }
         let Some(k) = self.seg_pos(id) else { return };
         let seg = &mut self.segments[k];
@@ -865,7 +871,7 @@ impl Smoother {
     }
 
     fn extend(&mut self, id: u64, r: u64) {
-        let t = self.row(r).obs.time_s;
+        let t = self.row(r).time_s;
         self.row_mut(r).class = Class::Node(id);
         if !self.row(r).steering {
             // A hole (see `assemble`).
@@ -906,7 +912,7 @@ impl Smoother {
         let mut idx: Vec<u64> = Vec::new();
         if at_start {
             let mut r = first;
-            while r <= last && r >= self.base && self.row(r).obs.time_s - t_eval <= FIT_WINDOW_S {
+            while r <= last && r >= self.base && self.row(r).time_s - t_eval <= FIT_WINDOW_S {
                 // Holes (rows that do not steer) are no part of the fit.
                 if r == first || self.row(r).steering {
                     idx.push(r);
@@ -916,7 +922,7 @@ impl Smoother {
         } else {
             let mut r = last;
             loop {
-                if r < self.base || t_eval - self.row(r).obs.time_s > FIT_WINDOW_S {
+                if r < self.base || t_eval - self.row(r).time_s > FIT_WINDOW_S {
                     break;
                 }
                 if r == first || self.row(r).steering {
@@ -956,7 +962,7 @@ impl Smoother {
         // configuration, the same for both wrists).
         let taus: Vec<f64> = idx
             .iter()
-            .map(|&r| (self.row(r).obs.time_s - t_eval) / FIT_WINDOW_S)
+            .map(|&r| (self.row(r).time_s - t_eval) / FIT_WINDOW_S)
             .collect();
         // A tricube kernel in time: a local fit, so that a track bending towards a
         // singularity does not bias the value and velocity at the end.
@@ -971,7 +977,7 @@ impl Smoother {
             .step_by(2)
             .map(|l| {
                 idx.iter()
-                    .map(|&r| self.row(r).cand(l).map_or(0.0, |c| c.s5 * c.s5))
+                    .map(|&r| self.cand(r, l).map_or(0.0, |c| c.s5 * c.s5))
                     .collect()
             })
             .collect();
@@ -997,7 +1003,7 @@ impl Smoother {
                 vel_sd_deg_s: [0.0; 6],
                 row_sd_deg: [0.0; 6],
             };
-            if let Some(c) = self.row(eval_row).cand(l) {
+            if let Some(c) = self.cand(eval_row, l) {
                 end.s5_sq = c.s5 * c.s5;
                 for j in 0..6 {
                     end.known[j] = c.theta(j).is_some() && (j < 5 || !c.theta6_assumed);
@@ -1014,7 +1020,7 @@ impl Smoother {
                 };
                 let extra = |k: usize| noise_w(j, l).map_or(1.0, |w| weights_of(w, k));
                 let fit = fit_track(
-                    idx.iter().map(|&r| self.row(r).cand(l).and_then(|c| c.theta(j))),
+                    idx.iter().map(|&r| self.cand(r, l).and_then(|c| c.theta(j))),
                     &taus,
                     |k| kernel[k] * extra(k),
                     weights,
@@ -1119,21 +1125,20 @@ impl Smoother {
     /// The first segment of a chain: the start configuration or joints, or (after a
     /// reset) the nearest pose to the last decision.
     fn chain_start_cost(&self, first: u64, from_start: bool) -> [f64; LABELS] {
-        let row = self.row(first);
         let mut cost = [START_PENALTY; LABELS];
         if from_start {
             match self.start {
                 Start::Configuration(cfg) => cost[label_index(cfg.shoulder, cfg.elbow, cfg.wrist)] = 0.0,
                 Start::Joints(j) => {
                     let reference = j.map(Some);
-                    if let Some(l) = nearest_label(&row.obs, &reference) {
+                    if let Some(l) = nearest_label(self.obs(first), &reference) {
                         cost[l] = 0.0;
                     }
                 }
             }
         } else if let Some(last) = &self.last {
             for (l, c) in cost.iter_mut().enumerate() {
-                if let Some(cand) = row.cand(l) {
+                if let Some(cand) = self.cand(first, l) {
                     *c = REACQUIRE_POSE_WEIGHT * plain_distance_deg2(&cand.joints(), &last.joints());
                 }
             }
@@ -1276,7 +1281,7 @@ impl Smoother {
     fn decide(&mut self, out: &mut Vec<Outcome>, all: bool) {
         while self.emitted < self.next {
             let r = self.emitted;
-            let t = self.row(r).obs.time_s;
+            let t = self.row(r).time_s;
             let due = all || self.newest_time_s >= t + self.lag_s - LAG_EPSILON_S || self.rows.len() > MAX_PENDING_ROWS;
             if !due {
                 break;
@@ -1291,18 +1296,18 @@ impl Smoother {
             if let Outcome::Solved(c) = &outcome {
                 self.last = Some(*c);
                 self.fallback.follow(c);
-                if r >= self.classified {
-                    self.row_mut(r).emitted_label = Some(c.label() as u8);
+                let causal = r >= self.classified;
+                let row = self.row_mut(r);
+                if causal {
+                    row.emitted_label = Some(c.label() as u8);
                 }
                 // Rows in a zone do not steer the prediction either: across a zone it is
                 // carried on from the clean rows before it, like a bridge.
-                let row = self.row(r);
                 if row.steering && !(row.near_shoulder || row.near_elbow || row.near_wrist) {
                     self.remember(t, c);
                 }
             }
             out.push(outcome);
-            self.row_mut(r).emitted = true;
             self.emitted += 1;
             self.retire();
         }
@@ -1312,14 +1317,14 @@ impl Smoother {
     fn retire(&mut self) {
         while let Some(front) = self.rows.front() {
             // A row not yet classified is still needed by the zone test.
-            if !front.emitted || self.base >= self.classified {
+            if self.base >= self.emitted || self.base >= self.classified {
                 break;
             }
             let needed = match front.class {
                 Class::Node(id) => self.seg_pos(id).is_some_and(|k| {
                     let s = &self.segments[k];
                     // The start fit, and the end fit of an open segment, need their rows.
-                    !s.scored || !s.closed && s.t_last - front.obs.time_s <= FIT_WINDOW_S
+                    !s.scored || !s.closed && s.t_last - front.time_s <= FIT_WINDOW_S
                 }),
                 _ => false,
             };
@@ -1327,6 +1332,7 @@ impl Smoother {
                 break;
             }
             self.rows.pop_front();
+            self.observations.pop_front();
             self.base += 1;
         }
         while self.segments.len() >= 2 && self.segments[1].committed.is_some() && self.segments[0].last < self.base {
@@ -1346,8 +1352,8 @@ impl Smoother {
                     let seg = &self.segments[k];
                     let mut notes = seg.ambiguous;
                     notes.reacquired = seg.reacquire && r == seg.first;
-                    let row = self.row(r);
-                    let mut c = *row.cand(label).unwrap_or(&row.obs.candidates[0]);
+                    let obs = self.obs(r);
+                    let mut c = *obs.candidate(label).unwrap_or(&obs.candidates[0]);
                     c.notes = notes;
                     c
                 }
@@ -1366,7 +1372,7 @@ impl Smoother {
 
     /// A gap row: the candidate nearest the cubic between the decided ends.
     fn gap_choice(&mut self, r: u64) -> Candidate {
-        let t = self.row(r).obs.time_s;
+        let t = self.row(r).time_s;
         // The segments before and after the row.
         let mut before = None;
         let mut after = None;

@@ -410,7 +410,7 @@ fn a_row_that_does_not_steer_leaves_its_neighbours_decisions_unchanged() {
         for how in 0..4 {
             let mut observations = clean.clone();
             spoil(&mut observations[row], how);
-            let spoiled = observations[row].clone();
+            let spoiled = observations[row];
             let out = run_smoother(observations);
             for (k, (o, r)) in out.iter().zip(&reference).enumerate() {
                 if k != row {
