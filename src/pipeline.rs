@@ -61,8 +61,9 @@ pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
             };
             for s in &samples {
                 let solved = stages::solve(rig, s);
-                block.observations.push(select::observe(rig, s, &solved));
-                block.measured.push(Measured::new(rig, s, &solved));
+                let obs = select::observe(rig, s, &solved);
+                block.measured.push(Measured::new(rig, s, &solved, &obs.reliability));
+                block.observations.push(obs);
             }
             block
         }
@@ -72,7 +73,9 @@ pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
                 .with_min_len(64)
                 .map(|s| {
                     let solved = stages::solve(rig, s);
-                    (select::observe(rig, s, &solved), Measured::new(rig, s, &solved))
+                    let obs = select::observe(rig, s, &solved);
+                    let measured = Measured::new(rig, s, &solved, &obs.reliability);
+                    (obs, measured)
                 })
                 .unzip();
             SolvedBlock { observations, measured }

@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 
 use crate::kinematics::{self, Elbow, Shoulder, Wrist};
 use crate::rig::{Rig, Solver, SoundSpeed};
-use crate::select::{Outcome, reliability};
+use crate::select::{Outcome, Reliability, reliability};
 use crate::sensor;
 use crate::stages::average::ReceiverSet;
 use crate::stages::{Sample, Solved};
@@ -212,7 +212,7 @@ impl Row {
     /// chose. A row that cannot be solved keeps its time, triple counts, status and flags;
     /// its other numeric fields are empty.
     pub fn new(rig: &Rig, sample: &Sample, solved: &Solved, outcome: &Outcome) -> Row {
-        Measured::new(rig, sample, solved).select(rig, outcome)
+        Measured::new(rig, sample, solved, &reliability(rig, solved)).select(rig, outcome)
     }
 }
 
@@ -237,8 +237,9 @@ struct Located {
 }
 
 impl Measured {
-    /// The row's measured part.
-    pub fn new(rig: &Rig, sample: &Sample, solved: &Solved) -> Measured {
+    /// The row's measured part; `reliability` is the row's own ([`reliability`], which
+    /// its observation has already made).
+    pub fn new(rig: &Rig, sample: &Sample, solved: &Solved, reliability: &Reliability) -> Measured {
         let av = &solved.averaged;
         let paper = rig.sensor.solver == Solver::Paper;
         let mut flags = Flags::default();
@@ -246,7 +247,7 @@ impl Measured {
         // reliability test). The refined solvers: the residual of the final fit against
         // the stated count noise. Both: |P1 − Q| off the tool length.
         let inconsistent = if paper {
-            reliability(rig, solved).inconsistent_ranges
+            reliability.inconsistent_ranges
         } else {
             let offset_off = match (av.wrist.fix, av.tool.fix) {
                 (Some(q), Some(p1)) => {
@@ -315,6 +316,7 @@ impl Measured {
     }
 
     /// The whole row, with what selection chose.
+    #[inline]
     pub fn select(&self, _rig: &Rig, outcome: &Outcome) -> Row {
         let mut row = self.row;
         let (chosen, q) = match (outcome, self.located) {

@@ -18,7 +18,7 @@ use crate::rig::Rig;
 use crate::select::{self, Outcome, Tracker};
 use crate::stages::{self, Sample, Solved};
 use crate::table::Format;
-use crate::trajectory::{Layout, Measured, Table, Units};
+use crate::trajectory::{Layout, Row, Table, Units};
 
 /// Samples without `--rows`.
 const DEFAULT_ROWS: usize = 200_000;
@@ -178,7 +178,7 @@ fn time_steps(rig: &Rig, log: &[u8], repeat: usize) -> Result<Vec<Step>> {
         "format",
         ns_per_sample(repeat, n, || {
             for ((s, sol), o) in samples.iter().zip(&solved).zip(&outcomes) {
-                let row = Measured::new(rig, s, sol).select(rig, o);
+                let row = Row::new(rig, s, sol, o);
                 layout.row(&mut out, &row);
                 if out.len() > 1 << 20 {
                     black_box(&out);
