@@ -309,13 +309,23 @@ pub struct Smoother {
     gap_blind: bool,
 }
 
-/// A decided row of the path: its time, joints (degrees; `None` unknown or assumed) and
-/// S5².
+/// A decided row of the path: its time, joints and S5².
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Decided {
     time_s: f64,
-    theta_deg: [Option<f64>; 6],
+    /// The candidate's θ1…θ6, radians, joint j known when bit j of `known` is set (θ6
+    /// not when assumed): kept as they are, turned into degrees only by the few
+    /// predictions that read them.
+    theta_rad: [f64; 6],
+    known: u8,
     s5_sq: f64,
+}
+
+impl Decided {
+    /// θ(j+1), degrees, if known.
+    fn theta_deg(&self, j: usize) -> Option<f64> {
+        (self.known & (1 << j) != 0).then(|| self.theta_rad[j].to_degrees())
+    }
 }
 
 impl Smoother {
@@ -675,10 +685,11 @@ impl Smoother {
 
     /// Adds a decided row to the path the causal prediction is fitted to.
     fn remember(&mut self, t: f64, c: &Candidate) {
-        let theta_deg = std::array::from_fn(|j| c.theta(j).filter(|_| j < 5 || !c.theta6_assumed).map(f64::to_degrees));
+        let assumed = if c.theta6_assumed { 1 << 5 } else { 0 };
         self.history.push_back(Decided {
             time_s: t,
-            theta_deg,
+            theta_rad: c.theta_rad,
+            known: c.known & !assumed,
             s5_sq: c.s5 * c.s5,
         });
         while self.history.front().is_some_and(|d| t - d.time_s > FIT_WINDOW_S) {
@@ -722,7 +733,7 @@ impl Smoother {
         let mut known = [false; 6];
         let mut sd = [0.0; 6];
         for j in 0..6 {
-            if newest.theta_deg[j].is_none() {
+            if newest.theta_deg(j).is_none() {
                 continue;
             }
             let (weights, w) = if j == 3 || j == 5 {
@@ -731,7 +742,7 @@ impl Smoother {
                 (&plain, &kernel)
             };
             let fit = fit_track(
-                idx.iter().map(|&k| self.history[k].theta_deg[j]),
+                idx.iter().map(|&k| self.history[k].theta_deg(j)),
                 &taus,
                 |k| w[k],
                 weights,
@@ -1345,7 +1356,11 @@ impl Smoother {
         if let Some(o) = self.unsolved(r) {
             return o;
         }
-        let mut chosen = match self.row(r).class {
+        let (class, spread_outlier) = {
+            let row = self.row(r);
+            (row.class, row.spread_outlier)
+        };
+        let mut chosen = match class {
             Class::Node(id) => match self.seg_pos(id) {
                 Some(k) => {
                     let label = self.commit(k);
@@ -1361,7 +1376,7 @@ impl Smoother {
             },
             _ => self.gap_choice(r),
         };
-        chosen.notes.spread_outlier = self.row(r).spread_outlier;
+        chosen.notes.spread_outlier = spread_outlier;
         // θ6's range spans more than a turn: continue from the last row's (every other
         // joint's range is less than a turn, its value in it unique).
         if let (Some(t6), Some(r6)) = (chosen.theta(5), self.last.and_then(|l| l.theta(5))) {
