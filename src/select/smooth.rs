@@ -614,6 +614,18 @@ impl Smoother {
     /// Whether some label's θ1–θ3 jump between rows `a` and `b`.
     fn jumps(&self, a: u64, b: u64) -> bool {
         let (ra, rb) = (&self.obs(a).arm_theta_rad, &self.obs(b).arm_theta_rad);
+        // Nearly always every joint moved by less than SPLIT_RAD (< π), which the test
+        // below passes without unwrapping: one pass without branches over the twelve
+        // says so (NaN passes both).
+        let mut moved = false;
+        for (x, y) in ra.iter().zip(rb) {
+            for j in 0..3 {
+                moved |= (y[j] - x[j]).abs() > SPLIT_RAD;
+            }
+        }
+        if !moved {
+            return false;
+        }
         // θ1–θ3 are the same for both wrist labels: one per arm configuration (NaN, no
         // candidate: never a jump).
         ra.iter().zip(rb).any(|(x, y)| {
