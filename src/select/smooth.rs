@@ -879,16 +879,18 @@ impl Smoother {
     }
 
     fn count_violations(&mut self, id: u64, r: u64) {
-        let mut v = [0u32; LABELS];
-        for (l, x) in v.iter_mut().enumerate() {
-            *x = u32::from(self.obs(r).beyond_tolerance & (1 << l) != 0);
-        }
+        let beyond = self.obs(r).beyond_tolerance;
         let Some(k) = self.seg_pos(id) else { return };
         let seg = &mut self.segments[k];
-        for (n, x) in seg.violations.iter_mut().zip(v) {
-            *n += x;
+        // The labels beyond the soft limits, one set bit each: a few a row at most.
+        let mut bits = beyond;
+        while bits != 0 {
+            if let Some(n) = seg.violations.get_mut(bits.trailing_zeros() as usize) {
+                *n += 1;
+            }
+            bits &= bits - 1;
         }
-        if v.iter().any(|&x| x > 0) && seg.scored {
+        if beyond != 0 && seg.scored {
             self.dirty = true;
         }
     }
