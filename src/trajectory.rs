@@ -221,7 +221,19 @@ impl Row {
 /// that only this, not the stages' whole output, waits for the tracker.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measured {
-    row: Row,
+    /// The row's fields that selection leaves as they are (those it fills are not
+    /// kept: this waits for the tracker's lag, and is copied along the pipeline).
+    time_s: f64,
+    wrist_triples: u8,
+    tool_triples: u8,
+    /// The flags of the stages; selection adds its own.
+    flags: Flags,
+    wrist_residual_m: Option<f64>,
+    tool_residual_m: Option<f64>,
+    wrist_rejected: ReceiverSet,
+    tool_rejected: ReceiverSet,
+    sound_speed_mps: f64,
+    temp_est_c: Option<f64>,
     /// The wrist fix and the IJU's singularity flags, when Q was in reach.
     located: Option<Located>,
     /// The tool fix.
@@ -277,28 +289,6 @@ impl Measured {
             rig.sensor.sound_speed == SoundSpeed::Cramer
                 && !sensor::CRAMER_TEMPERATURE_RANGE_C.contains(&sample.temp_c),
         );
-        let row = Row {
-            time_s: sample.time_s,
-            wrist_m: None,
-            tool_m: None,
-            euler_rad: None,
-            theta_rad: [None; 6],
-            shoulder: None,
-            elbow: None,
-            wrist: None,
-            wrist_triples: av.wrist.triples,
-            tool_triples: av.tool.triples,
-            wrist_spread_m: None,
-            tool_spread_m: None,
-            status: Status::NoFix,
-            flags,
-            wrist_residual_m: av.wrist.residual_m,
-            tool_residual_m: av.tool.residual_m,
-            wrist_rejected: av.wrist.rejected_receivers,
-            tool_rejected: av.tool.rejected_receivers,
-            sound_speed_mps,
-            temp_est_c,
-        };
         let located = match (av.wrist.fix, &solved.arm) {
             (Some(q), Some(Ok(arms))) => Some(Located {
                 wrist_m: q.base_m,
@@ -309,7 +299,16 @@ impl Measured {
             _ => None,
         };
         Measured {
-            row,
+            time_s: sample.time_s,
+            wrist_triples: av.wrist.triples,
+            tool_triples: av.tool.triples,
+            flags,
+            wrist_residual_m: av.wrist.residual_m,
+            tool_residual_m: av.tool.residual_m,
+            wrist_rejected: av.wrist.rejected_receivers,
+            tool_rejected: av.tool.rejected_receivers,
+            sound_speed_mps,
+            temp_est_c,
             located,
             tool: av.tool.fix.map(|p1| (p1.base_m, p1.spread_m)),
         }
@@ -318,7 +317,28 @@ impl Measured {
     /// The whole row, with what selection chose.
     #[inline]
     pub fn select(&self, _rig: &Rig, outcome: &Outcome) -> Row {
-        let mut row = self.row;
+        let mut row = Row {
+            time_s: self.time_s,
+            wrist_m: None,
+            tool_m: None,
+            euler_rad: None,
+            theta_rad: [None; 6],
+            shoulder: None,
+            elbow: None,
+            wrist: None,
+            wrist_triples: self.wrist_triples,
+            tool_triples: self.tool_triples,
+            wrist_spread_m: None,
+            tool_spread_m: None,
+            status: Status::NoFix,
+            flags: self.flags,
+            wrist_residual_m: self.wrist_residual_m,
+            tool_residual_m: self.tool_residual_m,
+            wrist_rejected: self.wrist_rejected,
+            tool_rejected: self.tool_rejected,
+            sound_speed_mps: self.sound_speed_mps,
+            temp_est_c: self.temp_est_c,
+        };
         let (chosen, q) = match (outcome, self.located) {
             (Outcome::Solved(c), Some(q)) => (c, q),
             (Outcome::Unreachable(_), _) => {
