@@ -319,15 +319,19 @@ fn point_component<P: Pair>(lanes: &TripleLanes, c: usize, k: usize, x: P, y: P,
 /// Each lane is [`trilaterate`]'s arithmetic in its order, so each triple's point is
 /// trilaterate's to the bit, and the sums add them in triple order as one at a time would;
 /// a lane whose triple was not heard, or whose spheres miss, adds +0.0 (which changes no
-/// sum that started at +0.0) and is counted instead.
+/// sum that started at +0.0) and is counted instead. Into `out`, in place (a return by
+/// value was copied on). `CHECK_FINITE`: each point is tested for overflow (trilaterate's
+/// test); without it only the sums are, and `false` says they are not finite (see
+/// [`corner_into`]).
 #[inline(always)]
-fn corner_sums<P: Pair>(
+fn corner_sums<P: Pair, const CHECK_FINITE: bool>(
     lanes: &TripleLanes,
     corner: usize,
     both: &Both,
     centre_m: &Vector3<f64>,
     tolerance_m: f64,
-) -> CornerMeasurement {
+    out: &mut CornerMeasurement,
+) -> bool {
     let zero = P::splat(0.0);
     let mut sum = [zero; 3];
     let mut sum_sq = zero;
@@ -370,9 +374,13 @@ fn corner_sums<P: Pair>(
             point_component(lanes, 1, k, x, y, h),
             point_component(lanes, 2, k, x, y, h),
         ];
-        // Only absurd ranges give a non-finite point (overflow); they are no position.
-        let finite = P::and(P::and(p[0].finite(), p[1].finite()), p[2].finite());
-        let ok = P::and(P::mask_of(ok_bits), finite);
+        let ok = if CHECK_FINITE {
+            // Only absurd ranges give a non-finite point (overflow); they are no position.
+            let finite = P::and(P::and(p[0].finite(), p[1].finite()), p[2].finite());
+            P::and(P::mask_of(ok_bits), finite)
+        } else {
+            P::mask_of(ok_bits)
+        };
         let d = [p[0].sub(centre[0]), p[1].sub(centre[1]), p[2].sub(centre[2])];
         for c in 0..3 {
             sum[c] = sum[c].add(p[c].keep(ok));
@@ -383,6 +391,7 @@ fn corner_sums<P: Pair>(
         heard_bits |= hears << shift;
         used_bits |= P::bits(ok) << shift;
     }
+    let finite = P::bits(P::and(P::and(sum[0].finite(), sum[1].finite()), sum[2].finite())) == 0b11;
     let rejected_bits = heard_bits & !used_bits;
     // The set bits among bits 0, 2 and 4 (a table: no popcnt on baseline x86-64).
     const COUNT: [u8; 22] = {
@@ -404,10 +413,41 @@ fn corner_sums<P: Pair>(
         used: used[l],
         rejected: rejected[l],
     };
-    CornerMeasurement {
-        wrist: sums(0),
-        tool: sums(1),
+    out.wrist = sums(0);
+    out.tool = sums(1);
+    finite
+}
+
+/// One MU into `out`: [`corner_sums`] without the test of each point, and again with it
+/// where the sums are not finite. A sum that took a non-finite point is not finite (no
+/// finite addend makes an infinity or a NaN finite again), so finite sums took only finite
+/// points, and are what the test of each point keeps.
+#[inline(always)]
+fn corner_into<P: Pair>(
+    lanes: &TripleLanes,
+    corner: usize,
+    both: &Both,
+    centre_m: &Vector3<f64>,
+    tolerance_m: f64,
+    out: &mut CornerMeasurement,
+) {
+    if !corner_sums::<P, false>(lanes, corner, both, centre_m, tolerance_m, out) {
+        corner_checked::<P>(lanes, corner, both, centre_m, tolerance_m, out);
     }
+}
+
+/// [`corner_sums`] testing each point: only for absurd ranges, so out of line.
+#[cold]
+#[inline(never)]
+fn corner_checked<P: Pair>(
+    lanes: &TripleLanes,
+    corner: usize,
+    both: &Both,
+    centre_m: &Vector3<f64>,
+    tolerance_m: f64,
+    out: &mut CornerMeasurement,
+) {
+    corner_sums::<P, true>(lanes, corner, both, centre_m, tolerance_m, out);
 }
 
 /// One MU: the corner `corner` for both arrays.
@@ -418,21 +458,27 @@ pub fn measure_corner(
     tool: &Ranges,
     tolerance_m: f64,
 ) -> CornerMeasurement {
-    corner_sums::<Native>(
+    let mut out = CornerMeasurement::default();
+    corner_into::<Native>(
         &geometry.lanes,
         corner % RECEIVERS,
         &Both::of(wrist, tool),
         &geometry.centroid_m,
         tolerance_m,
-    )
+        &mut out,
+    );
+    out
 }
 
 /// All eight MUs.
 pub fn measure(geometry: &Geometry, wrist: &Ranges, tool: &Ranges, tolerance_m: f64) -> [CornerMeasurement; RECEIVERS] {
     let both = Both::of(wrist, tool);
-    std::array::from_fn(|corner| {
-        corner_sums::<Native>(&geometry.lanes, corner, &both, &geometry.centroid_m, tolerance_m)
-    })
+    // Each corner written where it is returned (built aside, the corners were copied in).
+    let mut out = [CornerMeasurement::default(); RECEIVERS];
+    for (corner, c) in out.iter_mut().enumerate() {
+        corner_into::<Native>(&geometry.lanes, corner, &both, &geometry.centroid_m, tolerance_m, c);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -552,8 +598,10 @@ mod tests {
                 assert_eq!(bits(&measure(g, &w, &t, 0.005)), bits(&want), "{w:?} {t:?}");
                 // The portable lanes too (the ones used off x86-64).
                 let both = Both::of(&w, &t);
-                let portable: [CornerMeasurement; RECEIVERS] =
-                    std::array::from_fn(|c| corner_sums::<Scalars>(&g.lanes, c, &both, &g.centroid_m, 0.005));
+                let mut portable = [CornerMeasurement::default(); RECEIVERS];
+                for (c, out) in portable.iter_mut().enumerate() {
+                    corner_into::<Scalars>(&g.lanes, c, &both, &g.centroid_m, 0.005, out);
+                }
                 assert_eq!(bits(&portable), bits(&want));
                 rejected += want.iter().map(|c| c.wrist.rejected + c.tool.rejected).sum::<u8>() as usize;
             }
