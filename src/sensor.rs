@@ -137,19 +137,29 @@ impl Sensor {
 }
 
 /// Whether a count is an echo: not 0, below `max_count`, and after the latency.
+#[inline(always)]
 fn is_echo(sensor: &Sensor, count: u32) -> bool {
-    count != 0 && count < sensor.max_count && f64::from(count) > sensor.latency_counts
+    // `&`, not `&&`: three compares and no branch.
+    (count != 0) & (count < sensor.max_count) & (f64::from(count) > sensor.latency_counts)
 }
 
 /// Distance for one count (eqn 1: l = c · t, t = (count − latency) / clock), or `None`
 /// for a blocked receiver.
+#[inline(always)]
 fn range_m(sensor: &Sensor, speed_m_per_s: f64, count: u32) -> Option<f64> {
-    is_echo(sensor, count).then(|| speed_m_per_s * (f64::from(count) - sensor.latency_counts) / sensor.clock_hz)
+    // Computed for every count (it cannot trap) and kept for an echo: no branch a count.
+    let range_m = speed_m_per_s * (f64::from(count) - sensor.latency_counts) / sensor.clock_hz;
+    is_echo(sensor, count).then_some(range_m)
 }
 
 /// Distances of one array at a speed of sound.
 pub fn ranges_at(sensor: &Sensor, speed_mps: f64, counts: &Counts) -> Ranges {
-    Ranges(counts.0.map(|n| range_m(sensor, speed_mps, n)))
+    // Written in place (an array map is built aside and copied).
+    let mut out = Ranges([None; RECEIVERS]);
+    for (r, &n) in out.0.iter_mut().zip(&counts.0) {
+        *r = range_m(sensor, speed_mps, n);
+    }
+    out
 }
 
 /// Distances of one array at one temperature (the rig's humidity).
