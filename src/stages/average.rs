@@ -12,7 +12,7 @@ use nalgebra::{SMatrix, SVector, Vector3};
 
 use crate::rig::{Geometry, RECEIVERS, Solver};
 use crate::sensor::Ranges;
-use crate::stages::measure::{CornerMeasurement, PointSums};
+use crate::stages::measure::{CornerMeasurement, Native, Pair, PointSums};
 
 /// A measured point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -368,15 +368,60 @@ fn point_least_squares(
         |x, step, t| [x[0] + step[0] * t, x[1] + step[1] * t, x[2] + step[2] * t],
     )?;
     // The leverages from the last normal matrix (at most STEP_TOLERANCE from x).
+    let range_m: [f64; RECEIVERS] = std::array::from_fn(|k| own[k].unwrap_or(0.0));
+    let (mut e, mut h) = ([0.0; RECEIVERS], [0.0; RECEIVERS]);
+    let on_receiver = leverages::<Native>(positions, &x, &range_m, &l, &mut e, &mut h);
     for (k, o) in own.iter().enumerate() {
-        if let Some(r) = o {
-            let (e, j) = point_row(&positions[k], &x, *r)?;
-            let s = cholesky3_solve(&l, j);
-            residual[a * RECEIVERS + k] = e;
-            leverage[a * RECEIVERS + k] = j[0] * s[0] + j[1] * s[1] + j[2] * s[2];
+        if o.is_some() {
+            if on_receiver & 1 << k != 0 {
+                return None;
+            }
+            residual[a * RECEIVERS + k] = e[k];
+            leverage[a * RECEIVERS + k] = h[k];
         }
     }
     Some(x)
+}
+
+/// The residuals `e` and leverages `h` (J_k (LLᵀ)⁻¹ J_kᵀ) of all eight receivers at `p`
+/// (ranges `range_m`), for the factor `l` of the normal matrix, two receivers side by side:
+/// lane by lane [`point_row`]'s and [`cholesky3_solve`]'s arithmetic in their order, so
+/// each is theirs to the bit (`−c·l` added is `c·l` subtracted, exactly). Bit k of the
+/// result: receiver k is within 1e-9 of `p` (or at a NaN distance), where point_row gives
+/// no row.
+#[inline(always)]
+fn leverages<P: Pair>(
+    positions: &[Vector3<f64>; RECEIVERS],
+    p: &[f64; 3],
+    range_m: &[f64; RECEIVERS],
+    l: &Sym3,
+    e: &mut [f64; RECEIVERS],
+    h: &mut [f64; RECEIVERS],
+) -> u8 {
+    let (zero, tiny) = (P::splat(0.0), P::splat(1e-9));
+    let p = p.map(P::splat);
+    let [l00, l10, l11, l20, l21, l22] = [l[0][0], l[1][0], l[1][1], l[2][0], l[2][1], l[2][2]].map(P::splat);
+    let mut on_receiver = 0;
+    for k in (0..RECEIVERS).step_by(2) {
+        let (r0, r1) = (&positions[k], &positions[k + 1]);
+        let d = [
+            p[0].sub(P::new([r0.x, r1.x])),
+            p[1].sub(P::new([r0.y, r1.y])),
+            p[2].sub(P::new([r0.z, r1.z])),
+        ];
+        let dist = zero.add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2]))).sqrt();
+        on_receiver |= (!P::bits(dist.gt(tiny)) & 0b11) << k;
+        let j = [d[0].div(dist), d[1].div(dist), d[2].div(dist)];
+        let c0 = j[0].div(l00);
+        let c1 = j[1].sub(c0.mul(l10)).div(l11);
+        let b2 = j[2].sub(c0.mul(l20)).sub(c1.mul(l21)).div(l22);
+        let s2 = b2.sub(zero).div(l22);
+        let s1 = c1.sub(zero.add(l21.mul(s2))).div(l11);
+        let s0 = c0.sub(zero.add(l10.mul(s1)).add(l20.mul(s2))).div(l00);
+        [e[k], e[k + 1]] = dist.sub(P::new([range_m[k], range_m[k + 1]])).lanes();
+        [h[k], h[k + 1]] = j[0].mul(s0).add(j[1].mul(s1)).add(j[2].mul(s2)).lanes();
+    }
+    on_receiver
 }
 
 /// Damped Gauss–Newton from `x0`, the iteration of both solvers: `eval(x)` gives the normal

@@ -117,19 +117,24 @@ impl Both {
     }
 }
 
-/// Two f64 lanes, (wrist, tool), operated on side by side. Each lane's operations are the
-/// scalar IEEE ones, so a lane's result is the scalar computation's to the bit.
-trait Pair: Copy {
+/// Two f64 lanes operated on side by side: here (wrist, tool), in the AU two receivers.
+/// Each lane's operations are the scalar IEEE ones, so a lane's result is the scalar
+/// computation's to the bit.
+pub(super) trait Pair: Copy {
     /// A lane mask: all ones or all zeros per lane.
     type Mask: Copy;
     fn load(v: &LanePair) -> Self;
+    fn new(v: [f64; 2]) -> Self;
     fn splat(v: f64) -> Self;
     fn add(self, o: Self) -> Self;
     fn sub(self, o: Self) -> Self;
     fn mul(self, o: Self) -> Self;
+    fn div(self, o: Self) -> Self;
     fn sqrt(self) -> Self;
     /// Lanes ≥ 0 (not NaN).
     fn non_negative(self) -> Self::Mask;
+    /// Lanes > `o`'s (not NaN).
+    fn gt(self, o: Self) -> Self::Mask;
     /// Lanes neither infinite nor NaN.
     fn finite(self) -> Self::Mask;
     /// Each lane where `m` is set, +0.0 where it is not.
@@ -154,6 +159,10 @@ impl Pair for Scalars {
         Scalars(v.0)
     }
     #[inline(always)]
+    fn new(v: [f64; 2]) -> Self {
+        Scalars(v)
+    }
+    #[inline(always)]
     fn splat(v: f64) -> Self {
         Scalars([v; 2])
     }
@@ -170,12 +179,20 @@ impl Pair for Scalars {
         Scalars([self.0[0] * o.0[0], self.0[1] * o.0[1]])
     }
     #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        Scalars([self.0[0] / o.0[0], self.0[1] / o.0[1]])
+    }
+    #[inline(always)]
     fn sqrt(self) -> Self {
         Scalars(self.0.map(f64::sqrt))
     }
     #[inline(always)]
     fn non_negative(self) -> [bool; 2] {
         self.0.map(|v| v >= 0.0)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> [bool; 2] {
+        [self.0[0] > o.0[0], self.0[1] > o.0[1]]
     }
     #[inline(always)]
     fn finite(self) -> [bool; 2] {
@@ -214,7 +231,7 @@ mod sse2 {
     use crate::rig::LanePair;
 
     #[derive(Clone, Copy)]
-    pub(super) struct Sse2(__m128d);
+    pub(in crate::stages) struct Sse2(__m128d);
 
     impl super::Pair for Sse2 {
         type Mask = __m128d;
@@ -222,6 +239,11 @@ mod sse2 {
         fn load(v: &LanePair) -> Self {
             // `v` is 16 readable bytes, 16-byte aligned.
             Sse2(unsafe { _mm_load_pd(v.0.as_ptr()) })
+        }
+        #[inline(always)]
+        fn new(v: [f64; 2]) -> Self {
+            // `v` is 16 readable bytes; the unaligned load asks no alignment.
+            Sse2(unsafe { _mm_loadu_pd(v.as_ptr()) })
         }
         #[inline(always)]
         fn splat(v: f64) -> Self {
@@ -240,6 +262,10 @@ mod sse2 {
             Sse2(unsafe { _mm_mul_pd(self.0, o.0) })
         }
         #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            Sse2(unsafe { _mm_div_pd(self.0, o.0) })
+        }
+        #[inline(always)]
         fn sqrt(self) -> Self {
             Sse2(unsafe { _mm_sqrt_pd(self.0) })
         }
@@ -247,6 +273,11 @@ mod sse2 {
         fn non_negative(self) -> __m128d {
             // An ordered comparison: false for NaN, as `v >= 0.0` is.
             unsafe { _mm_cmpge_pd(self.0, _mm_setzero_pd()) }
+        }
+        #[inline(always)]
+        fn gt(self, o: Self) -> __m128d {
+            // Ordered: false for NaN, as `>` is.
+            unsafe { _mm_cmpgt_pd(self.0, o.0) }
         }
         #[inline(always)]
         fn finite(self) -> __m128d {
@@ -286,11 +317,11 @@ mod sse2 {
     }
 }
 
-/// The pair the MUs run on.
+/// The pair the MUs and the AU run on.
 #[cfg(target_arch = "x86_64")]
-type Native = sse2::Sse2;
+pub(super) type Native = sse2::Sse2;
 #[cfg(not(target_arch = "x86_64"))]
-type Native = Scalars;
+pub(super) type Native = Scalars;
 
 /// The lanes (bits) of a triple whose spheres do not meet (h² < 0, or NaN) that stay within
 /// `tolerance_m` of range disagreement: [`trilaterate`]'s test, how far sphere 1 misses the
