@@ -75,14 +75,16 @@ fn stages_bench(c: &mut Criterion) {
         };
         g.bench_function(name, |b| {
             b.iter(|| {
+                let mut out = black_box(*start);
                 average::refine(
                     &rig.geometry,
                     &rig.base_origin_m,
-                    black_box(*start),
+                    &mut out,
                     black_box(w),
                     &tr,
                     &settings,
-                )
+                );
+                out
             })
         });
     }

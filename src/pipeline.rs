@@ -59,8 +59,10 @@ pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
                 observations: Vec::with_capacity(samples.len()),
                 measured: Vec::with_capacity(samples.len()),
             };
+            // One sample's stages solved in place, the same place each time.
+            let mut solved = stages::Solved::default();
             for s in &samples {
-                let solved = stages::solve(rig, s);
+                stages::solve_into(rig, s, &mut solved);
                 block.observations.push(select::observe(rig, s, &solved));
                 block.measured.push(Measured::new(rig, s, &solved));
             }
@@ -70,9 +72,9 @@ pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
             let (observations, measured) = samples
                 .par_iter()
                 .with_min_len(64)
-                .map(|s| {
-                    let solved = stages::solve(rig, s);
-                    (select::observe(rig, s, &solved), Measured::new(rig, s, &solved))
+                .map_init(stages::Solved::default, |solved, s| {
+                    stages::solve_into(rig, s, solved);
+                    (select::observe(rig, s, solved), Measured::new(rig, s, solved))
                 })
                 .unzip();
             SolvedBlock { observations, measured }

@@ -46,7 +46,7 @@ impl ReceiverSet {
 }
 
 /// One array's result: how many triples it used and, if any, the point.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ArrayFix {
     pub triples: u8,
     pub rejected: u8,
@@ -69,7 +69,7 @@ impl ArrayFix {
 }
 
 /// What the AU passes on: Q (wrist array) and P1 (tool array).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Averaged {
     pub wrist: ArrayFix,
     pub tool: ArrayFix,
@@ -113,11 +113,21 @@ pub fn average(
     base_origin_m: &Vector3<f64>,
     corners: &[CornerMeasurement; RECEIVERS],
 ) -> Averaged {
-    Averaged {
-        wrist: combine(geometry, base_origin_m, corners.iter().map(|c| c.wrist)),
-        tool: combine(geometry, base_origin_m, corners.iter().map(|c| c.tool)),
-        fitted_speed_mps: None,
-    }
+    let mut out = Averaged::default();
+    average_into(geometry, base_origin_m, corners, &mut out);
+    out
+}
+
+/// [`average`] into `out`.
+pub fn average_into(
+    geometry: &Geometry,
+    base_origin_m: &Vector3<f64>,
+    corners: &[CornerMeasurement; RECEIVERS],
+    out: &mut Averaged,
+) {
+    out.wrist = combine(geometry, base_origin_m, corners.iter().map(|c| c.wrist));
+    out.tool = combine(geometry, base_origin_m, corners.iter().map(|c| c.tool));
+    out.fitted_speed_mps = None;
 }
 
 /// What the AU's refinement needs beyond the MUs' sums.
@@ -672,18 +682,18 @@ fn point_residual(
 /// The AU beyond eqn 7: `paper` only adds the residual of the eqn-7 points;
 /// `lsq` refines them by Gauss–Newton over all valid ranges; `robust` also rejects echoes.
 /// Where a fit cannot be made (singular normal equations, no convergence, a speed outside
-/// 1/1.25…1.25 of the nominal), the eqn-7 points stand.
+/// 1/1.25…1.25 of the nominal), the eqn-7 points stand. In place: `out` holds the eqn-7
+/// points on entry.
 pub fn refine(
     geometry: &Geometry,
     base_origin_m: &Vector3<f64>,
-    eqn7: Averaged,
+    out: &mut Averaged,
     wrist_ranges: &Ranges,
     tool_ranges: &Ranges,
     settings: &Refinement,
-) -> Averaged {
+) {
     let positions = &geometry.positions_m;
     let sigma_m = settings.range_sigma_m;
-    let mut out = eqn7;
     let ranges = [wrist_ranges, tool_ranges];
     // The paper's points, with their residual as a diagnostic, for the arrays not `fitted`
     // (a fit's own residual replaces it: computed first, it was thrown away).
@@ -698,16 +708,16 @@ pub fn refine(
         }
     };
     if settings.solver == Solver::Paper {
-        diagnose(&mut out, [false; 2]);
-        return out;
+        diagnose(out, [false; 2]);
+        return;
     }
-    let start = [eqn7.wrist.fix, eqn7.tool.fix];
+    let start = [out.wrist.fix, out.tool.fix];
     // An array takes part with a start (eqn 7) and at least three ranges.
     let valid = |a: usize| ranges[a].0.iter().filter(|r| r.is_some()).count();
     let active = [0, 1].map(|a| start[a].is_some() && valid(a) >= 3);
     if !active[0] && !active[1] {
-        diagnose(&mut out, [false; 2]);
-        return out;
+        diagnose(out, [false; 2]);
+        return;
     }
     let mut obs: Obs = [None; 2 * RECEIVERS];
     for a in 0..2 {
@@ -827,8 +837,7 @@ pub fn refine(
         (arr.residual_m, arr.residual_excess) = (Some(stats[a].0), stats[a].1);
         arr.rejected_receivers = rejected[a];
     }
-    diagnose(&mut out, fitted);
-    out
+    diagnose(out, fitted);
 }
 
 #[cfg(test)]
@@ -882,7 +891,9 @@ mod tests {
             fit_speed,
             speed_mps: 343.0,
         };
-        refine(&rig.geometry, &rig.base_origin_m, eqn7, wrist, tool, &settings)
+        let mut out = eqn7;
+        refine(&rig.geometry, &rig.base_origin_m, &mut out, wrist, tool, &settings);
+        out
     }
 
     /// Gauss–Newton converges to far below a count (0.3 mm): 1 µm is ample.

@@ -501,14 +501,24 @@ pub fn measure_corner(
     out
 }
 
-/// All eight MUs.
-pub fn measure(geometry: &Geometry, wrist: &Ranges, tool: &Ranges, tolerance_m: f64) -> [CornerMeasurement; RECEIVERS] {
+/// All eight MUs, into `out`.
+pub fn measure_into(
+    geometry: &Geometry,
+    wrist: &Ranges,
+    tool: &Ranges,
+    tolerance_m: f64,
+    out: &mut [CornerMeasurement; RECEIVERS],
+) {
     let both = Both::of(wrist, tool);
-    // Each corner written where it is returned (built aside, the corners were copied in).
-    let mut out = [CornerMeasurement::default(); RECEIVERS];
     for (corner, c) in out.iter_mut().enumerate() {
         corner_into::<Native>(&geometry.lanes, corner, &both, &geometry.centroid_m, tolerance_m, c);
     }
+}
+
+/// All eight MUs.
+pub fn measure(geometry: &Geometry, wrist: &Ranges, tool: &Ranges, tolerance_m: f64) -> [CornerMeasurement; RECEIVERS] {
+    let mut out = [CornerMeasurement::default(); RECEIVERS];
+    measure_into(geometry, wrist, tool, tolerance_m, &mut out);
     out
 }
 

@@ -36,7 +36,7 @@ pub struct Sample {
 }
 
 /// Everything the five stages compute for one sample.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Solved {
     /// The speed of sound the ranges were computed with (eqn 2 or Cramer at the sample's
     /// air), m/s.
@@ -104,20 +104,41 @@ pub fn mu(rig: &Rig, sample: &Sample) -> Measurement {
 /// AU: the corners' sums → Q and P1 (eqn 7), refined by the rig's solver, in the base
 /// frame (eqn 6).
 pub fn au(rig: &Rig, m: &Measurement) -> average::Averaged {
-    let eqn7 = average::average(&rig.geometry, &rig.base_origin_m, &m.corners);
+    let mut out = average::Averaged::default();
+    au_into(
+        rig,
+        m.sound_speed_mps,
+        &m.wrist_ranges,
+        &m.tool_ranges,
+        &m.corners,
+        &mut out,
+    );
+    out
+}
+
+/// [`au`] of MU's outputs where they are, into `out`.
+fn au_into(
+    rig: &Rig,
+    sound_speed_mps: f64,
+    wrist_ranges: &Ranges,
+    tool_ranges: &Ranges,
+    corners: &[measure::CornerMeasurement; RECEIVERS],
+    out: &mut average::Averaged,
+) {
+    average::average_into(&rig.geometry, &rig.base_origin_m, corners, out);
     average::refine(
         &rig.geometry,
         &rig.base_origin_m,
-        eqn7,
-        &m.wrist_ranges,
-        &m.tool_ranges,
+        out,
+        wrist_ranges,
+        tool_ranges,
         &average::Refinement {
             solver: rig.sensor.solver,
-            range_sigma_m: rig.sensor.range_sigma_m(m.sound_speed_mps),
+            range_sigma_m: rig.sensor.range_sigma_m(sound_speed_mps),
             fit_speed: rig.sensor.fit_sound_speed,
-            speed_mps: m.sound_speed_mps,
+            speed_mps: sound_speed_mps,
         },
-    )
+    );
 }
 
 /// IJU: Q → θ1–θ3 for the four arm configurations (eqns 48–58).
@@ -139,9 +160,20 @@ pub fn ru(rig: &Rig, averaged: &average::Averaged, arms: &Arms) -> [Option<rotat
 
 /// FJU: θ1–θ3 and R_T6 → θ4–θ6, both wrist configurations, per arm configuration.
 pub fn fju(arms: &Arms, orientations: &[Option<rotation::Orientation>; 4]) -> [Option<[wrist::WristSolution; 2]>; 4] {
+    let mut out = [None; 4];
+    fju_into(arms, orientations, &mut out);
+    out
+}
+
+/// [`fju`] into `out`.
+fn fju_into(
+    arms: &Arms,
+    orientations: &[Option<rotation::Orientation>; 4],
+    out: &mut [Option<[wrist::WristSolution; 2]>; 4],
+) {
     match arms {
-        Some(Ok((_, trig))) => wrists(trig, orientations),
-        _ => [None; 4],
+        Some(Ok((_, trig))) => wrists(trig, orientations, out),
+        _ => *out = [None; 4],
     }
 }
 
@@ -166,21 +198,42 @@ pub fn locate(rig: &Rig, sample: &Sample) -> Located {
 
 /// MU → AU → IJU → RU → FJU for one sample.
 pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
-    let m = mu(rig, sample);
-    let averaged = au(rig, &m);
-    let arms = iju(rig, &averaged);
-    let orientations = ru(rig, &averaged, &arms);
-    let wrists = fju(&arms, &orientations);
-    Solved {
-        sound_speed_mps: m.sound_speed_mps,
-        wrist_ranges: m.wrist_ranges,
-        tool_ranges: m.tool_ranges,
-        corners: m.corners,
-        averaged,
-        arm: arms.map(|r| r.map(|(arms, _)| arms)),
-        orientations,
-        wrists,
-    }
+    let mut s = Solved::default();
+    solve_into(rig, sample, &mut s);
+    s
+}
+
+/// [`solve`] into `s` (every field written), each stage's output where it is kept: built
+/// aside and moved in, and the whole returned by value, the outputs were copied twice,
+/// some 4 KB a sample.
+pub fn solve_into(rig: &Rig, sample: &Sample, s: &mut Solved) {
+    let sound_speed_mps = rig.sensor.speed_mps(sample.temp_c, sample.rh_pct);
+    s.sound_speed_mps = sound_speed_mps;
+    s.wrist_ranges = sensor::ranges_at(&rig.sensor, sound_speed_mps, &sample.wrist);
+    s.tool_ranges = sensor::ranges_at(&rig.sensor, sound_speed_mps, &sample.tool);
+    measure::measure_into(
+        &rig.geometry,
+        &s.wrist_ranges,
+        &s.tool_ranges,
+        rig.thresholds.range_tolerance_m,
+        &mut s.corners,
+    );
+    au_into(
+        rig,
+        sound_speed_mps,
+        &s.wrist_ranges,
+        &s.tool_ranges,
+        &s.corners,
+        &mut s.averaged,
+    );
+    let arms = iju(rig, &s.averaged);
+    s.orientations = ru(rig, &s.averaged, &arms);
+    fju_into(&arms, &s.orientations, &mut s.wrists);
+    s.arm = match &arms {
+        Some(Ok((a, _))) => Some(Ok(*a)),
+        Some(Err(e)) => Some(Err(*e)),
+        None => None,
+    };
 }
 
 /// RU → FJU for each of the four arm configurations, from Q and P1 in the base frame.
@@ -195,7 +248,9 @@ pub fn orient_and_solve_wrists(
 ) {
     let trig = arms.candidates.map(|a| arm::ArmTrig::of(&a));
     let orientations = orient(rig, &trig, q_m, p1_m);
-    (orientations, wrists(&trig, &orientations))
+    let mut out = [None; 4];
+    wrists(&trig, &orientations, &mut out);
+    (orientations, out)
 }
 
 /// RU for the four configurations given by their sines and cosines.
@@ -208,17 +263,16 @@ fn orient(
     trig.map(|t| rotation::orient_with(&t, rig.tool_length_m, q_m, p1_m))
 }
 
-/// FJU for the four configurations: the RU's sines and cosines are the FJU's (eqns 60–73
-/// take the same θ1 and θ2 + θ3).
+/// FJU for the four configurations, into `out`: the RU's sines and cosines are the FJU's
+/// (eqns 60–73 take the same θ1 and θ2 + θ3).
 fn wrists(
     trig: &[arm::ArmTrig; 4],
     orientations: &[Option<rotation::Orientation>; 4],
-) -> [Option<[wrist::WristSolution; 2]>; 4] {
-    let mut out = [None; 4];
+    out: &mut [Option<[wrist::WristSolution; 2]>; 4],
+) {
     for k in 0..4 {
         out[k] = orientations[k].map(|o| wrist::solve_wrist_with(&trig[k], &o.rotation));
     }
-    out
 }
 
 #[cfg(test)]
