@@ -346,6 +346,68 @@ fn point_component<P: Pair>(lanes: &TripleLanes, c: usize, k: usize, x: P, y: P,
         .add(P::load(&lanes.ez[c][k]).mul(h))
 }
 
+/// Triple `k` of a corner for both arrays, added to the corner's sums: [`corner_sums`]'s
+/// step. Returns the lanes (bits) that heard the triple and those whose point was added.
+#[inline(always)]
+fn triple_sums<P: Pair, const CHECK_FINITE: bool>(
+    lanes: &TripleLanes,
+    k: usize,
+    both: &Both,
+    centre: &[P; 3],
+    tolerance_m: f64,
+    sum: &mut [P; 3],
+    sum_sq: &mut P,
+) -> (u8, u8) {
+    let (m, valid) = (lanes.mask[k], [both.heard[0].valid, both.heard[1].valid]);
+    let hears = u8::from(valid[0] & m == m) | u8::from(valid[1] & m == m) << 1;
+    if hears == 0 {
+        return (0, 0);
+    }
+    let [i, j, n] = lanes.receivers[k].map(|r| r % RECEIVERS);
+    let (r1, r2, r3) = (
+        P::load(&both.sq_m2[i]),
+        P::load(&both.sq_m2[j]),
+        P::load(&both.sq_m2[n]),
+    );
+    // Eqns 3–5 as in `trilaterate`.
+    let x = r1
+        .sub(r2)
+        .add(P::load(&lanes.d2_m2[k]))
+        .mul(P::load(&lanes.inv_2d_per_m[k]));
+    let y = r1
+        .sub(r3)
+        .add(P::load(&lanes.ij2_m2[k]))
+        .sub(P::load(&lanes.two_i_m[k]).mul(x))
+        .mul(P::load(&lanes.inv_2j_per_m[k]));
+    let h2 = r1.sub(x.mul(x)).sub(y.mul(y));
+    let meets = h2.non_negative();
+    let h = h2.sqrt().keep(meets);
+    let meets_bits = P::bits(meets);
+    let mut ok_bits = hears & meets_bits;
+    if ok_bits != hears {
+        let r1_m = [both.heard[0].range_m[i], both.heard[1].range_m[i]];
+        ok_bits = hears & (meets_bits | within_tolerance(x.lanes(), y.lanes(), r1_m, tolerance_m));
+    }
+    let p = [
+        point_component(lanes, 0, k, x, y, h),
+        point_component(lanes, 1, k, x, y, h),
+        point_component(lanes, 2, k, x, y, h),
+    ];
+    let ok = if CHECK_FINITE {
+        // Only absurd ranges give a non-finite point (overflow); they are no position.
+        let finite = P::and(P::and(p[0].finite(), p[1].finite()), p[2].finite());
+        P::and(P::mask_of(ok_bits), finite)
+    } else {
+        P::mask_of(ok_bits)
+    };
+    let d = [p[0].sub(centre[0]), p[1].sub(centre[1]), p[2].sub(centre[2])];
+    for c in 0..3 {
+        sum[c] = sum[c].add(p[c].keep(ok));
+    }
+    *sum_sq = sum_sq.add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])).keep(ok));
+    (hears, P::bits(ok))
+}
+
 /// One MU: corner `corner`'s three triples for both arrays, lane by lane (wrist, tool).
 /// Each lane is [`trilaterate`]'s arithmetic in its order, so each triple's point is
 /// trilaterate's to the bit, and the sums add them in triple order as one at a time would;
@@ -366,62 +428,17 @@ fn corner_sums<P: Pair, const CHECK_FINITE: bool>(
     let zero = P::splat(0.0);
     let mut sum = [zero; 3];
     let mut sum_sq = zero;
-    let (mut heard_bits, mut used_bits) = (0u8, 0u8);
-    let valid = [both.heard[0].valid, both.heard[1].valid];
     let centre = [P::splat(centre_m.x), P::splat(centre_m.y), P::splat(centre_m.z)];
-    for k in 3 * corner..3 * corner + 3 {
-        let m = lanes.mask[k];
-        let hears = u8::from(valid[0] & m == m) | u8::from(valid[1] & m == m) << 1;
-        if hears == 0 {
-            continue;
-        }
-        let [i, j, n] = lanes.receivers[k].map(|r| r % RECEIVERS);
-        let (r1, r2, r3) = (
-            P::load(&both.sq_m2[i]),
-            P::load(&both.sq_m2[j]),
-            P::load(&both.sq_m2[n]),
-        );
-        // Eqns 3–5 as in `trilaterate`.
-        let x = r1
-            .sub(r2)
-            .add(P::load(&lanes.d2_m2[k]))
-            .mul(P::load(&lanes.inv_2d_per_m[k]));
-        let y = r1
-            .sub(r3)
-            .add(P::load(&lanes.ij2_m2[k]))
-            .sub(P::load(&lanes.two_i_m[k]).mul(x))
-            .mul(P::load(&lanes.inv_2j_per_m[k]));
-        let h2 = r1.sub(x.mul(x)).sub(y.mul(y));
-        let meets = h2.non_negative();
-        let h = h2.sqrt().keep(meets);
-        let meets_bits = P::bits(meets);
-        let mut ok_bits = hears & meets_bits;
-        if ok_bits != hears {
-            let r1_m = [both.heard[0].range_m[i], both.heard[1].range_m[i]];
-            ok_bits = hears & (meets_bits | within_tolerance(x.lanes(), y.lanes(), r1_m, tolerance_m));
-        }
-        let p = [
-            point_component(lanes, 0, k, x, y, h),
-            point_component(lanes, 1, k, x, y, h),
-            point_component(lanes, 2, k, x, y, h),
-        ];
-        let ok = if CHECK_FINITE {
-            // Only absurd ranges give a non-finite point (overflow); they are no position.
-            let finite = P::and(P::and(p[0].finite(), p[1].finite()), p[2].finite());
-            P::and(P::mask_of(ok_bits), finite)
-        } else {
-            P::mask_of(ok_bits)
-        };
-        let d = [p[0].sub(centre[0]), p[1].sub(centre[1]), p[2].sub(centre[2])];
-        for c in 0..3 {
-            sum[c] = sum[c].add(p[c].keep(ok));
-        }
-        sum_sq = sum_sq.add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])).keep(ok));
-        // Lane l of triple j at bit 2j + l; counted once the corner is done.
-        let shift = 2 * (k - 3 * corner);
-        heard_bits |= hears << shift;
-        used_bits |= P::bits(ok) << shift;
-    }
+    // The three triples written out, not looped over: each at constant offsets, its bits
+    // at constant shifts. Lane l of triple t at bit 2t + l; counted once the corner is done.
+    let mut triple = |t: usize| {
+        triple_sums::<P, CHECK_FINITE>(lanes, 3 * corner + t, both, &centre, tolerance_m, &mut sum, &mut sum_sq)
+    };
+    let (h0, u0) = triple(0);
+    let (h1, u1) = triple(1);
+    let (h2, u2) = triple(2);
+    let heard_bits = h0 | h1 << 2 | h2 << 4;
+    let used_bits = u0 | u1 << 2 | u2 << 4;
     let finite = P::bits(P::and(P::and(sum[0].finite(), sum[1].finite()), sum[2].finite())) == 0b11;
     let rejected_bits = heard_bits & !used_bits;
     // The set bits among bits 0, 2 and 4 (a table: no popcnt on baseline x86-64).
