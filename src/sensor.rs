@@ -154,12 +154,16 @@ fn range_m(sensor: &Sensor, speed_m_per_s: f64, count: u32) -> Option<f64> {
 
 /// Distances of one array at a speed of sound.
 pub fn ranges_at(sensor: &Sensor, speed_mps: f64, counts: &Counts) -> Ranges {
-    // Written in place (an array map is built aside and copied).
     let mut out = Ranges([None; RECEIVERS]);
+    ranges_into(sensor, speed_mps, counts, &mut out);
+    out
+}
+
+/// [`ranges_at`] into `out` (an array map is built aside and copied).
+pub fn ranges_into(sensor: &Sensor, speed_mps: f64, counts: &Counts, out: &mut Ranges) {
     for (r, &n) in out.0.iter_mut().zip(&counts.0) {
         *r = range_m(sensor, speed_mps, n);
     }
-    out
 }
 
 /// Distances of one array at one temperature (the rig's humidity).

@@ -152,9 +152,16 @@ pub fn iju(rig: &Rig, averaged: &average::Averaged) -> Arms {
 /// RU: Q, P1 and θ1–θ3 → R_T6 per arm configuration; `None` without both fixes and an
 /// arm solution.
 pub fn ru(rig: &Rig, averaged: &average::Averaged, arms: &Arms) -> [Option<rotation::Orientation>; 4] {
+    let mut out = [None; 4];
+    ru_into(rig, averaged, arms, &mut out);
+    out
+}
+
+/// [`ru`] into `out`.
+fn ru_into(rig: &Rig, averaged: &average::Averaged, arms: &Arms, out: &mut [Option<rotation::Orientation>; 4]) {
     match (arms, averaged.wrist.fix, averaged.tool.fix) {
-        (Some(Ok((_, trig))), Some(q), Some(p1)) => orient(rig, trig, &q.base_m, &p1.base_m),
-        _ => [None; 4],
+        (Some(Ok((_, trig))), Some(q), Some(p1)) => orient(rig, trig, &q.base_m, &p1.base_m, out),
+        _ => *out = [None; 4],
     }
 }
 
@@ -209,8 +216,8 @@ pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
 pub fn solve_into(rig: &Rig, sample: &Sample, s: &mut Solved) {
     let sound_speed_mps = rig.sensor.speed_mps(sample.temp_c, sample.rh_pct);
     s.sound_speed_mps = sound_speed_mps;
-    s.wrist_ranges = sensor::ranges_at(&rig.sensor, sound_speed_mps, &sample.wrist);
-    s.tool_ranges = sensor::ranges_at(&rig.sensor, sound_speed_mps, &sample.tool);
+    sensor::ranges_into(&rig.sensor, sound_speed_mps, &sample.wrist, &mut s.wrist_ranges);
+    sensor::ranges_into(&rig.sensor, sound_speed_mps, &sample.tool, &mut s.tool_ranges);
     measure::measure_into(
         &rig.geometry,
         &s.wrist_ranges,
@@ -227,7 +234,7 @@ pub fn solve_into(rig: &Rig, sample: &Sample, s: &mut Solved) {
         &mut s.averaged,
     );
     let arms = iju(rig, &s.averaged);
-    s.orientations = ru(rig, &s.averaged, &arms);
+    ru_into(rig, &s.averaged, &arms, &mut s.orientations);
     fju_into(&arms, &s.orientations, &mut s.wrists);
     s.arm = match &arms {
         Some(Ok((a, _))) => Some(Ok(*a)),
@@ -247,20 +254,25 @@ pub fn orient_and_solve_wrists(
     [Option<[wrist::WristSolution; 2]>; 4],
 ) {
     let trig = arms.candidates.map(|a| arm::ArmTrig::of(&a));
-    let orientations = orient(rig, &trig, q_m, p1_m);
+    let mut orientations = [None; 4];
+    orient(rig, &trig, q_m, p1_m, &mut orientations);
     let mut out = [None; 4];
     wrists(&trig, &orientations, &mut out);
     (orientations, out)
 }
 
-/// RU for the four configurations given by their sines and cosines.
+/// RU for the four configurations given by their sines and cosines, into `out` (each
+/// configuration's by reference: mapped by value, each was copied three times).
 fn orient(
     rig: &Rig,
     trig: &[arm::ArmTrig; 4],
     q_m: &nalgebra::Vector3<f64>,
     p1_m: &nalgebra::Vector3<f64>,
-) -> [Option<rotation::Orientation>; 4] {
-    trig.map(|t| rotation::orient_with(&t, rig.tool_length_m, q_m, p1_m))
+    out: &mut [Option<rotation::Orientation>; 4],
+) {
+    for (o, t) in out.iter_mut().zip(trig) {
+        *o = rotation::orient_with(t, rig.tool_length_m, q_m, p1_m);
+    }
 }
 
 /// FJU for the four configurations, into `out`: the RU's sines and cosines are the FJU's
