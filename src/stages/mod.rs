@@ -146,6 +146,7 @@ pub fn iju(rig: &Rig, averaged: &average::Averaged) -> Arms {
     averaged
         .wrist
         .fix
+        .as_ref()
         .map(|q| arm::solve_arm_trig(&rig.robot, &rig.thresholds, &q.base_m))
 }
 
@@ -159,7 +160,7 @@ pub fn ru(rig: &Rig, averaged: &average::Averaged, arms: &Arms) -> [Option<rotat
 
 /// [`ru`] into `out`.
 fn ru_into(rig: &Rig, averaged: &average::Averaged, arms: &Arms, out: &mut [Option<rotation::Orientation>; 4]) {
-    match (arms, averaged.wrist.fix, averaged.tool.fix) {
+    match (arms, &averaged.wrist.fix, &averaged.tool.fix) {
         (Some(Ok((_, trig))), Some(q), Some(p1)) => orient(rig, trig, &q.base_m, &p1.base_m, out),
         _ => *out = [None; 4],
     }
@@ -236,11 +237,12 @@ pub fn solve_into(rig: &Rig, sample: &Sample, s: &mut Solved) {
     let arms = iju(rig, &s.averaged);
     ru_into(rig, &s.averaged, &arms, &mut s.orientations);
     fju_into(&arms, &s.orientations, &mut s.wrists);
-    s.arm = match &arms {
-        Some(Ok((a, _))) => Some(Ok(*a)),
-        Some(Err(e)) => Some(Err(*e)),
-        None => None,
-    };
+    // Each case written where it is kept (a match's value was built aside and copied in).
+    match &arms {
+        Some(Ok((a, _))) => s.arm = Some(Ok(*a)),
+        Some(Err(e)) => s.arm = Some(Err(*e)),
+        None => s.arm = None,
+    }
 }
 
 /// RU → FJU for each of the four arm configurations, from Q and P1 in the base frame.
