@@ -285,7 +285,9 @@ fn wrists(
     out: &mut [Option<[wrist::WristSolution; 2]>; 4],
 ) {
     for k in 0..4 {
-        out[k] = orientations[k].map(|o| wrist::solve_wrist_with(&trig[k], &o.rotation));
+        out[k] = orientations[k]
+            .as_ref()
+            .map(|o| wrist::solve_wrist_with(&trig[k], &o.rotation));
     }
 }
 
