@@ -714,7 +714,8 @@ pub fn refine(
     let start = [out.wrist.fix, out.tool.fix];
     // An array takes part with a start (eqn 7) and at least three ranges.
     let valid = |a: usize| ranges[a].0.iter().filter(|r| r.is_some()).count();
-    let active = [0, 1].map(|a| start[a].is_some() && valid(a) >= 3);
+    // Written out: the array map was an out-of-line call.
+    let active = [start[0].is_some() && valid(0) >= 3, start[1].is_some() && valid(1) >= 3];
     if !active[0] && !active[1] {
         diagnose(out, [false; 2]);
         return;
