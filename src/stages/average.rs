@@ -12,7 +12,7 @@ use nalgebra::{SMatrix, SVector, Vector3};
 
 use crate::rig::{Geometry, RECEIVERS, Solver};
 use crate::sensor::Ranges;
-use crate::stages::measure::{CornerMeasurement, PointSums};
+use crate::stages::measure::{CornerMeasurement, Native, Pair, PointSums};
 
 /// A measured point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,7 +46,7 @@ impl ReceiverSet {
 }
 
 /// One array's result: how many triples it used and, if any, the point.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ArrayFix {
     pub triples: u8,
     pub rejected: u8,
@@ -69,7 +69,7 @@ impl ArrayFix {
 }
 
 /// What the AU passes on: Q (wrist array) and P1 (tool array).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Averaged {
     pub wrist: ArrayFix,
     pub tool: ArrayFix,
@@ -113,11 +113,21 @@ pub fn average(
     base_origin_m: &Vector3<f64>,
     corners: &[CornerMeasurement; RECEIVERS],
 ) -> Averaged {
-    Averaged {
-        wrist: combine(geometry, base_origin_m, corners.iter().map(|c| c.wrist)),
-        tool: combine(geometry, base_origin_m, corners.iter().map(|c| c.tool)),
-        fitted_speed_mps: None,
-    }
+    let mut out = Averaged::default();
+    average_into(geometry, base_origin_m, corners, &mut out);
+    out
+}
+
+/// [`average`] into `out`.
+pub fn average_into(
+    geometry: &Geometry,
+    base_origin_m: &Vector3<f64>,
+    corners: &[CornerMeasurement; RECEIVERS],
+    out: &mut Averaged,
+) {
+    out.wrist = combine(geometry, base_origin_m, corners.iter().map(|c| c.wrist));
+    out.tool = combine(geometry, base_origin_m, corners.iter().map(|c| c.tool));
+    out.fitted_speed_mps = None;
 }
 
 /// What the AU's refinement needs beyond the MUs' sums.
@@ -368,15 +378,60 @@ fn point_least_squares(
         |x, step, t| [x[0] + step[0] * t, x[1] + step[1] * t, x[2] + step[2] * t],
     )?;
     // The leverages from the last normal matrix (at most STEP_TOLERANCE from x).
+    let range_m: [f64; RECEIVERS] = std::array::from_fn(|k| own[k].unwrap_or(0.0));
+    let (mut e, mut h) = ([0.0; RECEIVERS], [0.0; RECEIVERS]);
+    let on_receiver = leverages::<Native>(positions, &x, &range_m, &l, &mut e, &mut h);
     for (k, o) in own.iter().enumerate() {
-        if let Some(r) = o {
-            let (e, j) = point_row(&positions[k], &x, *r)?;
-            let s = cholesky3_solve(&l, j);
-            residual[a * RECEIVERS + k] = e;
-            leverage[a * RECEIVERS + k] = j[0] * s[0] + j[1] * s[1] + j[2] * s[2];
+        if o.is_some() {
+            if on_receiver & 1 << k != 0 {
+                return None;
+            }
+            residual[a * RECEIVERS + k] = e[k];
+            leverage[a * RECEIVERS + k] = h[k];
         }
     }
     Some(x)
+}
+
+/// The residuals `e` and leverages `h` (J_k (LLᵀ)⁻¹ J_kᵀ) of all eight receivers at `p`
+/// (ranges `range_m`), for the factor `l` of the normal matrix, two receivers side by side:
+/// lane by lane [`point_row`]'s and [`cholesky3_solve`]'s arithmetic in their order, so
+/// each is theirs to the bit (`−c·l` added is `c·l` subtracted, exactly). Bit k of the
+/// result: receiver k is within 1e-9 of `p` (or at a NaN distance), where point_row gives
+/// no row.
+#[inline(always)]
+fn leverages<P: Pair>(
+    positions: &[Vector3<f64>; RECEIVERS],
+    p: &[f64; 3],
+    range_m: &[f64; RECEIVERS],
+    l: &Sym3,
+    e: &mut [f64; RECEIVERS],
+    h: &mut [f64; RECEIVERS],
+) -> u8 {
+    let (zero, tiny) = (P::splat(0.0), P::splat(1e-9));
+    let p = p.map(P::splat);
+    let [l00, l10, l11, l20, l21, l22] = [l[0][0], l[1][0], l[1][1], l[2][0], l[2][1], l[2][2]].map(P::splat);
+    let mut on_receiver = 0;
+    for k in (0..RECEIVERS).step_by(2) {
+        let (r0, r1) = (&positions[k], &positions[k + 1]);
+        let d = [
+            p[0].sub(P::new([r0.x, r1.x])),
+            p[1].sub(P::new([r0.y, r1.y])),
+            p[2].sub(P::new([r0.z, r1.z])),
+        ];
+        let dist = zero.add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2]))).sqrt();
+        on_receiver |= (!P::bits(dist.gt(tiny)) & 0b11) << k;
+        let j = [d[0].div(dist), d[1].div(dist), d[2].div(dist)];
+        let c0 = j[0].div(l00);
+        let c1 = j[1].sub(c0.mul(l10)).div(l11);
+        let b2 = j[2].sub(c0.mul(l20)).sub(c1.mul(l21)).div(l22);
+        let s2 = b2.sub(zero).div(l22);
+        let s1 = c1.sub(zero.add(l21.mul(s2))).div(l11);
+        let s0 = c0.sub(zero.add(l10.mul(s1)).add(l20.mul(s2))).div(l00);
+        [e[k], e[k + 1]] = dist.sub(P::new([range_m[k], range_m[k + 1]])).lanes();
+        [h[k], h[k + 1]] = j[0].mul(s0).add(j[1].mul(s1)).add(j[2].mul(s2)).lanes();
+    }
+    on_receiver
 }
 
 /// Damped Gauss–Newton from `x0`, the iteration of both solvers: `eval(x)` gives the normal
@@ -627,18 +682,18 @@ fn point_residual(
 /// The AU beyond eqn 7: `paper` only adds the residual of the eqn-7 points;
 /// `lsq` refines them by Gauss–Newton over all valid ranges; `robust` also rejects echoes.
 /// Where a fit cannot be made (singular normal equations, no convergence, a speed outside
-/// 1/1.25…1.25 of the nominal), the eqn-7 points stand.
+/// 1/1.25…1.25 of the nominal), the eqn-7 points stand. In place: `out` holds the eqn-7
+/// points on entry.
 pub fn refine(
     geometry: &Geometry,
     base_origin_m: &Vector3<f64>,
-    eqn7: Averaged,
+    out: &mut Averaged,
     wrist_ranges: &Ranges,
     tool_ranges: &Ranges,
     settings: &Refinement,
-) -> Averaged {
+) {
     let positions = &geometry.positions_m;
     let sigma_m = settings.range_sigma_m;
-    let mut out = eqn7;
     let ranges = [wrist_ranges, tool_ranges];
     // The paper's points, with their residual as a diagnostic, for the arrays not `fitted`
     // (a fit's own residual replaces it: computed first, it was thrown away).
@@ -653,16 +708,17 @@ pub fn refine(
         }
     };
     if settings.solver == Solver::Paper {
-        diagnose(&mut out, [false; 2]);
-        return out;
+        diagnose(out, [false; 2]);
+        return;
     }
-    let start = [eqn7.wrist.fix, eqn7.tool.fix];
+    let start = [out.wrist.fix, out.tool.fix];
     // An array takes part with a start (eqn 7) and at least three ranges.
     let valid = |a: usize| ranges[a].0.iter().filter(|r| r.is_some()).count();
-    let active = [0, 1].map(|a| start[a].is_some() && valid(a) >= 3);
+    // Written out: the array map was an out-of-line call.
+    let active = [start[0].is_some() && valid(0) >= 3, start[1].is_some() && valid(1) >= 3];
     if !active[0] && !active[1] {
-        diagnose(&mut out, [false; 2]);
-        return out;
+        diagnose(out, [false; 2]);
+        return;
     }
     let mut obs: Obs = [None; 2 * RECEIVERS];
     for a in 0..2 {
@@ -782,8 +838,7 @@ pub fn refine(
         (arr.residual_m, arr.residual_excess) = (Some(stats[a].0), stats[a].1);
         arr.rejected_receivers = rejected[a];
     }
-    diagnose(&mut out, fitted);
-    out
+    diagnose(out, fitted);
 }
 
 #[cfg(test)]
@@ -837,7 +892,9 @@ mod tests {
             fit_speed,
             speed_mps: 343.0,
         };
-        refine(&rig.geometry, &rig.base_origin_m, eqn7, wrist, tool, &settings)
+        let mut out = eqn7;
+        refine(&rig.geometry, &rig.base_origin_m, &mut out, wrist, tool, &settings);
+        out
     }
 
     /// Gauss–Newton converges to far below a count (0.3 mm): 1 µm is ample.

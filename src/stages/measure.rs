@@ -117,19 +117,24 @@ impl Both {
     }
 }
 
-/// Two f64 lanes, (wrist, tool), operated on side by side. Each lane's operations are the
-/// scalar IEEE ones, so a lane's result is the scalar computation's to the bit.
-trait Pair: Copy {
+/// Two f64 lanes operated on side by side: here (wrist, tool), in the AU two receivers.
+/// Each lane's operations are the scalar IEEE ones, so a lane's result is the scalar
+/// computation's to the bit.
+pub(super) trait Pair: Copy {
     /// A lane mask: all ones or all zeros per lane.
     type Mask: Copy;
     fn load(v: &LanePair) -> Self;
+    fn new(v: [f64; 2]) -> Self;
     fn splat(v: f64) -> Self;
     fn add(self, o: Self) -> Self;
     fn sub(self, o: Self) -> Self;
     fn mul(self, o: Self) -> Self;
+    fn div(self, o: Self) -> Self;
     fn sqrt(self) -> Self;
     /// Lanes ≥ 0 (not NaN).
     fn non_negative(self) -> Self::Mask;
+    /// Lanes > `o`'s (not NaN).
+    fn gt(self, o: Self) -> Self::Mask;
     /// Lanes neither infinite nor NaN.
     fn finite(self) -> Self::Mask;
     /// Each lane where `m` is set, +0.0 where it is not.
@@ -154,6 +159,10 @@ impl Pair for Scalars {
         Scalars(v.0)
     }
     #[inline(always)]
+    fn new(v: [f64; 2]) -> Self {
+        Scalars(v)
+    }
+    #[inline(always)]
     fn splat(v: f64) -> Self {
         Scalars([v; 2])
     }
@@ -170,12 +179,20 @@ impl Pair for Scalars {
         Scalars([self.0[0] * o.0[0], self.0[1] * o.0[1]])
     }
     #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        Scalars([self.0[0] / o.0[0], self.0[1] / o.0[1]])
+    }
+    #[inline(always)]
     fn sqrt(self) -> Self {
         Scalars(self.0.map(f64::sqrt))
     }
     #[inline(always)]
     fn non_negative(self) -> [bool; 2] {
         self.0.map(|v| v >= 0.0)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> [bool; 2] {
+        [self.0[0] > o.0[0], self.0[1] > o.0[1]]
     }
     #[inline(always)]
     fn finite(self) -> [bool; 2] {
@@ -214,7 +231,7 @@ mod sse2 {
     use crate::rig::LanePair;
 
     #[derive(Clone, Copy)]
-    pub(super) struct Sse2(__m128d);
+    pub(in crate::stages) struct Sse2(__m128d);
 
     impl super::Pair for Sse2 {
         type Mask = __m128d;
@@ -222,6 +239,11 @@ mod sse2 {
         fn load(v: &LanePair) -> Self {
             // `v` is 16 readable bytes, 16-byte aligned.
             Sse2(unsafe { _mm_load_pd(v.0.as_ptr()) })
+        }
+        #[inline(always)]
+        fn new(v: [f64; 2]) -> Self {
+            // `v` is 16 readable bytes; the unaligned load asks no alignment.
+            Sse2(unsafe { _mm_loadu_pd(v.as_ptr()) })
         }
         #[inline(always)]
         fn splat(v: f64) -> Self {
@@ -240,6 +262,10 @@ mod sse2 {
             Sse2(unsafe { _mm_mul_pd(self.0, o.0) })
         }
         #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            Sse2(unsafe { _mm_div_pd(self.0, o.0) })
+        }
+        #[inline(always)]
         fn sqrt(self) -> Self {
             Sse2(unsafe { _mm_sqrt_pd(self.0) })
         }
@@ -247,6 +273,11 @@ mod sse2 {
         fn non_negative(self) -> __m128d {
             // An ordered comparison: false for NaN, as `v >= 0.0` is.
             unsafe { _mm_cmpge_pd(self.0, _mm_setzero_pd()) }
+        }
+        #[inline(always)]
+        fn gt(self, o: Self) -> __m128d {
+            // Ordered: false for NaN, as `>` is.
+            unsafe { _mm_cmpgt_pd(self.0, o.0) }
         }
         #[inline(always)]
         fn finite(self) -> __m128d {
@@ -286,11 +317,11 @@ mod sse2 {
     }
 }
 
-/// The pair the MUs run on.
+/// The pair the MUs and the AU run on.
 #[cfg(target_arch = "x86_64")]
-type Native = sse2::Sse2;
+pub(super) type Native = sse2::Sse2;
 #[cfg(not(target_arch = "x86_64"))]
-type Native = Scalars;
+pub(super) type Native = Scalars;
 
 /// The lanes (bits) of a triple whose spheres do not meet (h² < 0, or NaN) that stay within
 /// `tolerance_m` of range disagreement: [`trilaterate`]'s test, how far sphere 1 misses the
@@ -315,74 +346,100 @@ fn point_component<P: Pair>(lanes: &TripleLanes, c: usize, k: usize, x: P, y: P,
         .add(P::load(&lanes.ez[c][k]).mul(h))
 }
 
+/// Triple `k` of a corner for both arrays, added to the corner's sums: [`corner_sums`]'s
+/// step. Returns the lanes (bits) that heard the triple and those whose point was added.
+#[inline(always)]
+fn triple_sums<P: Pair, const CHECK_FINITE: bool>(
+    lanes: &TripleLanes,
+    k: usize,
+    both: &Both,
+    centre: &[P; 3],
+    tolerance_m: f64,
+    sum: &mut [P; 3],
+    sum_sq: &mut P,
+) -> (u8, u8) {
+    let (m, valid) = (lanes.mask[k], [both.heard[0].valid, both.heard[1].valid]);
+    let hears = u8::from(valid[0] & m == m) | u8::from(valid[1] & m == m) << 1;
+    if hears == 0 {
+        return (0, 0);
+    }
+    let [i, j, n] = lanes.receivers[k].map(|r| r % RECEIVERS);
+    let (r1, r2, r3) = (
+        P::load(&both.sq_m2[i]),
+        P::load(&both.sq_m2[j]),
+        P::load(&both.sq_m2[n]),
+    );
+    // Eqns 3–5 as in `trilaterate`.
+    let x = r1
+        .sub(r2)
+        .add(P::load(&lanes.d2_m2[k]))
+        .mul(P::load(&lanes.inv_2d_per_m[k]));
+    let y = r1
+        .sub(r3)
+        .add(P::load(&lanes.ij2_m2[k]))
+        .sub(P::load(&lanes.two_i_m[k]).mul(x))
+        .mul(P::load(&lanes.inv_2j_per_m[k]));
+    let h2 = r1.sub(x.mul(x)).sub(y.mul(y));
+    let meets = h2.non_negative();
+    let h = h2.sqrt().keep(meets);
+    let meets_bits = P::bits(meets);
+    let mut ok_bits = hears & meets_bits;
+    if ok_bits != hears {
+        let r1_m = [both.heard[0].range_m[i], both.heard[1].range_m[i]];
+        ok_bits = hears & (meets_bits | within_tolerance(x.lanes(), y.lanes(), r1_m, tolerance_m));
+    }
+    let p = [
+        point_component(lanes, 0, k, x, y, h),
+        point_component(lanes, 1, k, x, y, h),
+        point_component(lanes, 2, k, x, y, h),
+    ];
+    let ok = if CHECK_FINITE {
+        // Only absurd ranges give a non-finite point (overflow); they are no position.
+        let finite = P::and(P::and(p[0].finite(), p[1].finite()), p[2].finite());
+        P::and(P::mask_of(ok_bits), finite)
+    } else {
+        P::mask_of(ok_bits)
+    };
+    let d = [p[0].sub(centre[0]), p[1].sub(centre[1]), p[2].sub(centre[2])];
+    for c in 0..3 {
+        sum[c] = sum[c].add(p[c].keep(ok));
+    }
+    *sum_sq = sum_sq.add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])).keep(ok));
+    (hears, P::bits(ok))
+}
+
 /// One MU: corner `corner`'s three triples for both arrays, lane by lane (wrist, tool).
 /// Each lane is [`trilaterate`]'s arithmetic in its order, so each triple's point is
 /// trilaterate's to the bit, and the sums add them in triple order as one at a time would;
 /// a lane whose triple was not heard, or whose spheres miss, adds +0.0 (which changes no
-/// sum that started at +0.0) and is counted instead.
+/// sum that started at +0.0) and is counted instead. Into `out`, in place (a return by
+/// value was copied on). `CHECK_FINITE`: each point is tested for overflow (trilaterate's
+/// test); without it only the sums are, and `false` says they are not finite (see
+/// [`corner_into`]).
 #[inline(always)]
-fn corner_sums<P: Pair>(
+fn corner_sums<P: Pair, const CHECK_FINITE: bool>(
     lanes: &TripleLanes,
     corner: usize,
     both: &Both,
     centre_m: &Vector3<f64>,
     tolerance_m: f64,
-) -> CornerMeasurement {
+    out: &mut CornerMeasurement,
+) -> bool {
     let zero = P::splat(0.0);
     let mut sum = [zero; 3];
     let mut sum_sq = zero;
-    let (mut heard_bits, mut used_bits) = (0u8, 0u8);
-    let valid = [both.heard[0].valid, both.heard[1].valid];
     let centre = [P::splat(centre_m.x), P::splat(centre_m.y), P::splat(centre_m.z)];
-    for k in 3 * corner..3 * corner + 3 {
-        let m = lanes.mask[k];
-        let hears = u8::from(valid[0] & m == m) | u8::from(valid[1] & m == m) << 1;
-        if hears == 0 {
-            continue;
-        }
-        let [i, j, n] = lanes.receivers[k].map(|r| r % RECEIVERS);
-        let (r1, r2, r3) = (
-            P::load(&both.sq_m2[i]),
-            P::load(&both.sq_m2[j]),
-            P::load(&both.sq_m2[n]),
-        );
-        // Eqns 3–5 as in `trilaterate`.
-        let x = r1
-            .sub(r2)
-            .add(P::load(&lanes.d2_m2[k]))
-            .mul(P::load(&lanes.inv_2d_per_m[k]));
-        let y = r1
-            .sub(r3)
-            .add(P::load(&lanes.ij2_m2[k]))
-            .sub(P::load(&lanes.two_i_m[k]).mul(x))
-            .mul(P::load(&lanes.inv_2j_per_m[k]));
-        let h2 = r1.sub(x.mul(x)).sub(y.mul(y));
-        let meets = h2.non_negative();
-        let h = h2.sqrt().keep(meets);
-        let meets_bits = P::bits(meets);
-        let mut ok_bits = hears & meets_bits;
-        if ok_bits != hears {
-            let r1_m = [both.heard[0].range_m[i], both.heard[1].range_m[i]];
-            ok_bits = hears & (meets_bits | within_tolerance(x.lanes(), y.lanes(), r1_m, tolerance_m));
-        }
-        let p = [
-            point_component(lanes, 0, k, x, y, h),
-            point_component(lanes, 1, k, x, y, h),
-            point_component(lanes, 2, k, x, y, h),
-        ];
-        // Only absurd ranges give a non-finite point (overflow); they are no position.
-        let finite = P::and(P::and(p[0].finite(), p[1].finite()), p[2].finite());
-        let ok = P::and(P::mask_of(ok_bits), finite);
-        let d = [p[0].sub(centre[0]), p[1].sub(centre[1]), p[2].sub(centre[2])];
-        for c in 0..3 {
-            sum[c] = sum[c].add(p[c].keep(ok));
-        }
-        sum_sq = sum_sq.add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])).keep(ok));
-        // Lane l of triple j at bit 2j + l; counted once the corner is done.
-        let shift = 2 * (k - 3 * corner);
-        heard_bits |= hears << shift;
-        used_bits |= P::bits(ok) << shift;
-    }
+    // The three triples written out, not looped over: each at constant offsets, its bits
+    // at constant shifts. Lane l of triple t at bit 2t + l; counted once the corner is done.
+    let mut triple = |t: usize| {
+        triple_sums::<P, CHECK_FINITE>(lanes, 3 * corner + t, both, &centre, tolerance_m, &mut sum, &mut sum_sq)
+    };
+    let (h0, u0) = triple(0);
+    let (h1, u1) = triple(1);
+    let (h2, u2) = triple(2);
+    let heard_bits = h0 | h1 << 2 | h2 << 4;
+    let used_bits = u0 | u1 << 2 | u2 << 4;
+    let finite = P::bits(P::and(P::and(sum[0].finite(), sum[1].finite()), sum[2].finite())) == 0b11;
     let rejected_bits = heard_bits & !used_bits;
     // The set bits among bits 0, 2 and 4 (a table: no popcnt on baseline x86-64).
     const COUNT: [u8; 22] = {
@@ -404,10 +461,41 @@ fn corner_sums<P: Pair>(
         used: used[l],
         rejected: rejected[l],
     };
-    CornerMeasurement {
-        wrist: sums(0),
-        tool: sums(1),
+    out.wrist = sums(0);
+    out.tool = sums(1);
+    finite
+}
+
+/// One MU into `out`: [`corner_sums`] without the test of each point, and again with it
+/// where the sums are not finite. A sum that took a non-finite point is not finite (no
+/// finite addend makes an infinity or a NaN finite again), so finite sums took only finite
+/// points, and are what the test of each point keeps.
+#[inline(always)]
+fn corner_into<P: Pair>(
+    lanes: &TripleLanes,
+    corner: usize,
+    both: &Both,
+    centre_m: &Vector3<f64>,
+    tolerance_m: f64,
+    out: &mut CornerMeasurement,
+) {
+    if !corner_sums::<P, false>(lanes, corner, both, centre_m, tolerance_m, out) {
+        corner_checked::<P>(lanes, corner, both, centre_m, tolerance_m, out);
     }
+}
+
+/// [`corner_sums`] testing each point: only for absurd ranges, so out of line.
+#[cold]
+#[inline(never)]
+fn corner_checked<P: Pair>(
+    lanes: &TripleLanes,
+    corner: usize,
+    both: &Both,
+    centre_m: &Vector3<f64>,
+    tolerance_m: f64,
+    out: &mut CornerMeasurement,
+) {
+    corner_sums::<P, true>(lanes, corner, both, centre_m, tolerance_m, out);
 }
 
 /// One MU: the corner `corner` for both arrays.
@@ -418,21 +506,37 @@ pub fn measure_corner(
     tool: &Ranges,
     tolerance_m: f64,
 ) -> CornerMeasurement {
-    corner_sums::<Native>(
+    let mut out = CornerMeasurement::default();
+    corner_into::<Native>(
         &geometry.lanes,
         corner % RECEIVERS,
         &Both::of(wrist, tool),
         &geometry.centroid_m,
         tolerance_m,
-    )
+        &mut out,
+    );
+    out
+}
+
+/// All eight MUs, into `out`.
+pub fn measure_into(
+    geometry: &Geometry,
+    wrist: &Ranges,
+    tool: &Ranges,
+    tolerance_m: f64,
+    out: &mut [CornerMeasurement; RECEIVERS],
+) {
+    let both = Both::of(wrist, tool);
+    for (corner, c) in out.iter_mut().enumerate() {
+        corner_into::<Native>(&geometry.lanes, corner, &both, &geometry.centroid_m, tolerance_m, c);
+    }
 }
 
 /// All eight MUs.
 pub fn measure(geometry: &Geometry, wrist: &Ranges, tool: &Ranges, tolerance_m: f64) -> [CornerMeasurement; RECEIVERS] {
-    let both = Both::of(wrist, tool);
-    std::array::from_fn(|corner| {
-        corner_sums::<Native>(&geometry.lanes, corner, &both, &geometry.centroid_m, tolerance_m)
-    })
+    let mut out = [CornerMeasurement::default(); RECEIVERS];
+    measure_into(geometry, wrist, tool, tolerance_m, &mut out);
+    out
 }
 
 #[cfg(test)]
@@ -552,8 +656,10 @@ mod tests {
                 assert_eq!(bits(&measure(g, &w, &t, 0.005)), bits(&want), "{w:?} {t:?}");
                 // The portable lanes too (the ones used off x86-64).
                 let both = Both::of(&w, &t);
-                let portable: [CornerMeasurement; RECEIVERS] =
-                    std::array::from_fn(|c| corner_sums::<Scalars>(&g.lanes, c, &both, &g.centroid_m, 0.005));
+                let mut portable = [CornerMeasurement::default(); RECEIVERS];
+                for (c, out) in portable.iter_mut().enumerate() {
+                    corner_into::<Scalars>(&g.lanes, c, &both, &g.centroid_m, 0.005, out);
+                }
                 assert_eq!(bits(&portable), bits(&want));
                 rejected += want.iter().map(|c| c.wrist.rejected + c.tool.rejected).sum::<u8>() as usize;
             }
