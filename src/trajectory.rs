@@ -491,9 +491,9 @@ struct Column {
     /// What comes before the value: the separator and, for JSON, the key (the first
     /// column's opens the object).
     prefix: Piece,
-    /// For a number: SI → the output unit, 10^decimals, and the decimals.
+    /// For a number: where [`numbers`] puts it, SI → the output unit, and the decimals.
+    number: usize,
     scale: f64,
-    pow10: f64,
     decimals: usize,
 }
 
@@ -546,8 +546,8 @@ impl Layout {
                 Column {
                     field,
                     prefix: Piece::of(&[lead, key.as_bytes()]),
+                    number: number_index(field).unwrap_or(NUMBERS),
                     scale,
-                    pow10: POW10[decimals],
                     decimals,
                 }
             })
@@ -608,6 +608,7 @@ impl Layout {
     /// bounds check for both; what a window leaves past its piece is overwritten by the
     /// next or cut off.
     fn write(&self, buf: &mut [u8], row: &Row) -> Result<usize, Full> {
+        let numbers = numbers(row);
         let mut pos = 0;
         for col in &self.columns {
             let w = buf
@@ -620,17 +621,17 @@ impl Layout {
             pos += at;
             let w: &mut [u8; WINDOW] = w[at..].first_chunk_mut().ok_or(Full)?;
             let v = match col.field {
-                Field::Time => Some(row.time_s),
-                Field::Wrist(i) => row.wrist_m.map(|p| p[i]),
-                Field::Tool(i) => row.tool_m.map(|p| p[i]),
-                Field::Euler(i) => row.euler_rad.map(|e| e[i]),
-                Field::Theta(i) => row.theta_rad[i],
-                Field::WristSpread => row.wrist_spread_m,
-                Field::ToolSpread => row.tool_spread_m,
-                Field::WristResidual => row.wrist_residual_m,
-                Field::ToolResidual => row.tool_residual_m,
-                Field::SoundSpeed => Some(row.sound_speed_mps),
-                Field::TempEst => row.temp_est_c,
+                Field::Time
+                | Field::Wrist(_)
+                | Field::Tool(_)
+                | Field::Euler(_)
+                | Field::Theta(_)
+                | Field::WristSpread
+                | Field::ToolSpread
+                | Field::WristResidual
+                | Field::ToolResidual
+                | Field::SoundSpeed
+                | Field::TempEst => numbers.get(col.number).copied().unwrap_or(f64::NAN),
                 Field::Shoulder => {
                     pos += put(w, row.shoulder.map_or(&self.empty, |s| &self.shoulder[s as usize]));
                     continue;
@@ -669,16 +670,13 @@ impl Layout {
                 }
             };
             // The number in the column's unit, with its decimals; no value when there is
-            // none or it is not finite. (v·scale·10^d below 10^15 says it is finite.)
-            let len = match v {
-                Some(v) => match fixed_into(w, v * col.scale, col.pow10, col.decimals) {
-                    Some(len) => len,
-                    None if v.is_finite() => {
-                        pos = fixed_slow(buf, pos, v * col.scale, col.decimals)?;
-                        continue;
-                    }
-                    None => put(w, &self.empty),
-                },
+            // none (NaN) or it is not finite. (v·scale·10^d below 10^15 says it is finite.)
+            let len = match fixed_into_dyn(w, v * col.scale, col.decimals) {
+                Some(len) => len,
+                None if v.is_finite() => {
+                    pos = fixed_slow(buf, pos, v * col.scale, col.decimals)?;
+                    continue;
+                }
                 None => put(w, &self.empty),
             };
             pos += len;
@@ -718,6 +716,63 @@ impl Layout {
         // Not after the last one.
         piece_at(buf, pos - 1, &self.quote)
     }
+}
+
+/// How many numbers a row holds: see [`numbers`].
+const NUMBERS: usize = 22;
+
+/// Where [`numbers`] puts a field's number; `None` for a field that is not a number.
+fn number_index(field: Field) -> Option<usize> {
+    match field {
+        Field::Time => Some(0),
+        Field::Wrist(i) => Some(1 + i),
+        Field::Tool(i) => Some(4 + i),
+        Field::Euler(i) => Some(7 + i),
+        Field::Theta(i) => Some(10 + i),
+        Field::WristSpread => Some(16),
+        Field::ToolSpread => Some(17),
+        Field::WristResidual => Some(18),
+        Field::ToolResidual => Some(19),
+        Field::SoundSpeed => Some(20),
+        Field::TempEst => Some(21),
+        _ => None,
+    }
+}
+
+/// The numbers of a row, SI units, in [`number_index`] order; NaN where there is none,
+/// written as no value like any number that is not finite. Taken out of the row once,
+/// so that each column's number is one load, not a match on its field and an `Option`.
+#[inline]
+fn numbers(row: &Row) -> [f64; NUMBERS] {
+    let none = f64::NAN;
+    let [wx, wy, wz] = row.wrist_m.map_or([none; 3], |p| [p.x, p.y, p.z]);
+    let [tx, ty, tz] = row.tool_m.map_or([none; 3], |p| [p.x, p.y, p.z]);
+    let [phi, gamma, psi] = row.euler_rad.unwrap_or([none; 3]);
+    let [t1, t2, t3, t4, t5, t6] = row.theta_rad.map(|t| t.unwrap_or(none));
+    [
+        row.time_s,
+        wx,
+        wy,
+        wz,
+        tx,
+        ty,
+        tz,
+        phi,
+        gamma,
+        psi,
+        t1,
+        t2,
+        t3,
+        t4,
+        t5,
+        t6,
+        row.wrist_spread_m.unwrap_or(none),
+        row.tool_spread_m.unwrap_or(none),
+        row.wrist_residual_m.unwrap_or(none),
+        row.tool_residual_m.unwrap_or(none),
+        row.sound_speed_mps,
+        row.temp_est_c.unwrap_or(none),
+    ]
 }
 
 /// The most bytes a field's value takes on the fast path (quotes included).
@@ -897,15 +952,16 @@ fn round_half_away(x: f64) -> i64 {
     (x + (0.5 - f64::EPSILON / 4.0).copysign(x)) as i64
 }
 
-/// [`push_fixed`]'s fast path for `decimals ≤ 9` (`pow10` = 10^decimals), at the start
-/// of `w`: the length written, or `None` when `|v·10^decimals|` does not round below
-/// 10^15 (NaN and infinities included). The rounded number of units in the last place is
-/// converted to digits once; the integer part is stored from its first digit on and the
-/// point with the decimals after it, each as one store.
+/// [`push_fixed`]'s fast path for `D ≤ 9` decimals, at the start of `w`: the length
+/// written, or `None` when `|v·10^D|` does not round below 10^15 (NaN and infinities
+/// included). The rounded number of units in the last place is converted to digits once;
+/// the integer part is stored from its first digit on and the point with the decimals
+/// after it, each as one store. The decimals are a constant, so that every shift by
+/// them is one.
 #[inline(always)]
-fn fixed_into(w: &mut [u8; WINDOW], v: f64, pow10: f64, decimals: usize) -> Option<usize> {
-    debug_assert!(decimals < POW10.len() && pow10 == POW10[decimals]);
-    let x = v * pow10;
+fn fixed_into<const D: usize>(w: &mut [u8; WINDOW], v: f64) -> Option<usize> {
+    const { assert!(D < POW10.len()) };
+    let x = v * POW10[D];
     // Not below the limit: NaN too.
     if x.abs().partial_cmp(&FAST_LIMIT) != Some(std::cmp::Ordering::Less) {
         return None;
@@ -914,34 +970,53 @@ fn fixed_into(w: &mut [u8; WINDOW], v: f64, pow10: f64, decimals: usize) -> Opti
     let m = n.unsigned_abs();
     let sign = usize::from(n < 0);
     w[0] = b'-';
-    if m < 100_000_000 && decimals < 8 {
+    if m < 100_000_000 && D < 8 {
         // Eight digits at most (every number a row holds but the time after 100 s): the
         // same in one word.
         let digits8 = digits8(m);
         let zeros = (digits8 | (1 << 56)).trailing_zeros() as usize / 8;
         let ascii = digits8 + ZEROS;
-        let digits = (8 - zeros).max(decimals + 1);
+        let digits = (8 - zeros).max(D + 1);
         w[sign..sign + 8].copy_from_slice(&(ascii >> (8 * (8 - digits))).to_le_bytes());
-        if decimals == 0 {
+        if D == 0 {
             return Some(sign + digits);
         }
-        let point = sign + digits - decimals;
-        let fraction = ((ascii >> (8 * (8 - decimals))) << 8) | u64::from(b'.');
+        let point = sign + digits - D;
+        let fraction = ((ascii >> (8 * (8 - D))) << 8) | u64::from(b'.');
         w[point..point + 8].copy_from_slice(&fraction.to_le_bytes());
         return Some(sign + digits + 1);
     }
     let (ascii, significant) = digits16(m);
-    // At least one digit before the point (0.0012); at most 15 (m < 10^15, decimals ≤ 9).
-    let digits = significant.max(decimals + 1) & 15;
+    // At least one digit before the point (0.0012); at most 15 (m < 10^15, D ≤ 9).
+    let digits = significant.max(D + 1) & 15;
     w[sign..sign + 16].copy_from_slice(&(ascii >> (8 * (16 - digits))).to_le_bytes());
-    if decimals == 0 {
+    if D == 0 {
         return Some(sign + digits);
     }
     // Over what the first store wrote past the integer part.
-    let point = (sign + digits - decimals) & 15;
-    let fraction = ((ascii >> (8 * (16 - decimals))) << 8) | u128::from(b'.');
+    let point = (sign + digits - D) & 15;
+    let fraction = ((ascii >> (8 * (16 - D))) << 8) | u128::from(b'.');
     w[point..point + 16].copy_from_slice(&fraction.to_le_bytes());
     Some(sign + digits + 1)
+}
+
+/// [`fixed_into`] with the decimals as a value: `None` beyond its fast path, or for more
+/// than nine decimals.
+#[inline(always)]
+fn fixed_into_dyn(w: &mut [u8; WINDOW], v: f64, decimals: usize) -> Option<usize> {
+    match decimals {
+        0 => fixed_into::<0>(w, v),
+        1 => fixed_into::<1>(w, v),
+        2 => fixed_into::<2>(w, v),
+        3 => fixed_into::<3>(w, v),
+        4 => fixed_into::<4>(w, v),
+        5 => fixed_into::<5>(w, v),
+        6 => fixed_into::<6>(w, v),
+        7 => fixed_into::<7>(w, v),
+        8 => fixed_into::<8>(w, v),
+        9 => fixed_into::<9>(w, v),
+        _ => None,
+    }
 }
 
 /// The header line of a table in CSV (with its newline).
@@ -957,10 +1032,7 @@ pub fn push_fixed(out: &mut Vec<u8>, v: f64, decimals: usize) {
     // Fast path: an integer number of units in the last place, converted to digits in
     // one go — the float formatter costs more than the whole pipeline otherwise.
     let mut w = [0; WINDOW];
-    match POW10
-        .get(decimals)
-        .and_then(|&pow10| fixed_into(&mut w, v, pow10, decimals))
-    {
+    match fixed_into_dyn(&mut w, v, decimals) {
         Some(len) => push_window(out, &w, len),
         None => push_fixed_slow(out, v, decimals),
     }
