@@ -471,18 +471,14 @@ impl<'a> Record<'a> {
         Some((start, end))
     }
 
-    /// The eight bytes from the start of field `k`, and its length, when the field has 1
-    /// to 8 bytes and as many follow it (the rest of its line or of the input read):
-    /// what [`crate::log`] parses counts from, eight digits at once.
+    /// The eight bytes from the start of field `k`, and its length, when as many follow
+    /// its start (the rest of its line or of the input read): what [`crate::log`] parses
+    /// counts from, eight digits at once.
     #[inline]
     pub fn word(&self, k: usize) -> Option<([u8; 8], usize)> {
         let (start, end) = self.span(k)?;
-        let len = end.checked_sub(start)?;
-        if len == 0 || len > 8 {
-            return None;
-        }
-        let bytes = self.data.get(start..start + 8)?;
-        Some((bytes.try_into().ok()?, len))
+        let bytes = self.data.get(start..)?.first_chunk::<8>()?;
+        Some((*bytes, end.wrapping_sub(start)))
     }
 
     /// Its fields in order.

@@ -267,22 +267,26 @@ impl<'a> Trimmed<'a> {
     }
 }
 
-/// The number the first `len` (1 to 8) bytes of `word` write, if they are all digits:
-/// the bytes after them are replaced by leading zeros, then eight digits are checked and
-/// combined at once (the SWAR method of simdjson and fast_float).
+/// The number the first `len` bytes of `word` write, if there are 1 to 8 of them and
+/// they are all digits (the SWAR method of simdjson and fast_float): each byte less '0'
+/// is a digit's value up to the first byte that is not a digit; the field's bytes,
+/// shifted up past the rest, are combined at once.
 #[inline]
 fn eight_digits(word: [u8; 8], len: usize) -> Option<u32> {
     const ZEROS: u64 = 0x3030_3030_3030_3030;
-    let shift = 8 * (8 - len.clamp(1, 8)) as u32;
-    // The field's first byte is the word's lowest: shifting up puts its last byte at the
-    // top; what is shifted in below becomes '0's, leading zeros of the number.
-    let x = (u64::from_le_bytes(word) << shift) | (ZEROS & ((1 << shift) - 1));
-    let is_digits =
-        x & 0xf0f0_f0f0_f0f0_f0f0 == ZEROS && x.wrapping_add(0x0606_0606_0606_0606) & 0xf0f0_f0f0_f0f0_f0f0 == ZEROS;
-    if !is_digits {
+    // The field's first byte is the word's lowest. No byte before the first that is not
+    // a digit borrows, so each is its value up to that byte, which is 10 or more: with
+    // 0x76 added its high bit is set, or it was set already.
+    let v = u64::from_le_bytes(word).wrapping_sub(ZEROS);
+    let not_digits = (v.wrapping_add(0x7676_7676_7676_7676) | v) & 0x8080_8080_8080_8080;
+    // The digits the word starts with, eight when all are.
+    let digits = not_digits.trailing_zeros() as usize / 8;
+    // Not 1 ≤ len ≤ digits (0 wraps).
+    if len.wrapping_sub(1) >= digits {
         return None;
     }
-    let v = x - ZEROS;
+    // The field's digits at the top, zeros (leading zeros of the number) below them.
+    let v = v << (64 - 8 * len);
     // Pairs of digits, then fours, then all eight.
     let v = v.wrapping_mul(10).wrapping_add(v >> 8);
     let lo = (v & 0x0000_00ff_0000_00ff).wrapping_mul(100 + (1_000_000 << 32));
@@ -395,10 +399,56 @@ mod tests {
     fn eight_digits_at_once_are_the_count_one_at_a_time() {
         use proptest::prelude::*;
         let byte = prop_oneof![prop::sample::select(b"0123456789".to_vec()), any::<u8>()];
-        proptest!(ProptestConfig::with_cases(20_000), |(word in prop::array::uniform8(byte), len in 1usize..=8)| {
-            let field = &word[..len];
-            let want = field.iter().all(u8::is_ascii_digit).then(|| parse_count_reference(field)).flatten();
-            prop_assert_eq!(eight_digits(word, len), want, "{:?}", field);
+        proptest!(ProptestConfig::with_cases(20_000), |(word in prop::array::uniform8(byte), len in 0usize..=9)| {
+            let field = &word[..len.min(8)];
+            let digits = (1..=8).contains(&len) && field.iter().all(u8::is_ascii_digit);
+            let want = digits.then(|| parse_count_reference(field)).flatten();
+            prop_assert_eq!(eight_digits(word, len), want, "{:?}", word);
+        });
+    }
+
+    #[test]
+    fn counts_and_temperatures_read_from_rows_are_those_of_their_fields() {
+        use proptest::prelude::*;
+        // Counts as loggers write them, and fields the fast paths leave to parse_count:
+        // spaces, decimals, signs, too many digits; some quoted (read by csv_core).
+        let digits = prop::collection::vec(prop::sample::select(b"0123456789".to_vec()), 0..11);
+        let other = prop::collection::vec(prop::sample::select(b"0123456789 .e-".to_vec()), 0..6);
+        let count = (prop_oneof![3 => digits, 1 => other], prop::bool::weighted(0.1));
+        let temp = prop::sample::select(vec![
+            "20.000", "20.000", "19.5", " 20.000", "", "20.0001", "abc", "-300",
+        ]);
+        let rows = prop::collection::vec((prop::collection::vec(count, 16), temp), 1..4);
+        proptest!(ProptestConfig::with_cases(2000), |(rows in rows, crlf in any::<bool>())| {
+            let mut text = format!("{HEADER}\n");
+            for (fields, temp) in &rows {
+                text += &format!("0,{temp}");
+                for (f, quoted) in fields {
+                    let f = String::from_utf8(f.clone()).unwrap();
+                    text += &if *quoted { format!(",\"{f}\"") } else { format!(",{f}") };
+                }
+                text += if crlf { "\r\n" } else { "\n" };
+            }
+            let want: Vec<(Vec<Option<u32>>, Option<f64>)> = rows
+                .iter()
+                .map(|(fields, temp)| {
+                    let counts = fields.iter().map(|(f, _)| parse_count(f.trim_ascii())).collect();
+                    let t = temp.trim();
+                    let t = if t.is_empty() { Some(20.0) } else { parse_finite(t.as_bytes()).filter(|t| TEMPERATURE_RANGE_C.contains(t)) };
+                    (counts, t)
+                })
+                .collect();
+            match read(&text) {
+                Ok(samples) => {
+                    prop_assert_eq!(samples.len(), rows.len());
+                    for (s, (counts, temp)) in samples.iter().zip(&want) {
+                        let got: Vec<Option<u32>> = s.wrist.0.iter().chain(&s.tool.0).map(|&n| Some(n)).collect();
+                        prop_assert_eq!(&got, counts);
+                        prop_assert_eq!(Some(s.temp_c), *temp);
+                    }
+                }
+                Err(_) => prop_assert!(want.iter().any(|(c, t)| t.is_none() || c.iter().any(Option::is_none))),
+            }
         });
     }
 
