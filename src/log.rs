@@ -3,6 +3,7 @@
 //! positional. Records are reused and fields parsed from bytes; every error names the
 //! file, line and column and what was expected.
 
+use std::cell::Cell;
 use std::io::Read;
 
 use crate::error::InputError;
@@ -41,6 +42,10 @@ pub struct LogReader<R: Read> {
     /// A record read ahead (the first data row of a header-less log).
     pending: bool,
     delimiter: u8,
+    /// The last air temperature parsed and its field as read (up to eight bytes, in a
+    /// word, and its length): a log's temperature mostly stays the same from row to row,
+    /// so it is parsed once, not every row.
+    last_temp: Cell<Option<((u64, usize), f64)>>,
 }
 
 impl LogReader<Stream> {
@@ -132,6 +137,7 @@ impl<R: Read> LogReader<R> {
             default_temp_c: rig.sensor.temperature_c,
             pending: no_header,
             delimiter: rig.log.delimiter,
+            last_temp: Cell::new(None),
         })
     }
 
@@ -206,10 +212,26 @@ impl<R: Read> LogReader<R> {
             None => self.row as f64,
         };
         let temp_c = match c.temp_c {
-            Some(col) if record.field(col).is_empty() => self.default_temp_c,
-            Some(col) => parse_finite(record.field(col))
-                .filter(|t| TEMPERATURE_RANGE_C.contains(t))
-                .ok_or_else(|| self.field_error(col, "an air temperature in °C, from -100 to 200"))?,
+            Some(col) => {
+                // The field's bytes as they are (a field of eight bytes or fewer).
+                let key = fields.word(col).filter(|&(_, len)| len <= 8).map(|(word, len)| {
+                    (
+                        u64::from_le_bytes(word) & u64::MAX.checked_shr(64 - 8 * len as u32).unwrap_or(0),
+                        len,
+                    )
+                });
+                match self.last_temp.get() {
+                    Some((last, t)) if key == Some(last) => t,
+                    _ if record.field(col).is_empty() => self.default_temp_c,
+                    _ => {
+                        let t = parse_finite(record.field(col))
+                            .filter(|t| TEMPERATURE_RANGE_C.contains(t))
+                            .ok_or_else(|| self.field_error(col, "an air temperature in °C, from -100 to 200"))?;
+                        self.last_temp.set(key.map(|k| (k, t)));
+                        t
+                    }
+                }
+            }
             None => self.default_temp_c,
         };
         let rh_pct = match c.rh_pct {
