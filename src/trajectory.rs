@@ -645,11 +645,11 @@ impl Layout {
                     continue;
                 }
                 Field::WristTriples => {
-                    pos += uint_into(w, u64::from(row.wrist_triples));
+                    pos += byte_into(w, row.wrist_triples);
                     continue;
                 }
                 Field::ToolTriples => {
-                    pos += uint_into(w, u64::from(row.tool_triples));
+                    pos += byte_into(w, row.tool_triples);
                     continue;
                 }
                 Field::Status => {
@@ -710,7 +710,7 @@ impl Layout {
         }
         let mut pos = piece_at(buf, pos, &self.quote)?;
         for r in set.iter() {
-            pos += uint_into(window(buf, pos)?, (r + 1) as u64);
+            pos += byte_into(window(buf, pos)?, r as u8 + 1);
             pos = piece_at(buf, pos, &Piece::of(&[b";"]))?;
         }
         // Not after the last one.
@@ -927,6 +927,21 @@ fn uint_into(w: &mut [u8; WINDOW], n: u64) -> usize {
     let k = k & 15;
     w[k..k + 16].copy_from_slice(&ascii.to_le_bytes());
     k + 16
+}
+
+/// Writes `n` at the start of `w`; returns its length (at most 3): [`uint_into`] for a
+/// byte (triple counts, receivers), its three digits by multiplying with reciprocals
+/// and stored as one word. Out of line: inlined, it is hoisted into every row's start
+/// and costs the numbers' loop registers.
+#[inline(never)]
+fn byte_into(w: &mut [u8; WINDOW], n: u8) -> usize {
+    let n = u32::from(n);
+    let len = 1 + usize::from(n >= 10) + usize::from(n >= 100);
+    // The digits most significant first, in the bytes of a word from the lowest.
+    let digits = (n / 100) | ((n / 10 % 10) << 8) | ((n % 10) << 16);
+    let ascii = (digits + 0x30_3030) >> (8 * (3 - len));
+    w[..4].copy_from_slice(&ascii.to_le_bytes());
+    len
 }
 
 /// 10^k for the decimals the fast path of [`push_fixed`] takes.
@@ -1170,6 +1185,11 @@ mod tests {
             push_uint(&mut a, n);
             prop_assert_eq!(String::from_utf8(a).unwrap(), format!("{n}"));
         });
+        for n in 0..=u8::MAX {
+            let mut w = [b'x'; WINDOW];
+            let len = byte_into(&mut w, n);
+            assert_eq!(String::from_utf8(w[..len].to_vec()).unwrap(), n.to_string());
+        }
         let csv = Layout::new(Table::Combined, Units::default(), crate::table::Format::Csv);
         for bits in 0..(1u16 << FLAG_NAMES.len()) {
             let mut buf = [0; 512];
