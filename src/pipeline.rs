@@ -188,9 +188,7 @@ pub fn format_rows_to<E>(
 ) -> Result<(), E> {
     let one = |chunk: &[Row], out: &mut Vec<u8>| {
         out.reserve(chunk.len() * 256);
-        for r in chunk {
-            layout.row(out, r);
-        }
+        layout.rows(out, chunk);
     };
     match exec {
         Exec::Sequential => {

@@ -588,19 +588,33 @@ impl Layout {
 
     /// Appends one row (with its newline).
     pub fn row(&self, out: &mut Vec<u8>, row: &Row) {
-        let start = out.len();
-        let mut room = self.row_bytes;
-        loop {
-            // Zeroed room first, so that the row is written in place: one capacity check
-            // a row, not one a byte.
-            out.resize(start + room, 0);
-            if let Ok(len) = self.write(&mut out[start..], row) {
-                out.truncate(start + len);
-                return;
+        self.rows(out, std::slice::from_ref(row));
+    }
+
+    /// Appends rows (each with its newline).
+    pub fn rows(&self, out: &mut Vec<u8>, rows: &[Row]) {
+        // Bytes zeroed at a time ahead of the rows, a few rows' room: glibc's memset turns
+        // to `rep stosb` from 2 KiB on, which callgrind counts a byte at a time.
+        const AHEAD_BYTES: usize = 2048;
+        let mut end = out.len();
+        for (k, row) in rows.iter().enumerate() {
+            let mut room = self.row_bytes;
+            let ahead = AHEAD_BYTES.min((rows.len() - k) * self.row_bytes);
+            loop {
+                // Zeroed room first, so that the row is written in place: one capacity
+                // check a row, not one a byte; each byte is zeroed once, not once a row.
+                if out.len() - end < room {
+                    out.resize(end + room.max(ahead), 0);
+                }
+                if let Ok(len) = self.write(&mut out[end..], row) {
+                    end += len;
+                    break;
+                }
+                // A number beyond the fast path took more than its share: again, with more.
+                room *= 2;
             }
-            // A number beyond the fast path took more than its share: again, with more.
-            room *= 2;
         }
+        out.truncate(end);
     }
 
     /// Writes the row at the start of `buf`; returns its length. Each field's prefix and
@@ -1331,15 +1345,18 @@ mod tests {
                 })
             })
             .collect();
-        proptest!(ProptestConfig::with_cases(3_000), |(rows in prop::collection::vec(row, 1..4))| {
+        proptest!(ProptestConfig::with_cases(3_000), |(rows in prop::collection::vec(row, 1..12))| {
             for (layout, units) in &layouts {
-                // Rows one after another into one buffer, as a block is written.
-                let (mut a, mut b) = (b"x\n".to_vec(), b"x\n".to_vec());
+                // Rows one after another into one buffer, as a block is written, and one
+                // at a time.
+                let (mut a, mut b, mut one) = (b"x\n".to_vec(), b"x\n".to_vec(), b"x\n".to_vec());
+                layout.rows(&mut a, &rows);
                 for r in &rows {
-                    layout.row(&mut a, r);
+                    layout.row(&mut one, r);
                     row_reference(layout, *units, &mut b, r);
                 }
                 prop_assert_eq!(String::from_utf8_lossy(&a), String::from_utf8_lossy(&b), "{:?}", layout.columns.len());
+                prop_assert_eq!(&one, &b);
             }
         });
     }
