@@ -183,19 +183,46 @@ fn bytes_equal(w: u64, b: u8) -> u64 {
     !(((v & !HIGHS) + !HIGHS) | v) & HIGHS
 }
 
+/// Not 0 if a byte of `w` may be `\n`, `\r` or `"`: they are all below 0x23, and a word
+/// with no byte below that (most of them: only a space or a control character is) holds
+/// none of them.
+#[inline]
+fn maybe_stop(w: u64) -> u64 {
+    w.wrapping_sub(ONES * 0x23) & !w & HIGHS
+}
+
+/// Pushes the delimiters `delims` marks (0x80 in a byte of the word at `at`) to `ends`.
+#[inline]
+fn push_delimiters(ends: &mut Vec<usize>, at: usize, mut delims: u64) {
+    while delims != 0 {
+        ends.push(at + delims.trailing_zeros() as usize / 8);
+        delims &= delims - 1;
+    }
+}
+
 /// Scans `rest` for the end of its first line, a quote or the end of the bytes, whichever
 /// comes first, and puts the delimiters before it into `ends`. Eight bytes a step: fields
 /// are a few bytes long, so a search per field (memchr) costs more than it saves.
 fn scan_line(rest: &[u8], delimiter: u8, ends: &mut Vec<usize>) -> Scanned {
     ends.clear();
     let mut i = 0;
+    // Sixteen bytes a step while none of them may stop the line (most of it), then eight.
+    while let Some((a, b)) = rest.get(i..i + 16).and_then(|pair| pair.split_first_chunk::<8>()) {
+        let (a, b) = (
+            u64::from_le_bytes(*a),
+            u64::from_le_bytes(b.try_into().unwrap_or_default()),
+        );
+        if maybe_stop(a) | maybe_stop(b) != 0 {
+            break;
+        }
+        push_delimiters(ends, i, bytes_equal(a, delimiter));
+        push_delimiters(ends, i + 8, bytes_equal(b, delimiter));
+        i += 16;
+    }
     while let Some(word) = rest.get(i..i + 8) {
         let w = u64::from_le_bytes(word.try_into().unwrap_or_default());
         let mut delims = bytes_equal(w, delimiter);
-        // '\n', '\r' and '"' are all below 0x23: a word with no byte below that (most of
-        // them: only a space or a control character sets this) holds none of them.
-        let maybe_stop = w.wrapping_sub(ONES * 0x23) & !w & HIGHS;
-        let stops = if maybe_stop == 0 {
+        let stops = if maybe_stop(w) == 0 {
             0
         } else {
             bytes_equal(w, b'\n') | bytes_equal(w, b'\r') | bytes_equal(w, b'"')
@@ -204,10 +231,7 @@ fn scan_line(rest: &[u8], delimiter: u8, ends: &mut Vec<usize>) -> Scanned {
         if let Some(k) = stop {
             delims &= (1u64 << (8 * k)) - 1;
         }
-        while delims != 0 {
-            ends.push(i + delims.trailing_zeros() as usize / 8);
-            delims &= delims - 1;
-        }
+        push_delimiters(ends, i, delims);
         if let Some(k) = stop {
             return if word[k] == b'"' {
                 Scanned::Quote
