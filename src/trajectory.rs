@@ -513,9 +513,9 @@ struct Column {
     /// What comes before the value: the separator and, for JSON, the key (the first
     /// column's opens the object).
     prefix: Piece,
-    /// For a number: SI → the output unit, 10^decimals, and the decimals.
+    /// For a number: where [`numbers`] puts it, SI → the output unit, and the decimals.
+    number: usize,
     scale: f64,
-    pow10: f64,
     decimals: usize,
 }
 
@@ -568,8 +568,8 @@ impl Layout {
                 Column {
                     field,
                     prefix: Piece::of(&[lead, key.as_bytes()]),
+                    number: number_index(field).unwrap_or(NUMBERS),
                     scale,
-                    pow10: POW10[decimals],
                     decimals,
                 }
             })
@@ -610,19 +610,33 @@ impl Layout {
 
     /// Appends one row (with its newline).
     pub fn row(&self, out: &mut Vec<u8>, row: &Row) {
-        let start = out.len();
-        let mut room = self.row_bytes;
-        loop {
-            // Zeroed room first, so that the row is written in place: one capacity check
-            // a row, not one a byte.
-            out.resize(start + room, 0);
-            if let Ok(len) = self.write(&mut out[start..], row) {
-                out.truncate(start + len);
-                return;
+        self.rows(out, std::slice::from_ref(row));
+    }
+
+    /// Appends rows (each with its newline).
+    pub fn rows(&self, out: &mut Vec<u8>, rows: &[Row]) {
+        // Bytes zeroed at a time ahead of the rows, a few rows' room: glibc's memset turns
+        // to `rep stosb` from 2 KiB on, which callgrind counts a byte at a time.
+        const AHEAD_BYTES: usize = 2048;
+        let mut end = out.len();
+        for (k, row) in rows.iter().enumerate() {
+            let mut room = self.row_bytes;
+            let ahead = AHEAD_BYTES.min((rows.len() - k) * self.row_bytes);
+            loop {
+                // Zeroed room first, so that the row is written in place: one capacity
+                // check a row, not one a byte; each byte is zeroed once, not once a row.
+                if out.len() - end < room {
+                    out.resize(end + room.max(ahead), 0);
+                }
+                if let Ok(len) = self.write(&mut out[end..], row) {
+                    end += len;
+                    break;
+                }
+                // A number beyond the fast path took more than its share: again, with more.
+                room *= 2;
             }
-            // A number beyond the fast path took more than its share: again, with more.
-            room *= 2;
         }
+        out.truncate(end);
     }
 
     /// Writes the row at the start of `buf`; returns its length. Each field's prefix and
@@ -630,6 +644,7 @@ impl Layout {
     /// bounds check for both; what a window leaves past its piece is overwritten by the
     /// next or cut off.
     fn write(&self, buf: &mut [u8], row: &Row) -> Result<usize, Full> {
+        let numbers = numbers(row);
         let mut pos = 0;
         for col in &self.columns {
             let w = buf
@@ -642,17 +657,17 @@ impl Layout {
             pos += at;
             let w: &mut [u8; WINDOW] = w[at..].first_chunk_mut().ok_or(Full)?;
             let v = match col.field {
-                Field::Time => Some(row.time_s),
-                Field::Wrist(i) => row.wrist_m.map(|p| p[i]),
-                Field::Tool(i) => row.tool_m.map(|p| p[i]),
-                Field::Euler(i) => row.euler_rad.map(|e| e[i]),
-                Field::Theta(i) => row.theta_rad[i],
-                Field::WristSpread => row.wrist_spread_m,
-                Field::ToolSpread => row.tool_spread_m,
-                Field::WristResidual => row.wrist_residual_m,
-                Field::ToolResidual => row.tool_residual_m,
-                Field::SoundSpeed => Some(row.sound_speed_mps),
-                Field::TempEst => row.temp_est_c,
+                Field::Time
+                | Field::Wrist(_)
+                | Field::Tool(_)
+                | Field::Euler(_)
+                | Field::Theta(_)
+                | Field::WristSpread
+                | Field::ToolSpread
+                | Field::WristResidual
+                | Field::ToolResidual
+                | Field::SoundSpeed
+                | Field::TempEst => numbers.get(col.number).copied().unwrap_or(f64::NAN),
                 Field::Shoulder => {
                     pos += put(w, row.shoulder.map_or(&self.empty, |s| &self.shoulder[s as usize]));
                     continue;
@@ -666,11 +681,11 @@ impl Layout {
                     continue;
                 }
                 Field::WristTriples => {
-                    pos += uint_into(w, u64::from(row.wrist_triples));
+                    pos += byte_into(w, row.wrist_triples);
                     continue;
                 }
                 Field::ToolTriples => {
-                    pos += uint_into(w, u64::from(row.tool_triples));
+                    pos += byte_into(w, row.tool_triples);
                     continue;
                 }
                 Field::Status => {
@@ -691,16 +706,13 @@ impl Layout {
                 }
             };
             // The number in the column's unit, with its decimals; no value when there is
-            // none or it is not finite. (v·scale·10^d below 10^15 says it is finite.)
-            let len = match v {
-                Some(v) => match fixed_into(w, v * col.scale, col.pow10, col.decimals) {
-                    Some(len) => len,
-                    None if v.is_finite() => {
-                        pos = fixed_slow(buf, pos, v * col.scale, col.decimals)?;
-                        continue;
-                    }
-                    None => put(w, &self.empty),
-                },
+            // none (NaN) or it is not finite. (v·scale·10^d below 10^15 says it is finite.)
+            let len = match fixed_into_dyn(w, v * col.scale, col.decimals) {
+                Some(len) => len,
+                None if v.is_finite() => {
+                    pos = fixed_slow(buf, pos, v * col.scale, col.decimals)?;
+                    continue;
+                }
                 None => put(w, &self.empty),
             };
             pos += len;
@@ -734,12 +746,69 @@ impl Layout {
         }
         let mut pos = piece_at(buf, pos, &self.quote)?;
         for r in set.iter() {
-            pos += uint_into(window(buf, pos)?, (r + 1) as u64);
+            pos += byte_into(window(buf, pos)?, r as u8 + 1);
             pos = piece_at(buf, pos, &Piece::of(&[b";"]))?;
         }
         // Not after the last one.
         piece_at(buf, pos - 1, &self.quote)
     }
+}
+
+/// How many numbers a row holds: see [`numbers`].
+const NUMBERS: usize = 22;
+
+/// Where [`numbers`] puts a field's number; `None` for a field that is not a number.
+fn number_index(field: Field) -> Option<usize> {
+    match field {
+        Field::Time => Some(0),
+        Field::Wrist(i) => Some(1 + i),
+        Field::Tool(i) => Some(4 + i),
+        Field::Euler(i) => Some(7 + i),
+        Field::Theta(i) => Some(10 + i),
+        Field::WristSpread => Some(16),
+        Field::ToolSpread => Some(17),
+        Field::WristResidual => Some(18),
+        Field::ToolResidual => Some(19),
+        Field::SoundSpeed => Some(20),
+        Field::TempEst => Some(21),
+        _ => None,
+    }
+}
+
+/// The numbers of a row, SI units, in [`number_index`] order; NaN where there is none,
+/// written as no value like any number that is not finite. Taken out of the row once,
+/// so that each column's number is one load, not a match on its field and an `Option`.
+#[inline]
+fn numbers(row: &Row) -> [f64; NUMBERS] {
+    let none = f64::NAN;
+    let [wx, wy, wz] = row.wrist_m.map_or([none; 3], |p| [p.x, p.y, p.z]);
+    let [tx, ty, tz] = row.tool_m.map_or([none; 3], |p| [p.x, p.y, p.z]);
+    let [phi, gamma, psi] = row.euler_rad.unwrap_or([none; 3]);
+    let [t1, t2, t3, t4, t5, t6] = row.theta_rad.map(|t| t.unwrap_or(none));
+    [
+        row.time_s,
+        wx,
+        wy,
+        wz,
+        tx,
+        ty,
+        tz,
+        phi,
+        gamma,
+        psi,
+        t1,
+        t2,
+        t3,
+        t4,
+        t5,
+        t6,
+        row.wrist_spread_m.unwrap_or(none),
+        row.tool_spread_m.unwrap_or(none),
+        row.wrist_residual_m.unwrap_or(none),
+        row.tool_residual_m.unwrap_or(none),
+        row.sound_speed_mps,
+        row.temp_est_c.unwrap_or(none),
+    ]
 }
 
 /// The most bytes a field's value takes on the fast path (quotes included).
@@ -896,6 +965,21 @@ fn uint_into(w: &mut [u8; WINDOW], n: u64) -> usize {
     k + 16
 }
 
+/// Writes `n` at the start of `w`; returns its length (at most 3): [`uint_into`] for a
+/// byte (triple counts, receivers), its three digits by multiplying with reciprocals
+/// and stored as one word. Out of line: inlined, it is hoisted into every row's start
+/// and costs the numbers' loop registers.
+#[inline(never)]
+fn byte_into(w: &mut [u8; WINDOW], n: u8) -> usize {
+    let n = u32::from(n);
+    let len = 1 + usize::from(n >= 10) + usize::from(n >= 100);
+    // The digits most significant first, in the bytes of a word from the lowest.
+    let digits = (n / 100) | ((n / 10 % 10) << 8) | ((n % 10) << 16);
+    let ascii = (digits + 0x30_3030) >> (8 * (3 - len));
+    w[..4].copy_from_slice(&ascii.to_le_bytes());
+    len
+}
+
 /// 10^k for the decimals the fast path of [`push_fixed`] takes.
 const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
 
@@ -919,15 +1003,16 @@ fn round_half_away(x: f64) -> i64 {
     (x + (0.5 - f64::EPSILON / 4.0).copysign(x)) as i64
 }
 
-/// [`push_fixed`]'s fast path for `decimals ≤ 9` (`pow10` = 10^decimals), at the start
-/// of `w`: the length written, or `None` when `|v·10^decimals|` does not round below
-/// 10^15 (NaN and infinities included). The rounded number of units in the last place is
-/// converted to digits once; the integer part is stored from its first digit on and the
-/// point with the decimals after it, each as one store.
+/// [`push_fixed`]'s fast path for `D ≤ 9` decimals, at the start of `w`: the length
+/// written, or `None` when `|v·10^D|` does not round below 10^15 (NaN and infinities
+/// included). The rounded number of units in the last place is converted to digits once;
+/// the integer part is stored from its first digit on and the point with the decimals
+/// after it, each as one store. The decimals are a constant, so that every shift by
+/// them is one.
 #[inline(always)]
-fn fixed_into(w: &mut [u8; WINDOW], v: f64, pow10: f64, decimals: usize) -> Option<usize> {
-    debug_assert!(decimals < POW10.len() && pow10 == POW10[decimals]);
-    let x = v * pow10;
+fn fixed_into<const D: usize>(w: &mut [u8; WINDOW], v: f64) -> Option<usize> {
+    const { assert!(D < POW10.len()) };
+    let x = v * POW10[D];
     // Not below the limit: NaN too.
     if x.abs().partial_cmp(&FAST_LIMIT) != Some(std::cmp::Ordering::Less) {
         return None;
@@ -936,34 +1021,53 @@ fn fixed_into(w: &mut [u8; WINDOW], v: f64, pow10: f64, decimals: usize) -> Opti
     let m = n.unsigned_abs();
     let sign = usize::from(n < 0);
     w[0] = b'-';
-    if m < 100_000_000 && decimals < 8 {
+    if m < 100_000_000 && D < 8 {
         // Eight digits at most (every number a row holds but the time after 100 s): the
         // same in one word.
         let digits8 = digits8(m);
         let zeros = (digits8 | (1 << 56)).trailing_zeros() as usize / 8;
         let ascii = digits8 + ZEROS;
-        let digits = (8 - zeros).max(decimals + 1);
+        let digits = (8 - zeros).max(D + 1);
         w[sign..sign + 8].copy_from_slice(&(ascii >> (8 * (8 - digits))).to_le_bytes());
-        if decimals == 0 {
+        if D == 0 {
             return Some(sign + digits);
         }
-        let point = sign + digits - decimals;
-        let fraction = ((ascii >> (8 * (8 - decimals))) << 8) | u64::from(b'.');
+        let point = sign + digits - D;
+        let fraction = ((ascii >> (8 * (8 - D))) << 8) | u64::from(b'.');
         w[point..point + 8].copy_from_slice(&fraction.to_le_bytes());
         return Some(sign + digits + 1);
     }
     let (ascii, significant) = digits16(m);
-    // At least one digit before the point (0.0012); at most 15 (m < 10^15, decimals ≤ 9).
-    let digits = significant.max(decimals + 1) & 15;
+    // At least one digit before the point (0.0012); at most 15 (m < 10^15, D ≤ 9).
+    let digits = significant.max(D + 1) & 15;
     w[sign..sign + 16].copy_from_slice(&(ascii >> (8 * (16 - digits))).to_le_bytes());
-    if decimals == 0 {
+    if D == 0 {
         return Some(sign + digits);
     }
     // Over what the first store wrote past the integer part.
-    let point = (sign + digits - decimals) & 15;
-    let fraction = ((ascii >> (8 * (16 - decimals))) << 8) | u128::from(b'.');
+    let point = (sign + digits - D) & 15;
+    let fraction = ((ascii >> (8 * (16 - D))) << 8) | u128::from(b'.');
     w[point..point + 16].copy_from_slice(&fraction.to_le_bytes());
     Some(sign + digits + 1)
+}
+
+/// [`fixed_into`] with the decimals as a value: `None` beyond its fast path, or for more
+/// than nine decimals.
+#[inline(always)]
+fn fixed_into_dyn(w: &mut [u8; WINDOW], v: f64, decimals: usize) -> Option<usize> {
+    match decimals {
+        0 => fixed_into::<0>(w, v),
+        1 => fixed_into::<1>(w, v),
+        2 => fixed_into::<2>(w, v),
+        3 => fixed_into::<3>(w, v),
+        4 => fixed_into::<4>(w, v),
+        5 => fixed_into::<5>(w, v),
+        6 => fixed_into::<6>(w, v),
+        7 => fixed_into::<7>(w, v),
+        8 => fixed_into::<8>(w, v),
+        9 => fixed_into::<9>(w, v),
+        _ => None,
+    }
 }
 
 /// The header line of a table in CSV (with its newline).
@@ -979,10 +1083,7 @@ pub fn push_fixed(out: &mut Vec<u8>, v: f64, decimals: usize) {
     // Fast path: an integer number of units in the last place, converted to digits in
     // one go — the float formatter costs more than the whole pipeline otherwise.
     let mut w = [0; WINDOW];
-    match POW10
-        .get(decimals)
-        .and_then(|&pow10| fixed_into(&mut w, v, pow10, decimals))
-    {
+    match fixed_into_dyn(&mut w, v, decimals) {
         Some(len) => push_window(out, &w, len),
         None => push_fixed_slow(out, v, decimals),
     }
@@ -1120,6 +1221,11 @@ mod tests {
             push_uint(&mut a, n);
             prop_assert_eq!(String::from_utf8(a).unwrap(), format!("{n}"));
         });
+        for n in 0..=u8::MAX {
+            let mut w = [b'x'; WINDOW];
+            let len = byte_into(&mut w, n);
+            assert_eq!(String::from_utf8(w[..len].to_vec()).unwrap(), n.to_string());
+        }
         let csv = Layout::new(Table::Combined, Units::default(), crate::table::Format::Csv);
         for bits in 0..(1u16 << FLAG_NAMES.len()) {
             let mut buf = [0; 512];
@@ -1261,15 +1367,18 @@ mod tests {
                 })
             })
             .collect();
-        proptest!(ProptestConfig::with_cases(3_000), |(rows in prop::collection::vec(row, 1..4))| {
+        proptest!(ProptestConfig::with_cases(3_000), |(rows in prop::collection::vec(row, 1..12))| {
             for (layout, units) in &layouts {
-                // Rows one after another into one buffer, as a block is written.
-                let (mut a, mut b) = (b"x\n".to_vec(), b"x\n".to_vec());
+                // Rows one after another into one buffer, as a block is written, and one
+                // at a time.
+                let (mut a, mut b, mut one) = (b"x\n".to_vec(), b"x\n".to_vec(), b"x\n".to_vec());
+                layout.rows(&mut a, &rows);
                 for r in &rows {
-                    layout.row(&mut a, r);
+                    layout.row(&mut one, r);
                     row_reference(layout, *units, &mut b, r);
                 }
                 prop_assert_eq!(String::from_utf8_lossy(&a), String::from_utf8_lossy(&b), "{:?}", layout.columns.len());
+                prop_assert_eq!(&one, &b);
             }
         });
     }
