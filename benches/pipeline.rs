@@ -142,7 +142,7 @@ fn block_bench(c: &mut Criterion) {
 fn tracker_bench(c: &mut Criterion) {
     let rig = Rig::default();
     let block = samples(&rig, 8192);
-    let observations = solve_block(&rig, block, Exec::Parallel).observations;
+    let observations = solve_block(&rig, &block, Exec::Parallel).observations;
     let mut g = c.benchmark_group("tracker over 8192 observations");
     g.throughput(Throughput::Elements(observations.len() as u64));
     g.sample_size(20);

@@ -51,7 +51,7 @@ impl SolvedBlock {
 
 /// MU → AU → IJU → RU → FJU and the candidates for every sample of a block (pure: any
 /// order, any thread).
-pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
+pub fn solve_block(rig: &Rig, samples: &[Sample], exec: Exec) -> SolvedBlock {
     match exec {
         Exec::Sequential => {
             // Each result pushed where it is kept (unzipping moves each through a pair).
@@ -61,7 +61,7 @@ pub fn solve_block(rig: &Rig, samples: Vec<Sample>, exec: Exec) -> SolvedBlock {
             };
             // One sample's stages solved in place, the same place each time.
             let mut solved = stages::Solved::default();
-            for s in &samples {
+            for s in samples {
                 stages::solve_into(rig, s, &mut solved);
                 let obs = select::observe(rig, s, &solved);
                 block.measured.push(Measured::new(rig, s, &solved, &obs.reliability));
@@ -165,7 +165,7 @@ fn push_rows(rows: &mut Vec<Row>, rig: &Rig, measured: &[Measured], outcomes: &[
 /// Solves and selects a whole log's samples (in one block) with `tracker`.
 pub fn process_log(rig: &Rig, samples: &[Sample], tracker: Tracker, exec: Exec) -> Vec<Row> {
     let mut sel = Selection::new(tracker);
-    let mut rows = sel.push_block(rig, solve_block(rig, samples.to_vec(), exec), exec);
+    let mut rows = sel.push_block(rig, solve_block(rig, samples, exec), exec);
     rows.extend(sel.finish(rig, exec));
     rows
 }

@@ -330,12 +330,14 @@ fn solve_log(
                 match reader.read_available(&mut samples, block) {
                     Ok((0, _)) => break,
                     Ok((_, idle)) => {
-                        let solved = solve_block(rig, std::mem::take(&mut samples), exec);
+                        // The buffer is kept (cleared) for the next block, not regrown.
+                        let solved = solve_block(rig, &samples, exec);
+                        samples.clear();
                         emit(selection.push_block(rig, solved, exec), idle, exec)?;
                     }
                     // The rows before a bad line are still written, then the error.
                     Err(e) => {
-                        let solved = solve_block(rig, std::mem::take(&mut samples), exec);
+                        let solved = solve_block(rig, &samples, exec);
                         emit(selection.push_block(rig, solved, exec), false, exec)?;
                         emit(selection.finish(rig, exec), true, exec)?;
                         return Err(e.into());
@@ -397,10 +399,10 @@ fn solve_log(
                     if let Some(p) = prev {
                         emit(selection.push_block(rig, p, exec), false, exec)?;
                     }
-                    solve_block(rig, samples, Exec::Sequential)
+                    solve_block(rig, &samples, Exec::Sequential)
                 } else {
                     let (next, written) = rayon::join(
-                        || solve_block(rig, samples, exec),
+                        || solve_block(rig, &samples, exec),
                         || {
                             prev.map_or(Ok(()), |p| {
                                 emit(selection.push_block(rig, p, Exec::Sequential), false, Exec::Sequential)

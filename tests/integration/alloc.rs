@@ -97,7 +97,7 @@ fn the_steady_state_allocates_per_block_not_per_row() {
         let mut per_block = Vec::new();
         while let Some(block) = input.pop() {
             let before = allocations();
-            let solved = solve_block(&rig, block, Exec::Sequential);
+            let solved = solve_block(&rig, &block, Exec::Sequential);
             let rows = selection.push_block(&rig, solved, Exec::Sequential);
             for layout in &layouts {
                 let _ = format_rows_to(&rows, layout, Exec::Sequential, &mut text, |b| {
