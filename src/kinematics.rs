@@ -7,6 +7,7 @@ use std::str::FromStr;
 
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
+use crate::fastmath::atan2;
 use crate::rig::Robot;
 
 /// Joint angles θ1…θ6, radians.
@@ -224,12 +225,12 @@ pub const EULER_DEGENERATE_SIN: f64 = 1e-9;
 pub fn euler_zxz(r: &Matrix3<f64>) -> [f64; 3] {
     let (ax, ay, az) = (r[(0, 2)], r[(1, 2)], r[(2, 2)]);
     let s_gamma = ax.hypot(ay);
-    let gamma = s_gamma.atan2(az);
+    let gamma = atan2(s_gamma, az);
     if s_gamma < EULER_DEGENERATE_SIN {
         // γ ≈ 0: R = Rz(φ + ψ); γ ≈ π: R = Rz(φ − ψ)·Rx(π). Either way n = (Cφ', Sφ', 0).
-        return [r[(1, 0)].atan2(r[(0, 0)]), gamma, 0.0];
+        return [atan2(r[(1, 0)], r[(0, 0)]), gamma, 0.0];
     }
-    [ax.atan2(-ay), gamma, r[(2, 0)].atan2(r[(2, 1)])]
+    [atan2(ax, -ay), gamma, atan2(r[(2, 0)], r[(2, 1)])]
 }
 
 /// Eqn 32: the rotation of Euler angles (φ, γ, ψ).

@@ -43,6 +43,7 @@
 pub mod accuracy;
 pub mod diff;
 pub mod error;
+pub mod fastmath;
 pub mod input;
 pub mod kinematics;
 pub mod log;

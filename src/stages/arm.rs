@@ -7,6 +7,7 @@ use std::f64::consts::PI;
 use nalgebra::Vector3;
 use thiserror::Error;
 
+use crate::fastmath::atan2;
 use crate::kinematics::{Elbow, Shoulder};
 use crate::rig::{Robot, Thresholds};
 
@@ -138,7 +139,7 @@ pub fn solve_arm_trig(
     } else {
         d3.signum()
     };
-    let phi = py.atan2(px);
+    let phi = atan2(py, px);
     let alpha = ratio.asin();
     // Eqn 48 (right) and eqn 50 (left).
     let theta1 = [phi + alpha, phi + PI - alpha];
@@ -199,7 +200,7 @@ pub fn solve_arm_trig(
         let shoulder = if s == 0 { Shoulder::Right } else { Shoulder::Left };
         // Eqn 51 (+k4) and eqn 55 (−k4). Eqn 51 gives k6 ≤ 0: "above" for a right
         // shoulder, "below" for a left one (docs/equations.md §2).
-        let phi2 = pz.atan2(k2); // the same for both elbows
+        let phi2 = atan2(pz, k2); // the same for both elbows
         let (s_phi2, c_phi2) = unit_or(pz, k2, (pz * pz + k2 * k2).sqrt(), phi2);
         for (e, sign) in [1.0, -1.0].into_iter().enumerate() {
             let t2 = phi2 + sign * k4;
@@ -212,7 +213,7 @@ pub fn solve_arm_trig(
             // Eqn 56, θ3 = β − atan2(k5, k6) with β = atan2(a3, d4), as one angle: the
             // difference's sine and cosine are (a3·k6 − d4·k5, d4·k6 + a3·k5) / (ρ·|k5, k6|).
             let (y3, x3) = (a3 * k6 - d4 * k5, d4 * k6 + a3 * k5);
-            let t3 = y3.atan2(x3);
+            let t3 = atan2(y3, x3);
             let (s3, c3) = unit_or(y3, x3, (y3 * y3 + x3 * x3).sqrt(), t3);
             let eqn51 = e == 0;
             let elbow = match (shoulder, eqn51) {

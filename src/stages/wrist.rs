@@ -3,6 +3,7 @@
 
 use nalgebra::Matrix3;
 
+use crate::fastmath::atan2;
 use crate::kinematics::Wrist;
 use crate::stages::arm::{ArmSolution, ArmTrig, wrap_pi};
 
@@ -56,11 +57,11 @@ fn with_theta4(f: &Frame3, theta4: f64, wrist: Wrist) -> WristSolution {
 /// Eqns 64–74 for a θ4 whose sine and cosine are known.
 fn with_sin_cos4(f: &Frame3, theta4: f64, s4: f64, c4: f64, wrist: Wrist) -> WristSolution {
     let k10 = -c4 * f.k9 - s4 * f.k7; // eqn 65
-    let theta5 = k10.atan2(f.k11); // eqn 64
+    let theta5 = atan2(k10, f.k11); // eqn 64
     let k18 = c4 * f.k17 - s4 * f.k15; // eqn 74
     let k12 = -f.k11 * k18 - k10 * f.k16; // eqn 68
     let k13 = -s4 * f.k17 - c4 * f.k15; // eqn 69
-    let theta6 = k12.atan2(k13); // eqn 67
+    let theta6 = atan2(k12, k13); // eqn 67
     WristSolution {
         wrist,
         theta_rad: [wrap_pi(theta4), wrap_pi(theta5), wrap_pi(theta6)],
@@ -77,7 +78,7 @@ pub fn solve_wrist(arm: &ArmSolution, rotation: &Matrix3<f64>) -> [WristSolution
 /// [`solve_wrist`] from the configuration's sines and cosines (the RU's).
 pub fn solve_wrist_with(trig: &ArmTrig, rotation: &Matrix3<f64>) -> [WristSolution; 2] {
     let f = frame3(trig, rotation);
-    let theta4 = f.k7.atan2(f.k9); // eqn 59
+    let theta4 = atan2(f.k7, f.k9); // eqn 59
     // θ4's sine and cosine are (k7, k9) normalised: no sincos of the angle just taken.
     let r = (f.k7 * f.k7 + f.k9 * f.k9).sqrt();
     let (s4, c4) = if r > 0.0 {
