@@ -32,6 +32,9 @@ const BASE_HI_LO: [[(f64, f64); 3]; 4] = [
     ],
 ];
 
+/// The reduction centres c of [`atan2`].
+const CENTRES: [f64; 3] = [0.0, 0.5, 1.0];
+
 /// Whether each placement of [`BASE_HI_LO`] adds (+1) or subtracts (−1) atan of the reduced
 /// argument.
 const PLACEMENT_SIGN: [f64; 4] = [1.0, -1.0, -1.0, 1.0];
@@ -56,8 +59,8 @@ const AT: [f64; 11] = [
 /// `y.atan2(x)` gives, within 2 ulp of it for all finite arguments (the tests' bound;
 /// their sweeps find 1 ulp at most), never NaN for finite arguments. Against the exact
 /// angle (200-bit mpmath, 400 000 pairs across all octants, magnitudes and the reduction
-/// seams) the largest error found is 1.39 ulp, where glibc's is 0.52. Both zero, either
-/// infinite or NaN: `f64::atan2` itself (so its signed zeros and ±π).
+/// seams) the largest error found is 1.39 ulp, where glibc's is 0.52. Both zero, both
+/// infinite or either NaN: `f64::atan2` itself (so its signed zeros and ±π).
 ///
 /// fdlibm's method with table lookups for its branches: t = min(|x|, |y|) / max(|x|, |y|)
 /// ∈ [0, 1], reduced about c = 0, ½ or 1 to u = (t − c)/(1 + c·t) (|u| < 7/16, the
@@ -67,16 +70,14 @@ const AT: [f64; 11] = [
 #[inline]
 pub fn atan2(y: f64, x: f64) -> f64 {
     let (ax, ay) = (x.abs(), y.abs());
-    // Both zero, either infinite or NaN (or so large that the sum overflows): libm's
-    // table of special cases, not worth repeating here. One test for all of them.
     let steep = ay > ax;
     let (num, den) = if steep { (ax, ay) } else { (ay, ax) };
-    if !(den > 0.0 && ax + ay < f64::INFINITY) {
-        return y.atan2(x);
-    }
+    // NaN for both zero, both infinite or either NaN, and then so is the angle (tested
+    // below); t = 0 for a finite argument against an infinite one, which the formula
+    // places at libm's ±0, ±π/2 or ±π exactly.
     let t = num / den;
     let centre = (t >= 7.0 / 16.0) as usize + (t >= 11.0 / 16.0) as usize;
-    let c = 0.5 * centre as f64;
+    let c = CENTRES[centre];
     // t − c is exact (Sterbenz) on each interval; c·t is exact (c a power of two or 0),
     // and for c = 0 the quotient is t itself.
     let u = (t - c) / (1.0 + c * t);
@@ -89,6 +90,10 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     let odd = z * (AT[0] + z2 * (AT[2] + z2 * (AT[4] + z2 * (AT[6] + z2 * (AT[8] + z2 * AT[10])))));
     let even = z2 * (AT[1] + z2 * (AT[3] + z2 * (AT[5] + z2 * (AT[7] + z2 * AT[9]))));
     let angle = base_hi - ((w * (odd + even) - base_lo) - w);
+    if angle.is_nan() {
+        // libm's table of special cases, not worth repeating here.
+        return y.atan2(x);
+    }
     angle.copysign(y)
 }
 
