@@ -104,6 +104,98 @@ fn unit_or(sin_part: f64, cos_part: f64, norm: f64, angle: f64) -> (f64, f64) {
     }
 }
 
+/// What eqns 51–58 take of one shoulder: θ1 (wrapped) with its sine and cosine, k2 (eqn 52)
+/// and φ2 = atan2(pz, k2) with its sine and cosine.
+#[derive(Clone, Copy)]
+struct ArmPlane {
+    s1: f64,
+    c1: f64,
+    k2: f64,
+    phi2: f64,
+    s_phi2: f64,
+    c_phi2: f64,
+    w1: f64,
+}
+
+/// What eqns 51–58 take of the arm and the wrist centre, the same for both shoulders:
+/// the link lengths, pz, and k4 (eqn 54) with its sine and cosine.
+#[derive(Clone, Copy)]
+struct ElbowTriangle {
+    a2: f64,
+    a3: f64,
+    d4: f64,
+    pz: f64,
+    k4: f64,
+    s_k4: f64,
+    c_k4: f64,
+}
+
+impl ElbowTriangle {
+    /// Eqns 51–58 for one shoulder (θ1 and its sine and cosine) and the wrist centre's
+    /// px, py: both elbows, eqn 51's first.
+    #[inline(always)]
+    fn shoulder(&self, theta1: f64, (s1, c1): (f64, f64), px: f64, py: f64) -> [([f64; 3], ArmTrig); 2] {
+        let pz = self.pz;
+        let k2 = c1 * px + s1 * py; // eqn 52
+        // Eqn 51 (+k4) and eqn 55 (−k4), from the same φ2.
+        let phi2 = atan2(pz, k2);
+        let (s_phi2, c_phi2) = unit_or(pz, k2, (pz * pz + k2 * k2).sqrt(), phi2);
+        let plane = ArmPlane {
+            s1,
+            c1,
+            k2,
+            phi2,
+            s_phi2,
+            c_phi2,
+            w1: wrap_pi(theta1),
+        };
+        [self.solve(&plane, 1.0), self.solve(&plane, -1.0)]
+    }
+
+    /// Eqns 51 (`sign` +1) or 55 (−1) and 56–58 for one shoulder: θ1–θ3 and the sines
+    /// and cosines the RU and FJU take.
+    #[inline(always)]
+    fn solve(&self, plane: &ArmPlane, sign: f64) -> ([f64; 3], ArmTrig) {
+        let ElbowTriangle {
+            a2,
+            a3,
+            d4,
+            pz,
+            k4,
+            s_k4,
+            c_k4,
+        } = *self;
+        let ArmPlane {
+            s1,
+            c1,
+            k2,
+            phi2,
+            s_phi2,
+            c_phi2,
+            w1,
+        } = *plane;
+        let t2 = phi2 + sign * k4;
+        let (s2, c2) = (
+            s_phi2 * c_k4 + sign * (c_phi2 * s_k4),
+            c_phi2 * c_k4 - sign * (s_phi2 * s_k4),
+        );
+        let k5 = c2 * k2 + s2 * pz - a2; // eqn 57
+        let k6 = c2 * pz - s2 * k2; // eqn 58 corrected
+        // Eqn 56, θ3 = β − atan2(k5, k6) with β = atan2(a3, d4), as one angle: the
+        // difference's sine and cosine are (a3·k6 − d4·k5, d4·k6 + a3·k5) / (ρ·|k5, k6|).
+        let (y3, x3) = (a3 * k6 - d4 * k5, d4 * k6 + a3 * k5);
+        let t3 = atan2(y3, x3);
+        let (s3, c3) = unit_or(y3, x3, (y3 * y3 + x3 * x3).sqrt(), t3);
+        let trig = ArmTrig {
+            s1,
+            c1,
+            s23: s2 * c3 + c2 * s3,
+            c23: c2 * c3 - s2 * s3,
+        };
+        ([w1, wrap_pi(t2), wrap_pi(t3)], trig)
+    }
+}
+
 /// The IJU: all four (θ1, θ2, θ3) for a wrist centre in the base frame.
 ///
 /// Tolerances: a wrist centre inside the shoulder cylinder by at most `shoulder_m`, or
@@ -182,63 +274,36 @@ pub fn solve_arm_trig(
     // k4 ∈ [0, π]: sin k4 ≥ 0.
     let (s_k4, c_k4) = (((1.0 - arg) * (1.0 + arg)).max(0.0).sqrt(), arg);
 
-    let mut candidates = [ArmSolution {
-        shoulder: Shoulder::Right,
-        elbow: Elbow::Above,
-        theta_rad: [0.0; 3],
-    }; 4];
-    let mut trig = [ArmTrig {
-        s1: 0.0,
-        c1: 1.0,
-        s23: 0.0,
-        c23: 1.0,
-    }; 4];
-    for (s, &t1) in theta1.iter().enumerate() {
-        let (s1, c1) = trig1[s];
-        let w1 = wrap_pi(t1);
-        let k2 = c1 * px + s1 * py; // eqn 52
-        let shoulder = if s == 0 { Shoulder::Right } else { Shoulder::Left };
-        // Eqn 51 (+k4) and eqn 55 (−k4). Eqn 51 gives k6 ≤ 0: "above" for a right
-        // shoulder, "below" for a left one (docs/equations.md §2).
-        let phi2 = atan2(pz, k2); // the same for both elbows
-        let (s_phi2, c_phi2) = unit_or(pz, k2, (pz * pz + k2 * k2).sqrt(), phi2);
-        for (e, sign) in [1.0, -1.0].into_iter().enumerate() {
-            let t2 = phi2 + sign * k4;
-            let (s2, c2) = (
-                s_phi2 * c_k4 + sign * (c_phi2 * s_k4),
-                c_phi2 * c_k4 - sign * (s_phi2 * s_k4),
-            );
-            let k5 = c2 * k2 + s2 * pz - a2; // eqn 57
-            let k6 = c2 * pz - s2 * k2; // eqn 58 corrected
-            // Eqn 56, θ3 = β − atan2(k5, k6) with β = atan2(a3, d4), as one angle: the
-            // difference's sine and cosine are (a3·k6 − d4·k5, d4·k6 + a3·k5) / (ρ·|k5, k6|).
-            let (y3, x3) = (a3 * k6 - d4 * k5, d4 * k6 + a3 * k5);
-            let t3 = atan2(y3, x3);
-            let (s3, c3) = unit_or(y3, x3, (y3 * y3 + x3 * x3).sqrt(), t3);
-            let eqn51 = e == 0;
-            let elbow = match (shoulder, eqn51) {
-                (Shoulder::Right, true) | (Shoulder::Left, false) => Elbow::Above,
-                _ => Elbow::Below,
-            };
-            let slot = match (shoulder, elbow) {
-                (Shoulder::Right, Elbow::Above) => 0,
-                (Shoulder::Right, Elbow::Below) => 1,
-                (Shoulder::Left, Elbow::Above) => 2,
-                (Shoulder::Left, Elbow::Below) => 3,
-            };
-            candidates[slot] = ArmSolution {
-                shoulder,
-                elbow,
-                theta_rad: [w1, wrap_pi(t2), wrap_pi(t3)],
-            };
-            trig[slot] = ArmTrig {
-                s1,
-                c1,
-                s23: s2 * c3 + c2 * s3,
-                c23: c2 * c3 - s2 * s3,
-            };
-        }
-    }
+    let elbow = ElbowTriangle {
+        a2,
+        a3,
+        d4,
+        pz,
+        s_k4,
+        c_k4,
+        k4,
+    };
+    // Two shoulders × two elbows written out through always-inlined helpers: as loops
+    // filling slots, the compiler kept the candidates in selects and stack spills
+    // (~200 instructions a sample more).
+    let right = elbow.shoulder(theta1[0], trig1[0], px, py);
+    let left = elbow.shoulder(theta1[1], trig1[1], px, py);
+    // Eqn 51 gives k6 ≤ 0: "above" for a right shoulder, "below" for a left one
+    // (docs/equations.md §2).
+    let [(right_51, right_51_trig), (right_55, right_55_trig)] = right;
+    let [(left_51, left_51_trig), (left_55, left_55_trig)] = left;
+    let solution = |shoulder, elbow, theta_rad| ArmSolution {
+        shoulder,
+        elbow,
+        theta_rad,
+    };
+    let candidates = [
+        solution(Shoulder::Right, Elbow::Above, right_51),
+        solution(Shoulder::Right, Elbow::Below, right_55),
+        solution(Shoulder::Left, Elbow::Above, left_55),
+        solution(Shoulder::Left, Elbow::Below, left_51),
+    ];
+    let trig = [right_51_trig, right_55_trig, left_55_trig, left_51_trig];
     let k6_abs = sqrt_k3 * s_k4;
     debug_assert!(candidates.iter().all(|c| c.theta_rad.iter().all(|t| t.is_finite())));
     let arms = ArmSolutions {
