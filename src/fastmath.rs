@@ -1,9 +1,11 @@
 //! Numerics for the per-sample hot path that libm serves more slowly than it needs to.
 //!
 //! [`atan2`] is the IJU's, FJU's and the output's angle function: 22 calls a sample, at
-//! some 140 instructions each in glibc's `atan2` and about 60 here.
+//! some 140 instructions each in glibc's `atan2` and about 60 here. [`sin_cos`] gives the
+//! output's rotation (eqn 19) its six sines and cosines, at some 115 instructions each in
+//! glibc's `sincos` and about 60 here.
 
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, FRAC_PI_4, PI};
 
 /// atan(c) for the three reduction centres c = 0, ½, 1 of [`atan2`], as a double-double
 /// (hi + lo, |lo| ≤ ½ ulp(hi)), and the angles the four placements of the reduced
@@ -95,6 +97,175 @@ pub fn atan2(y: f64, x: f64) -> f64 {
         return y.atan2(x);
     }
     angle.copysign(y)
+}
+
+/// From this |x| (2²⁰·π/2) on, [`sin_cos`] is libm's: below it the multiple n of π/2
+/// nearest x is at most 2²⁰, so n times the 33-bit [`PIO2_1`] is exact (fdlibm's medium
+/// range).
+pub const SIN_COS_REDUCED_MAX: f64 = 1_048_576.0 * FRAC_PI_2;
+
+/// π/2 in four pieces of 33 bits each and their tails, as fdlibm's `e_rem_pio2.c` has it:
+/// `PIO2_1 + PIO2_1T`, `PIO2_1 + PIO2_2 + PIO2_2T` and `PIO2_1 + PIO2_2 + PIO2_3 + PIO2_3T`
+/// are π/2 to 85, 118 and 151 bits.
+const PIO2_1: f64 = 1.5707963267341256;
+const PIO2_1T: f64 = 6.077100506506192e-11;
+const PIO2_2: f64 = 6.077100506303966e-11;
+const PIO2_2T: f64 = 2.0222662487959506e-21;
+const PIO2_3: f64 = 2.0222662487111665e-21;
+const PIO2_3T: f64 = 8.4784276603689e-32;
+
+/// 1.5·2⁵²: adding and subtracting it rounds a double below 2⁵¹ in magnitude to the
+/// nearest integer (ties to even), with no libm `round` call on the baseline target.
+const ROUND_TO_INTEGER: f64 = 6_755_399_441_055_744.0;
+
+/// fdlibm's `k_sin.c` coefficients: sin(r) ≈ r + S1·r³ + r⁵·(S2 + … + S6·r⁸) on
+/// |r| ≤ π/4.
+const S: [f64; 6] = [
+    -0.16666666666666632,
+    0.00833333333332249,
+    -0.0001984126982985795,
+    2.7557313707070068e-06,
+    -2.5050760253406863e-08,
+    1.58969099521155e-10,
+];
+
+/// fdlibm's `k_cos.c` coefficients: cos(r) ≈ 1 − r²/2 + r⁴·(C1 + … + C6·r¹⁰) on
+/// |r| ≤ π/4.
+const C: [f64; 6] = [
+    0.0416666666666666,
+    -0.001388888888887411,
+    2.480158728947673e-05,
+    -2.7557314351390663e-07,
+    2.087572321298175e-09,
+    -1.1359647557788195e-11,
+];
+
+/// x − n·π/2 for the integer n nearest x·2/π, as `(n, hi, lo)` with hi + lo the remainder
+/// to well beyond a double (|lo| ≤ ½ ulp(hi)), for |x| < [`SIN_COS_REDUCED_MAX`]:
+/// fdlibm's medium-range `__ieee754_rem_pio2`, which takes a further 33 bits of π/2 each
+/// time the remainder has cancelled more than 16 and then 49 bits of x.
+fn reduce_pio2(x: f64) -> (u64, f64, f64) {
+    let shifted = x * FRAC_2_PI + ROUND_TO_INTEGER;
+    let n_f64 = shifted - ROUND_TO_INTEGER;
+    let exponent = |v: f64| (v.to_bits() >> 52) & 0x7ff;
+    let x_exponent = exponent(x);
+    // n·PIO2_1 is exact (n ≤ 2²⁰), and so is the subtraction where it cancels.
+    let mut r = x - n_f64 * PIO2_1;
+    let mut w = n_f64 * PIO2_1T;
+    let mut hi = r - w;
+    if x_exponent.saturating_sub(exponent(hi)) > 16 {
+        let t = r;
+        w = n_f64 * PIO2_2;
+        r = t - w;
+        w = n_f64 * PIO2_2T - ((t - r) - w);
+        hi = r - w;
+        if x_exponent.saturating_sub(exponent(hi)) > 49 {
+            let t = r;
+            w = n_f64 * PIO2_3;
+            r = t - w;
+            w = n_f64 * PIO2_3T - ((t - r) - w);
+            hi = r - w;
+        }
+    }
+    (shifted.to_bits(), hi, (r - hi) - w)
+}
+
+/// sin(hi + lo) for |hi + lo| ≤ π/4, |lo| ≤ ½ ulp(hi): fdlibm's `__kernel_sin`.
+#[inline(always)]
+fn kernel_sin(hi: f64, lo: f64) -> f64 {
+    let z = hi * hi;
+    let w = z * z;
+    let r = S[1] + z * (S[2] + z * S[3]) + z * w * (S[4] + z * S[5]);
+    let v = z * hi;
+    hi - ((z * (0.5 * lo - v * r) - lo) - v * S[0])
+}
+
+/// cos(hi + lo) for |hi + lo| ≤ π/4, |lo| ≤ ½ ulp(hi): fdlibm's `__kernel_cos`.
+#[inline(always)]
+fn kernel_cos(hi: f64, lo: f64) -> f64 {
+    let z = hi * hi;
+    let w = z * z;
+    let r = z * (C[0] + z * (C[1] + z * C[2])) + w * w * (C[3] + z * (C[4] + z * C[5]));
+    let half_z = 0.5 * z;
+    let one_minus = 1.0 - half_z;
+    // 1 − z/2 rounded, plus what that rounding lost, plus the rest.
+    one_minus + (((1.0 - one_minus) - half_z) + (z * r - hi * lo))
+}
+
+/// (sin, cos) of x from its remainder hi + lo and `shifted`, x·2/π + [`ROUND_TO_INTEGER`]
+/// (whose low bits are n).
+#[inline(always)]
+fn place_in_quadrant(shifted: u64, hi: f64, lo: f64) -> (f64, f64) {
+    let (s, c) = (kernel_sin(hi, lo), kernel_cos(hi, lo));
+    // Quadrant q = n mod 4: (sin, cos) x = (s, c), (c, −s), (−s, −c), (−c, s). The swap
+    // and the signs as bit operations, no branch on the quadrant (and lanes side by side
+    // in [`sin_cos_each`]).
+    let quadrant = shifted & 3;
+    let swap = (quadrant & 1).wrapping_neg();
+    let (s_bits, c_bits) = (s.to_bits(), c.to_bits());
+    let sin_r = (c_bits & swap) | (s_bits & !swap);
+    let cos_r = (s_bits & swap) | (c_bits & !swap);
+    let sin_sign = (quadrant >> 1) << 63;
+    let cos_sign = (((quadrant + 1) >> 1) & 1) << 63;
+    (f64::from_bits(sin_r ^ sin_sign), f64::from_bits(cos_r ^ cos_sign))
+}
+
+/// 2⁻¹⁶: a first remainder at least this fraction of |x| has lost at most 16 bits to
+/// cancellation, and fdlibm takes it as it is.
+const CANCELLED_16_BITS: f64 = 1.0 / 65_536.0;
+
+/// `(x.sin(), x.cos())`, within 2 ulp of `f64::sin_cos` (the tests' bound; their sweeps
+/// find 1 ulp at most) for |x| < [`SIN_COS_REDUCED_MAX`], and `f64::sin_cos` itself
+/// beyond (and for infinities and NaN); never NaN for finite x, and ±0 gives (±0, 1) as
+/// in libm.
+///
+/// fdlibm's method: x reduced to r = x − n·π/2 ∈ [−π/4, π/4] with π/2 to as many bits as
+/// the cancellation needs ([`reduce_pio2`]), sin r and cos r by fdlibm's polynomials, and
+/// n mod 4 choosing which is which and their signs.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    let [sc] = sin_cos_each([x]);
+    sc
+}
+
+/// [`sin_cos`] of each of `xs`, the same doubles, computed side by side: every argument
+/// through fdlibm's first reduction step, branch-free (so the compiler pairs them in
+/// vector registers), and the rare one that needs more of π/2 (x within 2⁻¹⁶·|x| of a
+/// multiple of π/2) or is out of range again alone.
+#[inline]
+pub fn sin_cos_each<const N: usize>(xs: [f64; N]) -> [(f64, f64); N] {
+    let mut out = [(0.0, 0.0); N];
+    let mut first_step_did = [false; N];
+    for k in 0..N {
+        let x = xs[k];
+        let shifted = x * FRAC_2_PI + ROUND_TO_INTEGER;
+        let n_f64 = shifted - ROUND_TO_INTEGER;
+        // fdlibm's first step: n·PIO2_1 exact, π/2 to 85 bits.
+        let r = x - n_f64 * PIO2_1;
+        let w = n_f64 * PIO2_1T;
+        let hi = r - w;
+        let lo = (r - hi) - w;
+        first_step_did[k] = x.abs() < SIN_COS_REDUCED_MAX && hi.abs() >= x.abs() * CANCELLED_16_BITS;
+        out[k] = place_in_quadrant(shifted.to_bits(), hi, lo);
+    }
+    if first_step_did.contains(&false) {
+        for k in 0..N {
+            if !first_step_did[k] {
+                out[k] = sin_cos_reduced_further(xs[k]);
+            }
+        }
+    }
+    out
+}
+
+/// [`sin_cos`] by fdlibm's whole medium-range reduction, or libm's beyond it.
+#[cold]
+fn sin_cos_reduced_further(x: f64) -> (f64, f64) {
+    if x.is_nan() || x.abs() >= SIN_COS_REDUCED_MAX {
+        return x.sin_cos();
+    }
+    let (shifted, hi, lo) = reduce_pio2(x);
+    place_in_quadrant(shifted, hi, lo)
 }
 
 #[cfg(test)]
@@ -219,6 +390,124 @@ mod tests {
         assert_eq!(atan2(-0.0, -0.0), -std::f64::consts::PI);
     }
 
+    /// The larger of the sine's and the cosine's distance from libm, the largest over the
+    /// arguments, and the worst argument.
+    fn worst_sin_cos(xs: impl Iterator<Item = f64>) -> (u64, f64) {
+        xs.fold((0, 0.0), |(max, at), x| {
+            let ((s, c), (want_s, want_c)) = (sin_cos(x), x.sin_cos());
+            let d = ulps(s, want_s).max(ulps(c, want_c));
+            if d > max { (d, x) } else { (max, at) }
+        })
+    }
+
+    #[test]
+    fn the_reduction_constants_are_pi_over_two_in_pieces() {
+        // Each piece has at most 33 significant bits (its product with n ≤ 2²⁰ is exact),
+        // and the sums agree with π/2 as far as a double shows it.
+        for piece in [PIO2_1, PIO2_2, PIO2_3] {
+            assert_eq!(piece.to_bits() & ((1 << 20) - 1), 0, "{piece:e}");
+        }
+        assert_eq!(PIO2_1 + PIO2_1T, FRAC_PI_2);
+        assert_eq!(PIO2_1 + (PIO2_2 + PIO2_2T), FRAC_PI_2);
+        assert!((PIO2_1T - (PIO2_2 + PIO2_2T)).abs() < 1e-30);
+        assert!((PIO2_2T - (PIO2_3 + PIO2_3T)).abs() < 1e-40);
+    }
+
+    #[test]
+    fn a_dense_sweep_of_joint_angles_is_within_the_bound() {
+        // 2²¹ angles across [−4π, 4π], an irrational step so they fall everywhere in the
+        // quadrants.
+        let n = 1 << 21;
+        let xs = (0..=n).map(|k| -4.0 * PI + 8.0 * PI * k as f64 / n as f64 * 0.999_999_9);
+        let (max, at) = worst_sin_cos(xs);
+        assert!(max <= BOUND_ULPS, "{max} ulp at {at:e}");
+    }
+
+    #[test]
+    fn arguments_next_to_multiples_of_a_right_angle_are_within_the_bound() {
+        // Where the remainder cancels (sin or cos near 0), every double for 500 either side
+        // of k·π/2, for small k and k up to the end of the reduced range.
+        let mut xs = vec![];
+        let ks = (-16..=16).chain([1000, 12_345, 99_999, 524_287, 1_000_001, (1 << 20) - 1]);
+        for k in ks {
+            let centre = k as f64 * FRAC_PI_2;
+            let (mut lo, mut hi) = (centre, centre);
+            xs.push(centre);
+            for _ in 0..500 {
+                lo = lo.next_down();
+                hi = hi.next_up();
+                xs.extend([lo, hi, -lo, -hi]);
+            }
+        }
+        let (max, at) = worst_sin_cos(xs.into_iter());
+        assert!(max <= BOUND_ULPS, "{max} ulp at {at:e}");
+    }
+
+    #[test]
+    fn tiny_huge_and_special_arguments() {
+        // Powers of two from the subnormals up to the end of the reduced range, each with
+        // mantissas off the power, both signs; beyond it libm's own.
+        let mut xs = vec![];
+        for k in -1074..=1023 {
+            for m in [1.0, 1.3, 1.999_999_999_999_999_8] {
+                let x = 2f64.powi(k) * m;
+                xs.extend([x, -x]);
+            }
+        }
+        let (max, at) = worst_sin_cos(xs.iter().copied());
+        assert!(max <= BOUND_ULPS, "{max} ulp at {at:e}");
+        for &x in xs.iter().filter(|x| x.abs() >= SIN_COS_REDUCED_MAX) {
+            assert_eq!(sin_cos(x), x.sin_cos());
+        }
+        // The zeros keep their sign in the sine, as in libm.
+        for x in [0.0, -0.0] {
+            let (s, c) = sin_cos(x);
+            assert_eq!((s.to_bits(), c), (x.to_bits(), 1.0));
+        }
+        let edge = SIN_COS_REDUCED_MAX;
+        let (max, at) = worst_sin_cos([edge.next_down(), -edge.next_down(), edge, -edge].into_iter());
+        assert!(max <= BOUND_ULPS, "{max} ulp at {at:e}");
+        for x in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            let (s, c) = sin_cos(x);
+            assert!(s.is_nan() && c.is_nan(), "{x}");
+        }
+    }
+
+    #[test]
+    fn side_by_side_gives_each_argument_what_it_gives_alone() {
+        // Lanes that take the first reduction step mixed with ones that need more of π/2,
+        // one out of range, and the non-finite: each the same doubles as alone, and within
+        // the bound of libm.
+        let near_right_angle = 3.0 * FRAC_PI_2;
+        let lanes = [
+            0.3,
+            near_right_angle,
+            -2.9,
+            near_right_angle.next_up() + 1e-6,
+            -0.0,
+            PI,
+            2e7,
+            f64::NAN,
+            5e-324,
+            -f64::INFINITY,
+        ];
+        let together = sin_cos_each(lanes);
+        for (x, (s, c)) in lanes.into_iter().zip(together) {
+            let (alone_s, alone_c) = sin_cos(x);
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (alone_s.to_bits(), alone_c.to_bits()),
+                "{x:e}"
+            );
+            if x.is_finite() {
+                let (want_s, want_c) = x.sin_cos();
+                assert!(ulps(s, want_s) <= BOUND_ULPS && ulps(c, want_c) <= BOUND_ULPS, "{x:e}");
+            }
+        }
+        let (max, at) = worst_sin_cos(lanes.into_iter().filter(|x| x.is_finite()));
+        assert!(max <= BOUND_ULPS, "{max} ulp at {at:e}");
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(100_000))]
 
@@ -234,6 +523,27 @@ mod tests {
         #[test]
         fn pairs_of_like_size_are_within_the_bound(y in -1e3..1e3f64, x in -1e3..1e3f64) {
             prop_assert!(ulps(atan2(y, x), y.atan2(x)) <= BOUND_ULPS);
+        }
+
+        #[test]
+        fn any_finite_argument_is_within_the_bound_and_never_nan(x_bits: u64) {
+            let x = f64::from_bits(x_bits);
+            prop_assume!(x.is_finite());
+            let ((s, c), (want_s, want_c)) = (sin_cos(x), x.sin_cos());
+            prop_assert!(!s.is_nan() && !c.is_nan());
+            prop_assert!(ulps(s, want_s) <= BOUND_ULPS && ulps(c, want_c) <= BOUND_ULPS, "sin_cos({x:e}) = ({s:e}, {c:e}), libm ({want_s:e}, {want_c:e})");
+        }
+
+        #[test]
+        fn arguments_across_the_reduced_range_are_within_the_bound(x in -SIN_COS_REDUCED_MAX..SIN_COS_REDUCED_MAX) {
+            let ((s, c), (want_s, want_c)) = (sin_cos(x), x.sin_cos());
+            prop_assert!(ulps(s, want_s) <= BOUND_ULPS && ulps(c, want_c) <= BOUND_ULPS, "sin_cos({x:e})");
+        }
+
+        #[test]
+        fn joint_angles_are_within_the_bound(x in -20.0..20.0f64) {
+            let ((s, c), (want_s, want_c)) = (sin_cos(x), x.sin_cos());
+            prop_assert!(ulps(s, want_s) <= BOUND_ULPS && ulps(c, want_c) <= BOUND_ULPS, "sin_cos({x:e})");
         }
     }
 }

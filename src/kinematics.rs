@@ -7,7 +7,7 @@ use std::str::FromStr;
 
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
-use crate::fastmath::atan2;
+use crate::fastmath::{self, atan2};
 use crate::rig::Robot;
 
 /// Joint angles θ1…θ6, radians.
@@ -135,12 +135,18 @@ pub fn t06(robot: &Robot, theta: &Joints) -> Matrix4<f64> {
         .fold(Matrix4::identity(), |acc, t| acc * t)
 }
 
-/// The rotation of T_6^0 (eqn 19) alone: the rotation parts of the six link transforms
-/// multiplied in [`t06`]'s order with the entries the twists make exactly 0 or ±1 left out
-/// (their terms add nothing), so the same as `t06`'s rotation to the bit wherever that is
-/// not zero, for a twentieth of the work.
+/// The rotation of T_6^0 (eqn 19) alone, for a twentieth of [`t06`]'s work: the product
+/// of [`rotation06_of`] with the sines and cosines of [`fastmath::sin_cos_each`] (within
+/// 2 ulp of libm's, which `t06` takes).
 pub fn rotation06(theta: &Joints) -> Matrix3<f64> {
-    let sc = theta.map(f64::sin_cos);
+    rotation06_of(fastmath::sin_cos_each(*theta))
+}
+
+/// Eqn 19's rotation from the joints' (sine, cosine) pairs: the rotation parts of the six
+/// link transforms multiplied in [`t06`]'s order with the entries the twists make exactly
+/// 0 or ±1 left out (their terms add nothing), so the same as `t06`'s rotation to the bit
+/// wherever that is not zero, given the same sines and cosines.
+fn rotation06_of(sc: [(f64, f64); 6]) -> Matrix3<f64> {
     // T1 (twist +90°): [[C1, 0, S1], [S1, 0, −C1], [0, 1, 0]].
     let (s1, c1) = sc[0];
     let mut r = [[c1, 0.0, s1], [s1, 0.0, -c1], [0.0, 1.0, 0.0]];
@@ -346,7 +352,7 @@ mod tests {
 
     #[test]
     fn the_closed_form_rotation_is_t06s_to_the_bit() {
-        // rotation06 leaves out the terms the twists make zero: wherever t06's entry is not
+        // rotation06_of leaves out the terms the twists make zero: wherever t06's entry is not
         // zero it must be the same double; where it is zero, zero (of either sign).
         let r = robot();
         let mut seed = 99u64;
@@ -364,17 +370,20 @@ mod tests {
                 }
             });
             let t = t06(&r, &th);
-            let fast = rotation06(&th);
+            let closed_form = rotation06_of(th.map(f64::sin_cos));
             for i in 0..3 {
                 for j in 0..3 {
                     let want = t[(i, j)];
                     if want != 0.0 {
-                        assert_eq!(fast[(i, j)].to_bits(), want.to_bits(), "{th:?} ({i},{j})");
+                        assert_eq!(closed_form[(i, j)].to_bits(), want.to_bits(), "{th:?} ({i},{j})");
                     } else {
-                        assert_eq!(fast[(i, j)], 0.0, "{th:?} ({i},{j})");
+                        assert_eq!(closed_form[(i, j)], 0.0, "{th:?} ({i},{j})");
                     }
                 }
             }
+            // With our own sines (2 ulp of libm's at most), the same to rounding.
+            let fast = rotation06(&th);
+            assert!((fast - t.fixed_view::<3, 3>(0, 0)).amax() < 1e-15, "{th:?}");
             // And it is a rotation whose Euler angles give it back (eqn 32).
             let back = rotation_zxz(euler_zxz(&fast));
             assert!((back - fast).norm() < 1e-9, "{th:?}");
