@@ -3,7 +3,8 @@
 //! [`atan2`] is the IJU's, FJU's and the output's angle function: 22 calls a sample, at
 //! some 140 instructions each in glibc's `atan2` and about 60 here. [`sin_cos`] gives the
 //! output's rotation (eqn 19) its six sines and cosines, at some 115 instructions each in
-//! glibc's `sincos` and about 60 here.
+//! glibc's `sincos` and about 60 here (fewer side by side, [`sin_cos_each`]). [`asin`]
+//! and [`acos`] are the IJU's, fdlibm's, at half glibc's instructions.
 
 use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, FRAC_PI_4, PI};
 
@@ -268,6 +269,109 @@ fn sin_cos_reduced_further(x: f64) -> (f64, f64) {
     place_in_quadrant(shifted, hi, lo)
 }
 
+/// The low part of π/2 (π/2 − `FRAC_PI_2`), fdlibm's `pio2_lo`.
+const PIO2_LO: f64 = 6.123233995736766e-17;
+
+/// fdlibm's `e_asin.c` rational approximation: asin(x) ≈ x + x·R(x²) on |x| ≤ ½, with
+/// R(t) = t·(pS0 + … + pS5·t⁵) / (1 + qS1·t + … + qS4·t⁴).
+const ASIN_P: [f64; 6] = [
+    0.16666666666666666,
+    -0.3255658186224009,
+    0.20121253213486293,
+    -0.04005553450067941,
+    0.0007915349942898145,
+    3.479331075960212e-05,
+];
+const ASIN_Q: [f64; 4] = [
+    -2.403394911734414,
+    2.0209457602335057,
+    -0.6882839716054533,
+    0.07703815055590194,
+];
+
+/// R(t) of [`ASIN_P`] and [`ASIN_Q`] as its numerator and denominator.
+#[inline(always)]
+fn asin_rational(t: f64) -> (f64, f64) {
+    let [p0, p1, p2, p3, p4, p5] = ASIN_P;
+    let [q1, q2, q3, q4] = ASIN_Q;
+    (
+        t * (p0 + t * (p1 + t * (p2 + t * (p3 + t * (p4 + t * p5))))),
+        1.0 + t * (q1 + t * (q2 + t * (q3 + t * q4))),
+    )
+}
+
+/// s with the low 32 bits of its mantissa cleared: its square is exact.
+#[inline(always)]
+fn high_half(s: f64) -> f64 {
+    f64::from_bits(s.to_bits() & 0xffff_ffff_0000_0000)
+}
+
+/// From this |x| on, fdlibm's [`asin`] takes π/2 − 2·asin(√((1 − |x|)/2)) in one piece.
+const ASIN_NEAR_ONE: f64 = 0.9749999046325684;
+
+/// The angle in [−π/2, π/2] whose sine is x: what `x.asin()` gives, within 1 ulp of it
+/// (the tests' bound), for x in [−1, 1]; libm's outside (NaN) and for NaN.
+///
+/// fdlibm's `__ieee754_asin`: x + x·R(x²) for |x| < ½, else by asin |x| = π/2 −
+/// 2·asin(√z), z = (1 − |x|)/2, with √z split in two where the result needs the bits.
+#[inline]
+pub fn asin(x: f64) -> f64 {
+    let ax = x.abs();
+    if ax < 0.5 {
+        // The tiny and subnormal x too: R(x²) rounds to nothing against 1.
+        let (p, q) = asin_rational(x * x);
+        return x + x * (p / q);
+    }
+    if ax >= 1.0 || ax.is_nan() {
+        return x.asin();
+    }
+    let t = (1.0 - ax) * 0.5;
+    let (p, q) = asin_rational(t);
+    let s = t.sqrt();
+    let angle = if ax >= ASIN_NEAR_ONE {
+        FRAC_PI_2 - (2.0 * (s + s * (p / q)) - PIO2_LO)
+    } else {
+        // √z = w + c to beyond a double, w's square exact.
+        let w = high_half(s);
+        let c = (t - w * w) / (s + w);
+        let p = 2.0 * s * (p / q) - (PIO2_LO - 2.0 * c);
+        FRAC_PI_4 - (p - (FRAC_PI_4 - 2.0 * w))
+    };
+    angle.copysign(x)
+}
+
+/// The angle in [0, π] whose cosine is x: what `x.acos()` gives, within 1 ulp of it (the
+/// tests' bound), for x in [−1, 1]; libm's outside (NaN) and for NaN.
+///
+/// fdlibm's `__ieee754_acos`: π/2 − (x + x·R(x²)) for |x| < ½, else 2·asin(√z) with
+/// z = (1 − x)/2 (x > 0, √z split in two) or π − 2·asin(√z), z = (1 + x)/2 (x < 0).
+#[inline]
+pub fn acos(x: f64) -> f64 {
+    let ax = x.abs();
+    if ax < 0.5 {
+        let (p, q) = asin_rational(x * x);
+        return FRAC_PI_2 - (x - (PIO2_LO - x * (p / q)));
+    }
+    if ax >= 1.0 || ax.is_nan() {
+        return x.acos();
+    }
+    if x < 0.0 {
+        let z = (1.0 + x) * 0.5;
+        let (p, q) = asin_rational(z);
+        let s = z.sqrt();
+        let w = (p / q) * s - PIO2_LO;
+        PI - 2.0 * (s + w)
+    } else {
+        let z = (1.0 - x) * 0.5;
+        let s = z.sqrt();
+        let df = high_half(s);
+        let c = (z - df * df) / (s + df);
+        let (p, q) = asin_rational(z);
+        let w = (p / q) * s + c;
+        2.0 * (df + w)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -508,6 +612,80 @@ mod tests {
         assert!(max <= BOUND_ULPS, "{max} ulp at {at:e}");
     }
 
+    /// The largest distance of [`asin`] and of [`acos`] from libm's over the arguments, and
+    /// the worst argument of each.
+    fn worst_asin_acos(xs: impl Iterator<Item = f64>) -> [(u64, f64); 2] {
+        xs.fold([(0, 0.0); 2], |[s, c], x| {
+            let ds = ulps(asin(x), x.asin());
+            let dc = ulps(acos(x), x.acos());
+            [if ds > s.0 { (ds, x) } else { s }, if dc > c.0 { (dc, x) } else { c }]
+        })
+    }
+
+    const ASIN_ACOS_BOUND_ULPS: u64 = 1;
+
+    fn assert_asin_acos_within_bound(xs: impl Iterator<Item = f64>) {
+        let [(s, at_s), (c, at_c)] = worst_asin_acos(xs);
+        assert!(s <= ASIN_ACOS_BOUND_ULPS, "asin: {s} ulp at {at_s:e}");
+        assert!(c <= ASIN_ACOS_BOUND_ULPS, "acos: {c} ulp at {at_c:e}");
+    }
+
+    #[test]
+    fn asin_and_acos_over_a_dense_sweep_of_the_domain_are_within_the_bound() {
+        let n = 1 << 21;
+        assert_asin_acos_within_bound((0..=n).map(|k| -1.0 + 2.0 * k as f64 / n as f64));
+    }
+
+    #[test]
+    fn asin_and_acos_at_the_seams_and_the_ends_are_within_the_bound() {
+        // Every double for 2000 on either side of ±½ and ±0.975 (where the method changes)
+        // and inside ±1, and powers of two down to the subnormals.
+        let mut xs = vec![];
+        for seam in [0.5, ASIN_NEAR_ONE, 1.0f64] {
+            let (mut lo, mut hi) = (seam, seam);
+            for _ in 0..2000 {
+                lo = lo.next_down();
+                hi = hi.next_up();
+                xs.extend([lo, hi, -lo, -hi].into_iter().filter(|x| x.abs() <= 1.0));
+            }
+        }
+        for k in -1074..0 {
+            for m in [1.0, 1.3, 1.999_999_999_999_999_8] {
+                let x = 2f64.powi(k) * m;
+                xs.extend([x, -x].into_iter().filter(|x| x.abs() <= 1.0));
+            }
+        }
+        assert_asin_acos_within_bound(xs.into_iter());
+    }
+
+    #[test]
+    fn asin_and_acos_of_the_ends_zeros_and_beyond_are_libms() {
+        for x in [
+            1.0,
+            -1.0,
+            0.0,
+            -0.0,
+            1.0f64.next_up(),
+            -1.5,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ] {
+            let (s, want_s) = (asin(x), x.asin());
+            let (c, want_c) = (acos(x), x.acos());
+            assert!(
+                s.to_bits() == want_s.to_bits() || (s.is_nan() && want_s.is_nan()),
+                "asin({x:e}) = {s:e}, libm {want_s:e}"
+            );
+            assert!(
+                c.to_bits() == want_c.to_bits() || (c.is_nan() && want_c.is_nan()),
+                "acos({x:e}) = {c:e}, libm {want_c:e}"
+            );
+        }
+        assert_eq!((asin(1.0), acos(-1.0), acos(0.0)), (FRAC_PI_2, PI, FRAC_PI_2));
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(100_000))]
 
@@ -538,6 +716,21 @@ mod tests {
         fn arguments_across_the_reduced_range_are_within_the_bound(x in -SIN_COS_REDUCED_MAX..SIN_COS_REDUCED_MAX) {
             let ((s, c), (want_s, want_c)) = (sin_cos(x), x.sin_cos());
             prop_assert!(ulps(s, want_s) <= BOUND_ULPS && ulps(c, want_c) <= BOUND_ULPS, "sin_cos({x:e})");
+        }
+
+        #[test]
+        fn asin_and_acos_over_the_domain_are_within_the_bound_and_never_nan(x in -1.0..=1.0f64) {
+            let (s, c) = (asin(x), acos(x));
+            prop_assert!(!s.is_nan() && !c.is_nan());
+            prop_assert!(ulps(s, x.asin()) <= ASIN_ACOS_BOUND_ULPS, "asin({x:e}) = {s:e}, libm {:e}", x.asin());
+            prop_assert!(ulps(c, x.acos()) <= ASIN_ACOS_BOUND_ULPS, "acos({x:e}) = {c:e}, libm {:e}", x.acos());
+        }
+
+        #[test]
+        fn asin_and_acos_of_any_double_in_the_domain_are_within_the_bound(magnitude_bits: u64, negative: bool) {
+            // Every double from 0 to 1 alike likely, tiny and subnormal ones as much as others.
+            let x = f64::from_bits(magnitude_bits % (1f64.to_bits() + 1)) * if negative { -1.0 } else { 1.0 };
+            prop_assert!(ulps(asin(x), x.asin()) <= ASIN_ACOS_BOUND_ULPS && ulps(acos(x), x.acos()) <= ASIN_ACOS_BOUND_ULPS, "{x:e}");
         }
 
         #[test]

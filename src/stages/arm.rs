@@ -7,7 +7,7 @@ use std::f64::consts::PI;
 use nalgebra::Vector3;
 use thiserror::Error;
 
-use crate::fastmath::atan2;
+use crate::fastmath::{acos, asin, atan2};
 use crate::kinematics::{Elbow, Shoulder};
 use crate::rig::{Robot, Thresholds};
 
@@ -232,7 +232,7 @@ pub fn solve_arm_trig(
         d3.signum()
     };
     let phi = atan2(py, px);
-    let alpha = ratio.asin();
+    let alpha = asin(ratio);
     // Eqn 48 (right) and eqn 50 (left).
     let theta1 = [phi + alpha, phi + PI - alpha];
     // (sin, cos) of φ = atan2(py, px) and of α = asin(ratio) (cos α ≥ 0), and from them
@@ -270,7 +270,7 @@ pub fn solve_arm_trig(
     } else {
         -1.0
     };
-    let k4 = arg.acos();
+    let k4 = acos(arg);
     // k4 ∈ [0, π]: sin k4 ≥ 0.
     let (s_k4, c_k4) = (((1.0 - arg) * (1.0 + arg)).max(0.0).sqrt(), arg);
 
