@@ -72,32 +72,49 @@ const AT: [f64; 11] = [
 /// the small term before the large.
 #[inline]
 pub fn atan2(y: f64, x: f64) -> f64 {
-    let (ax, ay) = (x.abs(), y.abs());
-    let steep = ay > ax;
-    let (num, den) = if steep { (ax, ay) } else { (ay, ax) };
-    // NaN for both zero, both infinite or either NaN, and then so is the angle (tested
-    // below); t = 0 for a finite argument against an infinite one, which the formula
-    // places at libm's ±0, ±π/2 or ±π exactly.
-    let t = num / den;
-    let centre = (t >= 7.0 / 16.0) as usize + (t >= 11.0 / 16.0) as usize;
-    let c = CENTRES[centre];
-    // t − c is exact (Sterbenz) on each interval; c·t is exact (c a power of two or 0),
-    // and for c = 0 the quotient is t itself.
-    let u = (t - c) / (1.0 + c * t);
-    let placement = x.is_sign_negative() as usize * 2 + steep as usize;
-    let (base_hi, base_lo) = BASE_HI_LO[placement][centre];
-    let w = PLACEMENT_SIGN[placement] * u;
-    let z = u * u;
-    let z2 = z * z;
-    // Odd and even halves of the polynomial in z, as fdlibm splits them, for parallelism.
-    let odd = z * (AT[0] + z2 * (AT[2] + z2 * (AT[4] + z2 * (AT[6] + z2 * (AT[8] + z2 * AT[10])))));
-    let even = z2 * (AT[1] + z2 * (AT[3] + z2 * (AT[5] + z2 * (AT[7] + z2 * AT[9]))));
-    let angle = base_hi - ((w * (odd + even) - base_lo) - w);
-    if angle.is_nan() {
-        // libm's table of special cases, not worth repeating here.
-        return y.atan2(x);
+    let [angle] = atan2_each([(y, x)]);
+    angle
+}
+
+/// [`atan2`] of each `(y, x)` of `pairs`, the same doubles, computed side by side (so the
+/// compiler pairs their arithmetic in vector registers), the special cases again alone.
+#[inline]
+pub fn atan2_each<const N: usize>(pairs: [(f64, f64); N]) -> [f64; N] {
+    let mut angles = [0.0; N];
+    for k in 0..N {
+        let (y, x) = pairs[k];
+        let (ax, ay) = (x.abs(), y.abs());
+        let steep = ay > ax;
+        let (num, den) = if steep { (ax, ay) } else { (ay, ax) };
+        // NaN for both zero, both infinite or either NaN, and then so is the angle (tested
+        // below); t = 0 for a finite argument against an infinite one, which the formula
+        // places at libm's ±0, ±π/2 or ±π exactly.
+        let t = num / den;
+        let centre = (t >= 7.0 / 16.0) as usize + (t >= 11.0 / 16.0) as usize;
+        let c = CENTRES[centre];
+        // t − c is exact (Sterbenz) on each interval; c·t is exact (c a power of two or
+        // 0), and for c = 0 the quotient is t itself.
+        let u = (t - c) / (1.0 + c * t);
+        let placement = x.is_sign_negative() as usize * 2 + steep as usize;
+        let (base_hi, base_lo) = BASE_HI_LO[placement][centre];
+        let w = PLACEMENT_SIGN[placement] * u;
+        let z = u * u;
+        let z2 = z * z;
+        // Odd and even halves of the polynomial in z, as fdlibm splits them, for
+        // parallelism.
+        let odd = z * (AT[0] + z2 * (AT[2] + z2 * (AT[4] + z2 * (AT[6] + z2 * (AT[8] + z2 * AT[10])))));
+        let even = z2 * (AT[1] + z2 * (AT[3] + z2 * (AT[5] + z2 * (AT[7] + z2 * AT[9]))));
+        angles[k] = (base_hi - ((w * (odd + even) - base_lo) - w)).copysign(y);
     }
-    angle.copysign(y)
+    if angles.iter().any(|a| a.is_nan()) {
+        for (angle, (y, x)) in angles.iter_mut().zip(pairs) {
+            if angle.is_nan() {
+                // libm's table of special cases, not worth repeating here.
+                *angle = y.atan2(x);
+            }
+        }
+    }
+    angles
 }
 
 /// From this |x| (2²⁰·π/2) on, [`sin_cos`] is libm's: below it the multiple n of π/2
@@ -574,6 +591,35 @@ mod tests {
         for x in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
             let (s, c) = sin_cos(x);
             assert!(s.is_nan() && c.is_nan(), "{x}");
+        }
+    }
+
+    #[test]
+    fn atan2_side_by_side_gives_each_pair_what_it_gives_alone() {
+        // Ordinary pairs in every placement mixed with the special cases that go back to
+        // libm: each lane the same double as alone.
+        let lanes = [
+            (0.3, 1.0),
+            (0.0, 0.0),
+            (-2.0, -0.5),
+            (f64::NAN, 1.0),
+            (1.0, -1.0),
+            (f64::INFINITY, f64::NEG_INFINITY),
+            (-0.0, -3.0),
+            (5e-324, 1e300),
+        ];
+        let together = atan2_each(lanes);
+        for ((y, x), angle) in lanes.into_iter().zip(together) {
+            let alone = atan2(y, x);
+            assert!(
+                angle.to_bits() == alone.to_bits() || (angle.is_nan() && alone.is_nan()),
+                "atan2({y:e}, {x:e})"
+            );
+            let want = y.atan2(x);
+            assert!(
+                ulps(angle, want) <= BOUND_ULPS || (angle.is_nan() && want.is_nan()),
+                "atan2({y:e}, {x:e})"
+            );
         }
     }
 

@@ -231,12 +231,13 @@ pub const EULER_DEGENERATE_SIN: f64 = 1e-9;
 pub fn euler_zxz(r: &Matrix3<f64>) -> [f64; 3] {
     let (ax, ay, az) = (r[(0, 2)], r[(1, 2)], r[(2, 2)]);
     let s_gamma = ax.hypot(ay);
-    let gamma = atan2(s_gamma, az);
+    // The three side by side; φ and ψ are wasted in the rare degenerate case.
+    let [phi, gamma, psi] = fastmath::atan2_each([(ax, -ay), (s_gamma, az), (r[(2, 0)], r[(2, 1)])]);
     if s_gamma < EULER_DEGENERATE_SIN {
         // γ ≈ 0: R = Rz(φ + ψ); γ ≈ π: R = Rz(φ − ψ)·Rx(π). Either way n = (Cφ', Sφ', 0).
         return [atan2(r[(1, 0)], r[(0, 0)]), gamma, 0.0];
     }
-    [atan2(ax, -ay), gamma, atan2(r[(2, 0)], r[(2, 1)])]
+    [phi, gamma, psi]
 }
 
 /// Eqn 32: the rotation of Euler angles (φ, γ, ψ).

@@ -3,7 +3,7 @@
 
 use nalgebra::Matrix3;
 
-use crate::fastmath::atan2;
+use crate::fastmath::{atan2, atan2_each};
 use crate::kinematics::Wrist;
 use crate::stages::arm::{ArmSolution, ArmTrig, wrap_pi};
 
@@ -51,21 +51,27 @@ fn frame3(trig: &ArmTrig, r: &Matrix3<f64>) -> Frame3 {
 
 fn with_theta4(f: &Frame3, theta4: f64, wrist: Wrist) -> WristSolution {
     let (s4, c4) = theta4.sin_cos();
-    with_sin_cos4(f, theta4, s4, c4, wrist)
+    let [theta5_of, theta6_of] = eqns_64_to_74(f, s4, c4);
+    let [theta5, theta6] = atan2_each([theta5_of, theta6_of]);
+    solution(wrist, [theta4, theta5, theta6], theta5_of.0)
 }
 
-/// Eqns 64–74 for a θ4 whose sine and cosine are known.
-fn with_sin_cos4(f: &Frame3, theta4: f64, s4: f64, c4: f64, wrist: Wrist) -> WristSolution {
+/// Eqns 64–74 for a θ4 of sine and cosine `s4`, `c4`: the pairs (k10, k11) whose atan2
+/// is θ5 (eqn 64, k10 = S5 by eqn 65) and (k12, k13) whose atan2 is θ6 (eqn 67).
+fn eqns_64_to_74(f: &Frame3, s4: f64, c4: f64) -> [(f64, f64); 2] {
     let k10 = -c4 * f.k9 - s4 * f.k7; // eqn 65
-    let theta5 = atan2(k10, f.k11); // eqn 64
     let k18 = c4 * f.k17 - s4 * f.k15; // eqn 74
     let k12 = -f.k11 * k18 - k10 * f.k16; // eqn 68
     let k13 = -s4 * f.k17 - c4 * f.k15; // eqn 69
-    let theta6 = atan2(k12, k13); // eqn 67
+    [(k10, f.k11), (k12, k13)]
+}
+
+/// θ4–θ6, each wrapped into (−π, π], and S5.
+fn solution(wrist: Wrist, [theta4, theta5, theta6]: [f64; 3], s5: f64) -> WristSolution {
     WristSolution {
         wrist,
         theta_rad: [wrap_pi(theta4), wrap_pi(theta5), wrap_pi(theta6)],
-        s5: k10,
+        s5,
     }
 }
 
@@ -78,15 +84,20 @@ pub fn solve_wrist(arm: &ArmSolution, rotation: &Matrix3<f64>) -> [WristSolution
 /// [`solve_wrist`] from the configuration's sines and cosines (the RU's).
 pub fn solve_wrist_with(trig: &ArmTrig, rotation: &Matrix3<f64>) -> [WristSolution; 2] {
     let f = frame3(trig, rotation);
-    let theta4 = atan2(f.k7, f.k9); // eqn 59
-    // θ4's sine and cosine are (k7, k9) normalised: no sincos of the angle just taken.
+    // θ4's sine and cosine are (k7, k9) normalised (eqn 59): no sincos of the angle, so
+    // the three atan2 are independent and go side by side.
     let r = (f.k7 * f.k7 + f.k9 * f.k9).sqrt();
     let (s4, c4) = if r > 0.0 {
         (f.k7 / r, f.k9 / r)
     } else {
-        theta4.sin_cos()
+        atan2(f.k7, f.k9).sin_cos()
     };
-    let noflip = with_sin_cos4(&f, theta4, s4, c4, Wrist::NoFlip);
+    let [theta5_of, theta6_of] = eqns_64_to_74(&f, s4, c4);
+    let noflip = solution(
+        Wrist::NoFlip,
+        atan2_each([(f.k7, f.k9), theta5_of, theta6_of]),
+        theta5_of.0,
+    );
     // Eqn 63 negates k7 and k9, so S4, C4, k10 (S5), k12 and k13 all change sign: the
     // flip is (θ4 + π, −θ5, θ6 + π), not a second solve.
     let [t4, t5, t6] = noflip.theta_rad;
