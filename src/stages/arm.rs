@@ -7,7 +7,7 @@ use std::f64::consts::PI;
 use nalgebra::Vector3;
 use thiserror::Error;
 
-use crate::fastmath::{acos, asin, atan2};
+use crate::fastmath::{acos, asin, atan2, atan2_each};
 use crate::kinematics::{Elbow, Shoulder};
 use crate::rig::{Robot, Thresholds};
 
@@ -130,17 +130,25 @@ struct ElbowTriangle {
     c_k4: f64,
 }
 
+/// θ2 of one configuration with its sine and cosine, and (y3, x3), the pair whose atan2
+/// is θ3 (eqn 56).
+#[derive(Clone, Copy)]
+struct ElbowAngles {
+    t2: f64,
+    s2: f64,
+    c2: f64,
+    y3: f64,
+    x3: f64,
+}
+
 impl ElbowTriangle {
-    /// Eqns 51–58 for one shoulder (θ1 and its sine and cosine) and the wrist centre's
-    /// px, py: both elbows, eqn 51's first.
+    /// What eqns 51–58 take of one shoulder: θ1 and its sine and cosine, k2 (eqn 52) and
+    /// φ2 = atan2(pz, k2).
     #[inline(always)]
-    fn shoulder(&self, theta1: f64, (s1, c1): (f64, f64), px: f64, py: f64) -> [([f64; 3], ArmTrig); 2] {
+    fn plane(&self, theta1: f64, (s1, c1): (f64, f64), k2: f64, phi2: f64) -> ArmPlane {
         let pz = self.pz;
-        let k2 = c1 * px + s1 * py; // eqn 52
-        // Eqn 51 (+k4) and eqn 55 (−k4), from the same φ2.
-        let phi2 = atan2(pz, k2);
         let (s_phi2, c_phi2) = unit_or(pz, k2, (pz * pz + k2 * k2).sqrt(), phi2);
-        let plane = ArmPlane {
+        ArmPlane {
             s1,
             c1,
             k2,
@@ -148,14 +156,13 @@ impl ElbowTriangle {
             s_phi2,
             c_phi2,
             w1: wrap_pi(theta1),
-        };
-        [self.solve(&plane, 1.0), self.solve(&plane, -1.0)]
+        }
     }
 
-    /// Eqns 51 (`sign` +1) or 55 (−1) and 56–58 for one shoulder: θ1–θ3 and the sines
-    /// and cosines the RU and FJU take.
+    /// Eqns 51 (`sign` +1) or 55 (−1) and 57–58 for one shoulder: θ2 and the pair of
+    /// eqn 56.
     #[inline(always)]
-    fn solve(&self, plane: &ArmPlane, sign: f64) -> ([f64; 3], ArmTrig) {
+    fn elbow_angles(&self, plane: &ArmPlane, sign: f64) -> ElbowAngles {
         let ElbowTriangle {
             a2,
             a3,
@@ -166,13 +173,11 @@ impl ElbowTriangle {
             c_k4,
         } = *self;
         let ArmPlane {
-            s1,
-            c1,
             k2,
             phi2,
             s_phi2,
             c_phi2,
-            w1,
+            ..
         } = *plane;
         let t2 = phi2 + sign * k4;
         let (s2, c2) = (
@@ -184,16 +189,23 @@ impl ElbowTriangle {
         // Eqn 56, θ3 = β − atan2(k5, k6) with β = atan2(a3, d4), as one angle: the
         // difference's sine and cosine are (a3·k6 − d4·k5, d4·k6 + a3·k5) / (ρ·|k5, k6|).
         let (y3, x3) = (a3 * k6 - d4 * k5, d4 * k6 + a3 * k5);
-        let t3 = atan2(y3, x3);
-        let (s3, c3) = unit_or(y3, x3, (y3 * y3 + x3 * x3).sqrt(), t3);
-        let trig = ArmTrig {
-            s1,
-            c1,
-            s23: s2 * c3 + c2 * s3,
-            c23: c2 * c3 - s2 * s3,
-        };
-        ([w1, wrap_pi(t2), wrap_pi(t3)], trig)
+        ElbowAngles { t2, s2, c2, y3, x3 }
     }
+}
+
+/// One configuration's θ1–θ3 and the sines and cosines the RU and FJU take, from its
+/// shoulder, its elbow and θ3 = atan2(y3, x3).
+#[inline(always)]
+fn configuration(plane: &ArmPlane, elbow: &ElbowAngles, t3: f64) -> ([f64; 3], ArmTrig) {
+    let ElbowAngles { t2, s2, c2, y3, x3 } = *elbow;
+    let (s3, c3) = unit_or(y3, x3, (y3 * y3 + x3 * x3).sqrt(), t3);
+    let trig = ArmTrig {
+        s1: plane.s1,
+        c1: plane.c1,
+        s23: s2 * c3 + c2 * s3,
+        c23: c2 * c3 - s2 * s3,
+    };
+    ([plane.w1, wrap_pi(t2), wrap_pi(t3)], trig)
 }
 
 /// The IJU: all four (θ1, θ2, θ3) for a wrist centre in the base frame.
@@ -285,13 +297,27 @@ pub fn solve_arm_trig(
     };
     // Two shoulders × two elbows written out through always-inlined helpers: as loops
     // filling slots, the compiler kept the candidates in selects and stack spills
-    // (~200 instructions a sample more).
-    let right = elbow.shoulder(theta1[0], trig1[0], px, py);
-    let left = elbow.shoulder(theta1[1], trig1[1], px, py);
+    // (~200 instructions a sample more). The two φ2 and the four θ3 each go through atan2
+    // side by side.
+    let k2_of = |(s1, c1): (f64, f64)| c1 * px + s1 * py; // eqn 52
+    let (k2_right, k2_left) = (k2_of(trig1[0]), k2_of(trig1[1]));
+    let [phi2_right, phi2_left] = atan2_each([(pz, k2_right), (pz, k2_left)]);
+    let right = elbow.plane(theta1[0], trig1[0], k2_right, phi2_right);
+    let left = elbow.plane(theta1[1], trig1[1], k2_left, phi2_left);
+    // Eqn 51 (+k4) and eqn 55 (−k4) of each shoulder, from its φ2.
+    let elbows = [
+        elbow.elbow_angles(&right, 1.0),
+        elbow.elbow_angles(&right, -1.0),
+        elbow.elbow_angles(&left, 1.0),
+        elbow.elbow_angles(&left, -1.0),
+    ];
+    let [t3_r51, t3_r55, t3_l51, t3_l55] = atan2_each(elbows.map(|e| (e.y3, e.x3)));
     // Eqn 51 gives k6 ≤ 0: "above" for a right shoulder, "below" for a left one
     // (docs/equations.md §2).
-    let [(right_51, right_51_trig), (right_55, right_55_trig)] = right;
-    let [(left_51, left_51_trig), (left_55, left_55_trig)] = left;
+    let (right_51, right_51_trig) = configuration(&right, &elbows[0], t3_r51);
+    let (right_55, right_55_trig) = configuration(&right, &elbows[1], t3_r55);
+    let (left_51, left_51_trig) = configuration(&left, &elbows[2], t3_l51);
+    let (left_55, left_55_trig) = configuration(&left, &elbows[3], t3_l55);
     let solution = |shoulder, elbow, theta_rad| ArmSolution {
         shoulder,
         elbow,
