@@ -1,10 +1,11 @@
 //! Numerics for the per-sample hot path that libm serves more slowly than it needs to.
 //!
 //! [`atan2`] is the IJU's, FJU's and the output's angle function: 22 calls a sample, at
-//! some 140 instructions each in glibc's `atan2` and about 60 here. [`sin_cos`] gives the
-//! output's rotation (eqn 19) its six sines and cosines, at some 115 instructions each in
-//! glibc's `sincos` and about 60 here (fewer side by side, [`sin_cos_each`]). [`asin`]
-//! and [`acos`] are the IJU's, fdlibm's, at half glibc's instructions.
+//! some 140 instructions each in glibc's `atan2` and about 60 here, fewer where
+//! [`atan2_each`] takes several side by side. [`sin_cos`] gives the output's rotation
+//! (eqn 19) its six sines and cosines: some 115 instructions each in glibc's `sincos`,
+//! about 100 here alone and under 50 side by side ([`sin_cos_each`]). [`asin`] and
+//! [`acos`] are the IJU's, fdlibm's, at half glibc's instructions.
 
 use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, FRAC_PI_4, PI};
 
