@@ -231,7 +231,7 @@ mod sse2 {
     use crate::rig::LanePair;
 
     #[derive(Clone, Copy)]
-    pub(in crate::stages) struct Sse2(__m128d);
+    pub(in crate::stages) struct Sse2(pub(super) __m128d);
 
     impl super::Pair for Sse2 {
         type Mask = __m128d;
@@ -313,6 +313,202 @@ mod sse2 {
             // `out` is 16 writable bytes; the unaligned store asks no alignment.
             unsafe { _mm_storeu_pd(out.as_mut_ptr(), self.0) };
             out
+        }
+    }
+}
+
+/// AVX's four f64 lanes, on CPUs that have it (tested at run time): the MUs run a corner's
+/// first two triples side by side, lanes (triple 0 wrist, triple 0 tool, triple 1 wrist,
+/// triple 1 tool), and the third on SSE2. Plain per-lane IEEE operations, no FMA, in
+/// [`trilaterate`]'s order: each lane's result is the scalar computation's to the bit.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::*;
+
+    use nalgebra::Vector3;
+
+    use super::sse2::Sse2;
+    use super::{Both, CornerMeasurement, Pair, corner_checked, corner_out, triple_sums, within_tolerance};
+    use crate::rig::{LanePair, RECEIVERS, TRIPLES, TripleLanes};
+
+    /// Whether this CPU has AVX (the macro caches its answer).
+    pub(super) fn available() -> bool {
+        is_x86_feature_detected!("avx")
+    }
+
+    /// Triples `k` and `k + 1` of a corner for both arrays, added to the corner's sums in
+    /// that order: [`triple_sums`] (without the test of each point) for two triples at once.
+    /// Returns the lanes (bits: lane l of triple k + t at bit 2t + l) that heard the triples
+    /// and those whose point was added.
+    #[target_feature(enable = "avx")]
+    fn two_triples(
+        lanes: &TripleLanes,
+        k: usize,
+        both: &Both,
+        centre: &[__m256d; 3],
+        tolerance_m: f64,
+        sum: &mut [Sse2; 3],
+        sum_sq: &mut Sse2,
+    ) -> (u8, u8) {
+        let valid = [both.heard[0].valid, both.heard[1].valid];
+        let hears_of = |m: u8| u8::from(valid[0] & m == m) | u8::from(valid[1] & m == m) << 1;
+        let hears = hears_of(lanes.mask[k]) | hears_of(lanes.mask[k + 1]) << 2;
+        if hears == 0 {
+            return (0, 0);
+        }
+        // Triples k and k + 1 side by side: 32 contiguous bytes (`LanePair` is 16 bytes,
+        // without padding, and the slice checks k + 1 < TRIPLES).
+        let two = |v: &[LanePair; TRIPLES]| {
+            let two = &v[k..k + 2];
+            // SAFETY: `two` is 32 readable bytes; the unaligned load asks no alignment.
+            unsafe { _mm256_loadu_pd(two.as_ptr().cast()) }
+        };
+        // No array `map` here or below: into an AVX function it was not inlined (a call each).
+        let (a, b) = (lanes.receivers[k], lanes.receivers[k + 1]);
+        let (a, b) = (
+            [a[0] % RECEIVERS, a[1] % RECEIVERS, a[2] % RECEIVERS],
+            [b[0] % RECEIVERS, b[1] % RECEIVERS, b[2] % RECEIVERS],
+        );
+        // Receiver `t` of each triple: the two arrays' squared ranges, triple k low.
+        let sq = |t: usize| {
+            let (lo, hi) = (&both.sq_m2[a[t]], &both.sq_m2[b[t]]);
+            // SAFETY: each `LanePair` is 16 readable bytes, 16-byte aligned.
+            unsafe { _mm256_set_m128d(_mm_load_pd(hi.0.as_ptr()), _mm_load_pd(lo.0.as_ptr())) }
+        };
+        let (r1, r2, r3) = (sq(0), sq(1), sq(2));
+        // Eqns 3–5 as in `trilaterate` and `triple_sums`.
+        let x = _mm256_mul_pd(
+            _mm256_add_pd(_mm256_sub_pd(r1, r2), two(&lanes.d2_m2)),
+            two(&lanes.inv_2d_per_m),
+        );
+        let y = _mm256_mul_pd(
+            _mm256_sub_pd(
+                _mm256_add_pd(_mm256_sub_pd(r1, r3), two(&lanes.ij2_m2)),
+                _mm256_mul_pd(two(&lanes.two_i_m), x),
+            ),
+            two(&lanes.inv_2j_per_m),
+        );
+        let h2 = _mm256_sub_pd(_mm256_sub_pd(r1, _mm256_mul_pd(x, x)), _mm256_mul_pd(y, y));
+        // Ordered: false for NaN, as `h2 >= 0.0` is.
+        let meets = _mm256_cmp_pd::<_CMP_GE_OQ>(h2, _mm256_setzero_pd());
+        let h = _mm256_and_pd(_mm256_sqrt_pd(h2), meets);
+        let meets_bits = _mm256_movemask_pd(meets) as u8;
+        let mut ok_bits = hears & meets_bits;
+        if ok_bits != hears {
+            let (mut xs, mut ys) = ([0.0; 4], [0.0; 4]);
+            // SAFETY: `xs` and `ys` are 32 writable bytes; the unaligned stores ask no alignment.
+            unsafe {
+                _mm256_storeu_pd(xs.as_mut_ptr(), x);
+                _mm256_storeu_pd(ys.as_mut_ptr(), y);
+            }
+            let r1_m = |i: usize| [both.heard[0].range_m[i], both.heard[1].range_m[i]];
+            let within = within_tolerance([xs[0], xs[1]], [ys[0], ys[1]], r1_m(a[0]), tolerance_m)
+                | within_tolerance([xs[2], xs[3]], [ys[2], ys[3]], r1_m(b[0]), tolerance_m) << 2;
+            ok_bits = hears & (meets_bits | within);
+        }
+        #[repr(C, align(32))]
+        struct Masks([[u64; 4]; 16]);
+        static MASKS: Masks = Masks({
+            let mut t = [[0; 4]; 16];
+            let mut i = 0;
+            while i < 16 {
+                let mut l = 0;
+                while l < 4 {
+                    t[i][l] = if i >> l & 1 != 0 { u64::MAX } else { 0 };
+                    l += 1;
+                }
+                i += 1;
+            }
+            t
+        });
+        // SAFETY: `MASKS.0[_]` is 32 readable bytes, 32-byte aligned.
+        let ok = unsafe { _mm256_load_pd(MASKS.0[usize::from(ok_bits & 15)].as_ptr().cast()) };
+        let point = |c: usize| {
+            let p = _mm256_add_pd(two(&lanes.origin_m[c]), _mm256_mul_pd(two(&lanes.ex[c]), x));
+            let p = _mm256_add_pd(p, _mm256_mul_pd(two(&lanes.ey[c]), y));
+            _mm256_add_pd(p, _mm256_mul_pd(two(&lanes.ez[c]), h))
+        };
+        let p = [point(0), point(1), point(2)];
+        let d = [
+            _mm256_sub_pd(p[0], centre[0]),
+            _mm256_sub_pd(p[1], centre[1]),
+            _mm256_sub_pd(p[2], centre[2]),
+        ];
+        let d2 = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
+            _mm256_mul_pd(d[2], d[2]),
+        );
+        // Triple k's lanes are added first, then triple k + 1's, as one at a time would.
+        let add = |s: Sse2, v: __m256d| {
+            let v = _mm256_and_pd(v, ok);
+            s.add(Sse2(_mm256_castpd256_pd128(v)))
+                .add(Sse2(_mm256_extractf128_pd::<1>(v)))
+        };
+        for c in 0..3 {
+            sum[c] = add(sum[c], p[c]);
+        }
+        *sum_sq = add(*sum_sq, d2);
+        (hears, ok_bits)
+    }
+
+    /// One MU into `out`: the corner's first two triples by [`two_triples`], the third by
+    /// [`triple_sums`] on SSE2, and all three again with the test of each point where the
+    /// sums are not finite (as [`super::corner_into`] does).
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn corner_into(
+        lanes: &TripleLanes,
+        corner: usize,
+        both: &Both,
+        centre_m: &Vector3<f64>,
+        tolerance_m: f64,
+        out: &mut CornerMeasurement,
+    ) {
+        let zero = Sse2::splat(0.0);
+        let mut sum = [zero; 3];
+        let mut sum_sq = zero;
+        let (h01, u01) = two_triples(
+            lanes,
+            3 * corner,
+            both,
+            &[
+                _mm256_set1_pd(centre_m.x),
+                _mm256_set1_pd(centre_m.y),
+                _mm256_set1_pd(centre_m.z),
+            ],
+            tolerance_m,
+            &mut sum,
+            &mut sum_sq,
+        );
+        let (h2, u2) = triple_sums::<Sse2, false>(
+            lanes,
+            3 * corner + 2,
+            both,
+            &[
+                Sse2::splat(centre_m.x),
+                Sse2::splat(centre_m.y),
+                Sse2::splat(centre_m.z),
+            ],
+            tolerance_m,
+            &mut sum,
+            &mut sum_sq,
+        );
+        if !corner_out(&sum, &sum_sq, h01 | h2 << 4, u01 | u2 << 4, out) {
+            corner_checked::<Sse2>(lanes, corner, both, centre_m, tolerance_m, out);
+        }
+    }
+
+    /// All eight MUs into `out`, by [`corner_into`].
+    #[target_feature(enable = "avx")]
+    pub(super) fn measure_into(
+        lanes: &TripleLanes,
+        both: &Both,
+        centre_m: &Vector3<f64>,
+        tolerance_m: f64,
+        out: &mut [CornerMeasurement; RECEIVERS],
+    ) {
+        for (corner, c) in out.iter_mut().enumerate() {
+            corner_into(lanes, corner, both, centre_m, tolerance_m, c);
         }
     }
 }
@@ -437,8 +633,14 @@ fn corner_sums<P: Pair, const CHECK_FINITE: bool>(
     let (h0, u0) = triple(0);
     let (h1, u1) = triple(1);
     let (h2, u2) = triple(2);
-    let heard_bits = h0 | h1 << 2 | h2 << 4;
-    let used_bits = u0 | u1 << 2 | u2 << 4;
+    corner_out(&sum, &sum_sq, h0 | h1 << 2 | h2 << 4, u0 | u1 << 2 | u2 << 4, out)
+}
+
+/// A corner's sums and counts into `out`, from the bits of its triples (lane l of triple t
+/// at bit 2t + l) that heard and that were used: [`corner_sums`]' end. Returns whether
+/// the sums are finite.
+#[inline(always)]
+fn corner_out<P: Pair>(sum: &[P; 3], sum_sq: &P, heard_bits: u8, used_bits: u8, out: &mut CornerMeasurement) -> bool {
     let finite = P::bits(P::and(P::and(sum[0].finite(), sum[1].finite()), sum[2].finite())) == 0b11;
     let rejected_bits = heard_bits & !used_bits;
     // The set bits among bits 0, 2 and 4 (a table: no popcnt on baseline x86-64).
@@ -526,9 +728,27 @@ pub fn measure_into(
     tolerance_m: f64,
     out: &mut [CornerMeasurement; RECEIVERS],
 ) {
-    let both = Both::of(wrist, tool);
+    both_into(geometry, &Both::of(wrist, tool), tolerance_m, true, out);
+}
+
+/// All eight MUs into `out`: on AVX where `allow_avx` and the CPU has it, else on [`Native`].
+fn both_into(
+    geometry: &Geometry,
+    both: &Both,
+    tolerance_m: f64,
+    allow_avx: bool,
+    out: &mut [CornerMeasurement; RECEIVERS],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if allow_avx && avx::available() {
+        // SAFETY: the CPU has AVX, just tested.
+        unsafe { avx::measure_into(&geometry.lanes, both, &geometry.centroid_m, tolerance_m, out) };
+        return;
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = allow_avx;
     for (corner, c) in out.iter_mut().enumerate() {
-        corner_into::<Native>(&geometry.lanes, corner, &both, &geometry.centroid_m, tolerance_m, c);
+        corner_into::<Native>(&geometry.lanes, corner, both, &geometry.centroid_m, tolerance_m, c);
     }
 }
 
@@ -653,9 +873,14 @@ mod tests {
             for _ in 0..3000 {
                 let (w, t) = (awkward_ranges(g, &mut next), awkward_ranges(g, &mut next));
                 let want = reference(g, &w, &t, 0.005);
+                // On AVX where the CPU has it.
                 assert_eq!(bits(&measure(g, &w, &t, 0.005)), bits(&want), "{w:?} {t:?}");
-                // The portable lanes too (the ones used off x86-64).
+                // Without AVX too (the lanes of CPUs that lack it).
                 let both = Both::of(&w, &t);
+                let mut without_avx = [CornerMeasurement::default(); RECEIVERS];
+                both_into(g, &both, 0.005, false, &mut without_avx);
+                assert_eq!(bits(&without_avx), bits(&want), "{w:?} {t:?}");
+                // The portable lanes too (the ones used off x86-64).
                 let mut portable = [CornerMeasurement::default(); RECEIVERS];
                 for (c, out) in portable.iter_mut().enumerate() {
                     corner_into::<Scalars>(&g.lanes, c, &both, &g.centroid_m, 0.005, out);
