@@ -84,21 +84,41 @@ pub type Arms = Option<Result<(arm::ArmSolutions, [arm::ArmTrig; 4]), arm::Unrea
 
 /// MU: counts → ranges (eqns 1–2) → the eight corners' triples (eqns 3–5), local sums.
 pub fn mu(rig: &Rig, sample: &Sample) -> Measurement {
-    let sound_speed_mps = rig.sensor.speed_mps(sample.temp_c, sample.rh_pct);
-    let wrist_ranges = sensor::ranges_at(&rig.sensor, sound_speed_mps, &sample.wrist);
-    let tool_ranges = sensor::ranges_at(&rig.sensor, sound_speed_mps, &sample.tool);
-    let corners = measure::measure(
-        &rig.geometry,
-        &wrist_ranges,
-        &tool_ranges,
-        rig.thresholds.range_tolerance_m,
-    );
-    Measurement {
+    let mut m = Measurement {
+        sound_speed_mps: 0.0,
+        wrist_ranges: Ranges([None; RECEIVERS]),
+        tool_ranges: Ranges([None; RECEIVERS]),
+        corners: [measure::CornerMeasurement::default(); RECEIVERS],
+    };
+    let Measurement {
         sound_speed_mps,
         wrist_ranges,
         tool_ranges,
         corners,
-    }
+    } = &mut m;
+    mu_into(rig, sample, sound_speed_mps, wrist_ranges, tool_ranges, corners);
+    m
+}
+
+/// [`mu`] into the places its outputs are kept (every one written).
+fn mu_into(
+    rig: &Rig,
+    sample: &Sample,
+    sound_speed_mps: &mut f64,
+    wrist_ranges: &mut Ranges,
+    tool_ranges: &mut Ranges,
+    corners: &mut [measure::CornerMeasurement; RECEIVERS],
+) {
+    *sound_speed_mps = rig.sensor.speed_mps(sample.temp_c, sample.rh_pct);
+    sensor::ranges_into(&rig.sensor, *sound_speed_mps, &sample.wrist, wrist_ranges);
+    sensor::ranges_into(&rig.sensor, *sound_speed_mps, &sample.tool, tool_ranges);
+    measure::measure_into(
+        &rig.geometry,
+        wrist_ranges,
+        tool_ranges,
+        rig.thresholds.range_tolerance_m,
+        corners,
+    );
 }
 
 /// AU: the corners' sums → Q and P1 (eqn 7), refined by the rig's solver, in the base
@@ -215,20 +235,17 @@ pub fn solve(rig: &Rig, sample: &Sample) -> Solved {
 /// aside and moved in, and the whole returned by value, the outputs were copied twice,
 /// some 4 KB a sample.
 pub fn solve_into(rig: &Rig, sample: &Sample, s: &mut Solved) {
-    let sound_speed_mps = rig.sensor.speed_mps(sample.temp_c, sample.rh_pct);
-    s.sound_speed_mps = sound_speed_mps;
-    sensor::ranges_into(&rig.sensor, sound_speed_mps, &sample.wrist, &mut s.wrist_ranges);
-    sensor::ranges_into(&rig.sensor, sound_speed_mps, &sample.tool, &mut s.tool_ranges);
-    measure::measure_into(
-        &rig.geometry,
-        &s.wrist_ranges,
-        &s.tool_ranges,
-        rig.thresholds.range_tolerance_m,
+    mu_into(
+        rig,
+        sample,
+        &mut s.sound_speed_mps,
+        &mut s.wrist_ranges,
+        &mut s.tool_ranges,
         &mut s.corners,
     );
     au_into(
         rig,
-        sound_speed_mps,
+        s.sound_speed_mps,
         &s.wrist_ranges,
         &s.tool_ranges,
         &s.corners,
