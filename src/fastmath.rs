@@ -78,36 +78,28 @@ pub fn atan2(y: f64, x: f64) -> f64 {
 }
 
 /// [`atan2`] of each `(y, x)` of `pairs`, the same doubles, computed side by side (so the
-/// compiler pairs their arithmetic in vector registers), the special cases again alone.
+/// compiler pairs their arithmetic in vector registers; four at a time in AVX registers
+/// where the CPU has them, [`avx::atan2_x4`]), the special cases again alone.
 #[inline]
 pub fn atan2_each<const N: usize>(pairs: [(f64, f64); N]) -> [f64; N] {
     let mut angles = [0.0; N];
-    for k in 0..N {
-        let (y, x) = pairs[k];
-        let (ax, ay) = (x.abs(), y.abs());
-        let steep = ay > ax;
-        let (num, den) = if steep { (ax, ay) } else { (ay, ax) };
-        // NaN for both zero, both infinite or either NaN, and then so is the angle (tested
-        // below); t = 0 for a finite argument against an infinite one, which the formula
-        // places at libm's ±0, ±π/2 or ±π exactly.
-        let t = num / den;
-        let centre = (t >= 7.0 / 16.0) as usize + (t >= 11.0 / 16.0) as usize;
-        let c = CENTRES[centre];
-        // t − c is exact (Sterbenz) on each interval; c·t is exact (c a power of two or
-        // 0), and for c = 0 the quotient is t itself.
-        let u = (t - c) / (1.0 + c * t);
-        let placement = x.is_sign_negative() as usize * 2 + steep as usize;
-        let (base_hi, base_lo) = BASE_HI_LO[placement][centre];
-        let w = PLACEMENT_SIGN[placement] * u;
-        let z = u * u;
-        let z2 = z * z;
-        // Odd and even halves of the polynomial in z, as fdlibm splits them, for
-        // parallelism.
-        let odd = z * (AT[0] + z2 * (AT[2] + z2 * (AT[4] + z2 * (AT[6] + z2 * (AT[8] + z2 * AT[10])))));
-        let even = z2 * (AT[1] + z2 * (AT[3] + z2 * (AT[5] + z2 * (AT[7] + z2 * AT[9]))));
-        angles[k] = (base_hi - ((w * (odd + even) - base_lo) - w)).copysign(y);
+    let mut done = 0;
+    // Whether a lane is NaN (a special case).
+    let mut special = false;
+    #[cfg(target_arch = "x86_64")]
+    if N >= 4 && avx::available() {
+        while let (Some(four), Some(out)) = (pairs[done..].first_chunk(), angles[done..].first_chunk_mut()) {
+            // SAFETY: the CPU has AVX (just tested).
+            special |= unsafe { avx::atan2_x4(four, out) };
+            done += 4;
+        }
     }
-    if angles.iter().any(|a| a.is_nan()) {
+    for k in done..N {
+        let (y, x) = pairs[k];
+        angles[k] = atan2_lane(y, x);
+        special |= angles[k].is_nan();
+    }
+    if special {
         for (angle, (y, x)) in angles.iter_mut().zip(pairs) {
             if angle.is_nan() {
                 // libm's table of special cases, not worth repeating here.
@@ -116,6 +108,110 @@ pub fn atan2_each<const N: usize>(pairs: [(f64, f64); N]) -> [f64; N] {
         }
     }
     angles
+}
+
+/// One lane of [`atan2_each`]: [`atan2`] but for the special cases (NaN there).
+#[inline(always)]
+fn atan2_lane(y: f64, x: f64) -> f64 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let steep = ay > ax;
+    let (num, den) = if steep { (ax, ay) } else { (ay, ax) };
+    // NaN for both zero, both infinite or either NaN, and then so is the angle (tested
+    // by the caller); t = 0 for a finite argument against an infinite one, which the
+    // formula places at libm's ±0, ±π/2 or ±π exactly.
+    let t = num / den;
+    let centre = (t >= 7.0 / 16.0) as usize + (t >= 11.0 / 16.0) as usize;
+    let c = CENTRES[centre];
+    // t − c is exact (Sterbenz) on each interval; c·t is exact (c a power of two or
+    // 0), and for c = 0 the quotient is t itself.
+    let u = (t - c) / (1.0 + c * t);
+    let placement = x.is_sign_negative() as usize * 2 + steep as usize;
+    let (base_hi, base_lo) = BASE_HI_LO[placement][centre];
+    let w = PLACEMENT_SIGN[placement] * u;
+    let z = u * u;
+    let z2 = z * z;
+    // Odd and even halves of the polynomial in z, as fdlibm splits them, for
+    // parallelism.
+    let odd = z * (AT[0] + z2 * (AT[2] + z2 * (AT[4] + z2 * (AT[6] + z2 * (AT[8] + z2 * AT[10])))));
+    let even = z2 * (AT[1] + z2 * (AT[3] + z2 * (AT[5] + z2 * (AT[7] + z2 * AT[9]))));
+    (base_hi - ((w * (odd + even) - base_lo) - w)).copysign(y)
+}
+
+/// [`atan2_lane`] four lanes at a time in AVX registers: the same IEEE operations in the
+/// same order in every lane (no FMA), so the same doubles; the table lookups become
+/// selections by the lanes' comparisons and signs.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::*;
+
+    use super::{AT, BASE_HI_LO, CENTRES, PLACEMENT_SIGN};
+
+    /// Whether this CPU has AVX (the macro caches its answer).
+    #[inline]
+    pub(super) fn available() -> bool {
+        is_x86_feature_detected!("avx")
+    }
+
+    /// [`super::atan2_lane`] of four `(y, x)` pairs, into `out`; whether one is NaN.
+    #[target_feature(enable = "avx")]
+    pub(super) fn atan2_x4(pairs: &[(f64, f64); 4], out: &mut [f64; 4]) -> bool {
+        let [(y0, x0), (y1, x1), (y2, x2), (y3, x3)] = *pairs;
+        let (y, x) = (_mm256_set_pd(y3, y2, y1, y0), _mm256_set_pd(x3, x2, x1, x0));
+        let c = |v: f64| _mm256_set1_pd(v);
+        let sign_bit = c(-0.0);
+        let (ax, ay) = (_mm256_andnot_pd(sign_bit, x), _mm256_andnot_pd(sign_bit, y));
+        // `blendv(a, b, m)` takes b where m's sign bit is set: a comparison's all-ones, or
+        // x itself for x.is_sign_negative().
+        let steep = _mm256_cmp_pd::<_CMP_GT_OQ>(ay, ax);
+        let (num, den) = (_mm256_blendv_pd(ay, ax, steep), _mm256_blendv_pd(ax, ay, steep));
+        let t = _mm256_div_pd(num, den);
+        let (past_first, past_second) = (
+            _mm256_cmp_pd::<_CMP_GE_OQ>(t, c(7.0 / 16.0)),
+            _mm256_cmp_pd::<_CMP_GE_OQ>(t, c(11.0 / 16.0)),
+        );
+        // Entry `centre` of a table of three: the second past 7/16, the third past 11/16.
+        let by_centre =
+            |v: [f64; 3]| _mm256_blendv_pd(_mm256_blendv_pd(c(v[0]), c(v[1]), past_first), c(v[2]), past_second);
+        let centre = by_centre(CENTRES);
+        let u = _mm256_div_pd(
+            _mm256_sub_pd(t, centre),
+            _mm256_add_pd(c(1.0), _mm256_mul_pd(centre, t)),
+        );
+        // Entry `placement` = 2·(x negative) + steep of a table of four.
+        let by_placement = |v: [__m256d; 4]| {
+            _mm256_blendv_pd(
+                _mm256_blendv_pd(v[0], v[1], steep),
+                _mm256_blendv_pd(v[2], v[3], steep),
+                x,
+            )
+        };
+        // Written out, not with `map`: into an AVX function that was not inlined.
+        let [b0, b1, b2, b3] = BASE_HI_LO;
+        let hi = |b: [(f64, f64); 3]| by_centre([b[0].0, b[1].0, b[2].0]);
+        let lo = |b: [(f64, f64); 3]| by_centre([b[0].1, b[1].1, b[2].1]);
+        let base_hi = by_placement([hi(b0), hi(b1), hi(b2), hi(b3)]);
+        let base_lo = by_placement([lo(b0), lo(b1), lo(b2), lo(b3)]);
+        let [s0, s1, s2, s3] = PLACEMENT_SIGN;
+        let w = _mm256_mul_pd(by_placement([c(s0), c(s1), c(s2), c(s3)]), u);
+        let z = _mm256_mul_pd(u, u);
+        let z2 = _mm256_mul_pd(z, z);
+        // Horner's steps a + z2·p, innermost first, as in the scalar lane.
+        let step = |a: f64, p: __m256d| _mm256_add_pd(c(a), _mm256_mul_pd(z2, p));
+        let odd = _mm256_mul_pd(
+            z,
+            step(AT[0], step(AT[2], step(AT[4], step(AT[6], step(AT[8], c(AT[10])))))),
+        );
+        let even = _mm256_mul_pd(z2, step(AT[1], step(AT[3], step(AT[5], step(AT[7], c(AT[9]))))));
+        let angle = _mm256_sub_pd(
+            base_hi,
+            _mm256_sub_pd(_mm256_sub_pd(_mm256_mul_pd(w, _mm256_add_pd(odd, even)), base_lo), w),
+        );
+        // copysign(angle, y).
+        let angle = _mm256_or_pd(_mm256_andnot_pd(sign_bit, angle), _mm256_and_pd(sign_bit, y));
+        // SAFETY: `out` is 32 writable bytes; the unaligned store asks no alignment.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), angle) };
+        _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_UNORD_Q>(angle, angle)) != 0
+    }
 }
 
 /// From this |x| (2²⁰·π/2) on, [`sin_cos`] is libm's: below it the multiple n of π/2
@@ -743,6 +839,19 @@ mod tests {
             let got = atan2(y, x);
             prop_assert!(!got.is_nan());
             prop_assert!(ulps(got, y.atan2(x)) <= BOUND_ULPS, "atan2({y:e}, {x:e}) = {got:e}, libm {:e}", y.atan2(x));
+        }
+
+        #[test]
+        fn four_side_by_side_give_each_pair_what_it_gives_alone(bits: [(u64, u64); 4], small: [(f64, f64); 4]) {
+            // Any doubles (NaN and infinities included), then ordinary ones: with AVX the
+            // four go through `avx::atan2_x4`, without it through the scalar lanes.
+            for pairs in [bits.map(|(y, x)| (f64::from_bits(y), f64::from_bits(x))), small] {
+                let together = atan2_each(pairs);
+                for ((y, x), angle) in pairs.into_iter().zip(together) {
+                    let alone = atan2(y, x);
+                    prop_assert!(angle.to_bits() == alone.to_bits() || (angle.is_nan() && alone.is_nan()), "atan2({y:e}, {x:e})");
+                }
+            }
         }
 
         #[test]

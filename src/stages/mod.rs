@@ -301,11 +301,11 @@ fn wrists(
     orientations: &[Option<rotation::Orientation>; 4],
     out: &mut [Option<[wrist::WristSolution; 2]>; 4],
 ) {
-    for k in 0..4 {
-        out[k] = orientations[k]
-            .as_ref()
-            .map(|o| wrist::solve_wrist_with(&trig[k], &o.rotation));
-    }
+    wrist::solve_wrists_with(
+        trig,
+        orientations.each_ref().map(|o| o.as_ref().map(|o| &o.rotation)),
+        out,
+    );
 }
 
 #[cfg(test)]

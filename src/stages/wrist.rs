@@ -83,6 +83,38 @@ pub fn solve_wrist(arm: &ArmSolution, rotation: &Matrix3<f64>) -> [WristSolution
 
 /// [`solve_wrist`] from the configuration's sines and cosines (the RU's).
 pub fn solve_wrist_with(trig: &ArmTrig, rotation: &Matrix3<f64>) -> [WristSolution; 2] {
+    let (pairs, s5) = angle_pairs(trig, rotation);
+    both_wrists(atan2_each(pairs), s5)
+}
+
+/// [`solve_wrist_with`] for the four arm configurations at once (`None` where the RU gave
+/// no rotation), into `out`: their twelve atan2 side by side, the same doubles as one at a
+/// time.
+pub fn solve_wrists_with(
+    trig: &[ArmTrig; 4],
+    rotations: [Option<&Matrix3<f64>>; 4],
+    out: &mut [Option<[WristSolution; 2]>; 4],
+) {
+    // A configuration without a rotation takes atan2(0, 1) = 0, never used.
+    let mut pairs = [(0.0, 1.0); 12];
+    let mut s5 = [0.0; 4];
+    for k in 0..4 {
+        if let Some(r) = rotations[k] {
+            let (p, s) = angle_pairs(&trig[k], r);
+            pairs[3 * k..3 * k + 3].copy_from_slice(&p);
+            s5[k] = s;
+        }
+    }
+    let angles = atan2_each(pairs);
+    for k in 0..4 {
+        out[k] = rotations[k].map(|_| both_wrists([angles[3 * k], angles[3 * k + 1], angles[3 * k + 2]], s5[k]));
+    }
+}
+
+/// The pairs whose atan2 are the noflip wrist's θ4, θ5 and θ6 (eqns 59, 64 and 67), and
+/// its S5 (eqn 65).
+#[inline(always)]
+fn angle_pairs(trig: &ArmTrig, rotation: &Matrix3<f64>) -> ([(f64, f64); 3], f64) {
     let f = frame3(trig, rotation);
     // θ4's sine and cosine are (k7, k9) normalised (eqn 59): no sincos of the angle, so
     // the three atan2 are independent and go side by side.
@@ -93,11 +125,13 @@ pub fn solve_wrist_with(trig: &ArmTrig, rotation: &Matrix3<f64>) -> [WristSoluti
         atan2(f.k7, f.k9).sin_cos()
     };
     let [theta5_of, theta6_of] = eqns_64_to_74(&f, s4, c4);
-    let noflip = solution(
-        Wrist::NoFlip,
-        atan2_each([(f.k7, f.k9), theta5_of, theta6_of]),
-        theta5_of.0,
-    );
+    ([(f.k7, f.k9), theta5_of, theta6_of], theta5_of.0)
+}
+
+/// `[noflip, flip]` from the noflip wrist's angles and S5.
+#[inline(always)]
+fn both_wrists(angles: [f64; 3], s5: f64) -> [WristSolution; 2] {
+    let noflip = solution(Wrist::NoFlip, angles, s5);
     // Eqn 63 negates k7 and k9, so S4, C4, k10 (S5), k12 and k13 all change sign: the
     // flip is (θ4 + π, −θ5, θ6 + π), not a second solve.
     let [t4, t5, t6] = noflip.theta_rad;
