@@ -141,7 +141,7 @@ fn atan2_lane(y: f64, x: f64) -> f64 {
 /// same order in every lane (no FMA), so the same doubles; the table lookups become
 /// selections by the lanes' comparisons and signs.
 #[cfg(target_arch = "x86_64")]
-mod avx {
+pub(crate) mod avx {
     use std::arch::x86_64::*;
 
     use super::{AT, BASE_HI_LO, CENTRES, PLACEMENT_SIGN};
@@ -156,7 +156,17 @@ mod avx {
     #[target_feature(enable = "avx")]
     pub(super) fn atan2_x4(pairs: &[(f64, f64); 4], out: &mut [f64; 4]) -> bool {
         let [(y0, x0), (y1, x1), (y2, x2), (y3, x3)] = *pairs;
-        let (y, x) = (_mm256_set_pd(y3, y2, y1, y0), _mm256_set_pd(x3, x2, x1, x0));
+        let angle = atan2_lanes(_mm256_set_pd(y3, y2, y1, y0), _mm256_set_pd(x3, x2, x1, x0));
+        // SAFETY: `out` is 32 writable bytes; the unaligned store asks no alignment.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), angle) };
+        _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_UNORD_Q>(angle, angle)) != 0
+    }
+
+    /// [`super::atan2_lane`] of each lane's `(y, x)`: NaN where [`super::atan2`] has a
+    /// special case.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub(crate) fn atan2_lanes(y: __m256d, x: __m256d) -> __m256d {
         let c = |v: f64| _mm256_set1_pd(v);
         let sign_bit = c(-0.0);
         let (ax, ay) = (_mm256_andnot_pd(sign_bit, x), _mm256_andnot_pd(sign_bit, y));
@@ -207,10 +217,7 @@ mod avx {
             _mm256_sub_pd(_mm256_sub_pd(_mm256_mul_pd(w, _mm256_add_pd(odd, even)), base_lo), w),
         );
         // copysign(angle, y).
-        let angle = _mm256_or_pd(_mm256_andnot_pd(sign_bit, angle), _mm256_and_pd(sign_bit, y));
-        // SAFETY: `out` is 32 writable bytes; the unaligned store asks no alignment.
-        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), angle) };
-        _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_UNORD_Q>(angle, angle)) != 0
+        _mm256_or_pd(_mm256_andnot_pd(sign_bit, angle), _mm256_and_pd(sign_bit, y))
     }
 }
 

@@ -289,9 +289,7 @@ fn orient(
     p1_m: &nalgebra::Vector3<f64>,
     out: &mut [Option<rotation::Orientation>; 4],
 ) {
-    for (o, t) in out.iter_mut().zip(trig) {
-        *o = rotation::orient_with(t, rig.tool_length_m, q_m, p1_m);
-    }
+    rotation::orient_each(trig, rig.tool_length_m, q_m, p1_m, out);
 }
 
 /// FJU for the four configurations, into `out`: the RU's sines and cosines are the FJU's

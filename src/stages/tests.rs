@@ -301,3 +301,67 @@ proptest! {
         }
     }
 }
+
+/// Each orientation's doubles, for comparing bit for bit.
+fn orientation_bits(o: &Option<super::rotation::Orientation>) -> Option<([u64; 9], [u64; 3])> {
+    o.map(|o| {
+        (
+            std::array::from_fn(|i| o.rotation[i].to_bits()),
+            [o.gamma_sin_cos_m2.0, o.gamma_sin_cos_m2.1, o.tool_offset_m].map(f64::to_bits),
+        )
+    })
+}
+
+/// Each wrist solution's doubles, for comparing bit for bit.
+fn wrists_bits(w: &Option<[super::wrist::WristSolution; 2]>) -> Option<[(Wrist, [u64; 4]); 2]> {
+    w.map(|w| {
+        w.map(|s| {
+            let [a, b, c] = s.theta_rad;
+            (s.wrist, [a, b, c, s.s5].map(f64::to_bits))
+        })
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+
+    /// The RU and FJU of four configurations side by side (AVX lanes where the CPU has
+    /// them) give each configuration the doubles it gets alone: any angles, any points,
+    /// with lanes whose tool point lies along the frozen approach (no axis: done alone),
+    /// or on Q.
+    #[test]
+    fn four_configurations_side_by_side_are_each_alone(
+        angles in prop::array::uniform4((-7.0..7.0f64, -7.0..7.0f64)),
+        q in prop::array::uniform3(-2.0..2.0f64),
+        p1 in prop::array::uniform3(-2.0..2.0f64),
+        tool_length_m in 0.01..0.5f64,
+        along in 0..6usize,
+    ) {
+        let trig = angles.map(|(t1, t23)| {
+            let ((s1, c1), (s23, c23)) = (t1.sin_cos(), t23.sin_cos());
+            super::arm::ArmTrig { s1, c1, s23, c23 }
+        });
+        let q_m = Vector3::from(q);
+        // Lane `along` (if below 4): P1 on the frozen approach, opposite it for odd lanes;
+        // 4: P1 on Q; 5: anywhere.
+        let p1_m = match along {
+            k @ 0..4 => {
+                let t = &trig[k];
+                let a = Vector3::new(-t.c1 * t.s23, -t.s1 * t.s23, t.c23);
+                q_m + a * tool_length_m * if k % 2 == 0 { 1.0 } else { -0.7 }
+            }
+            4 => q_m,
+            _ => Vector3::from(p1),
+        };
+        let mut each = [None; 4];
+        super::rotation::orient_each(&trig, tool_length_m, &q_m, &p1_m, &mut each);
+        let mut wrists = [None; 4];
+        super::wrist::solve_wrists_with(&trig, each.each_ref().map(|o| o.as_ref().map(|o| &o.rotation)), &mut wrists);
+        for k in 0..4 {
+            let alone = super::rotation::orient_with(&trig[k], tool_length_m, &q_m, &p1_m);
+            prop_assert_eq!(orientation_bits(&each[k]), orientation_bits(&alone), "configuration {}", k);
+            let wrist_alone = alone.map(|o| super::wrist::solve_wrist_with(&trig[k], &o.rotation));
+            prop_assert_eq!(wrists_bits(&wrists[k]), wrists_bits(&wrist_alone), "configuration {}", k);
+        }
+    }
+}

@@ -88,13 +88,23 @@ pub fn solve_wrist_with(trig: &ArmTrig, rotation: &Matrix3<f64>) -> [WristSoluti
 }
 
 /// [`solve_wrist_with`] for the four arm configurations at once (`None` where the RU gave
-/// no rotation), into `out`: their twelve atan2 side by side, the same doubles as one at a
-/// time.
+/// no rotation), into `out`: the same doubles as one at a time, four configurations in the
+/// lanes of AVX registers where the CPU has them (a lane whose θ4 is undefined or that meets
+/// a special case of atan2 done alone), else their twelve atan2 side by side.
 pub fn solve_wrists_with(
     trig: &[ArmTrig; 4],
     rotations: [Option<&Matrix3<f64>>; 4],
     out: &mut [Option<[WristSolution; 2]>; 4],
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if avx::available() {
+        // SAFETY: the CPU has AVX (just tested).
+        let alone = unsafe { avx::wrists_x4(trig, rotations, out) };
+        for k in (0..4).filter(|k| alone & 1 << k != 0) {
+            out[k] = rotations[k].map(|r| solve_wrist_with(&trig[k], r));
+        }
+        return;
+    }
     // A configuration without a rotation takes atan2(0, 1) = 0, never used.
     let mut pairs = [(0.0, 1.0); 12];
     let mut s5 = [0.0; 4];
@@ -159,4 +169,140 @@ pub fn solve_wrist_held(arm: &ArmSolution, rotation: &Matrix3<f64>, theta4_rad: 
         }
         w
     })
+}
+
+/// [`solve_wrist_with`]'s common case for four configurations, a lane each: the same IEEE
+/// operations in the same order (no FMA), so the same doubles.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::*;
+
+    use nalgebra::Matrix3;
+
+    use super::WristSolution;
+    use crate::fastmath::avx::atan2_lanes;
+    use crate::kinematics::Wrist;
+    use crate::stages::arm::ArmTrig;
+
+    /// Whether this CPU has AVX (the macro caches its answer).
+    #[inline]
+    pub(super) fn available() -> bool {
+        is_x86_feature_detected!("avx")
+    }
+
+    /// [`crate::stages::arm::wrap_pi`] of each lane: its formula, and the lane itself
+    /// where |a| < 3.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn wrap_pi_lanes(a: __m256d) -> __m256d {
+        use std::f64::consts::PI;
+        let c = |v: f64| _mm256_set1_pd(v);
+        // floor as `arm::floor` gives it: the two differ only at −0, and (a + π)/2π is
+        // never −0.
+        let turns = _mm256_floor_pd(_mm256_div_pd(_mm256_add_pd(a, c(PI)), c(2.0 * PI)));
+        let w = _mm256_sub_pd(a, _mm256_mul_pd(c(2.0 * PI), turns));
+        // `w.min(π)` and minpd agree: minpd gives its second operand when w is NaN.
+        let wrapped = _mm256_blendv_pd(
+            _mm256_min_pd(w, c(PI)),
+            _mm256_add_pd(w, c(2.0 * PI)),
+            _mm256_cmp_pd::<_CMP_LE_OQ>(w, c(-PI)),
+        );
+        let inside = _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(c(-0.0), a), c(3.0));
+        _mm256_blendv_pd(wrapped, a, inside)
+    }
+
+    /// The lanes of `v`.
+    #[inline(always)]
+    fn lanes(v: __m256d) -> [f64; 4] {
+        let mut out = [0.0; 4];
+        // SAFETY: `out` is 32 writable bytes; the unaligned store asks no alignment.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
+        out
+    }
+
+    /// The configurations with a rotation into `out` (`None` for those without); returns
+    /// the lanes (bit k: configuration k) left for [`super::solve_wrist_with`].
+    #[target_feature(enable = "avx")]
+    pub(super) fn wrists_x4(
+        trig: &[ArmTrig; 4],
+        rotations: [Option<&Matrix3<f64>>; 4],
+        out: &mut [Option<[WristSolution; 2]>; 4],
+    ) -> u8 {
+        use std::f64::consts::PI;
+        let (add, sub, mul, div) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_div_pd);
+        let c = |v: f64| _mm256_set1_pd(v);
+        let neg = |v: __m256d| _mm256_xor_pd(v, c(-0.0));
+        let identity = Matrix3::identity();
+        let r = [
+            rotations[0].unwrap_or(&identity),
+            rotations[1].unwrap_or(&identity),
+            rotations[2].unwrap_or(&identity),
+            rotations[3].unwrap_or(&identity),
+        ];
+        let entry = |i: usize, j: usize| _mm256_set_pd(r[3][(i, j)], r[2][(i, j)], r[1][(i, j)], r[0][(i, j)]);
+        let of = |f: fn(&ArmTrig) -> f64| _mm256_set_pd(f(&trig[3]), f(&trig[2]), f(&trig[1]), f(&trig[0]));
+        let (s1, c1, s23, c23) = (of(|t| t.s1), of(|t| t.c1), of(|t| t.s23), of(|t| t.c23));
+        let (sx, sy, sz) = (entry(0, 1), entry(1, 1), entry(2, 1));
+        let (ax, ay, az) = (entry(0, 2), entry(1, 2), entry(2, 2));
+        // Eqns 60–62 and 66, 70–73 (`frame3`).
+        let k7 = sub(mul(c1, ay), mul(s1, ax));
+        let k8 = add(mul(c1, ax), mul(s1, ay));
+        let k9 = add(mul(c23, k8), mul(s23, az));
+        let k11 = add(mul(neg(s23), k8), mul(c23, az));
+        let k14 = add(mul(c1, sx), mul(s1, sy));
+        let k15 = sub(mul(s1, sx), mul(c1, sy));
+        let k16 = add(mul(neg(s23), k14), mul(c23, sz));
+        let k17 = add(mul(c23, k14), mul(s23, sz));
+        // θ4's sine and cosine, (k7, k9) normalised; a lane where both are 0 (or NaN)
+        // goes alone.
+        let norm = _mm256_sqrt_pd(add(mul(k7, k7), mul(k9, k9)));
+        let defined = _mm256_cmp_pd::<_CMP_GT_OQ>(norm, c(0.0));
+        let (s4, c4) = (div(k7, norm), div(k9, norm));
+        // Eqns 64–74 (`eqns_64_to_74`).
+        let k10 = sub(mul(neg(c4), k9), mul(s4, k7));
+        let k18 = sub(mul(c4, k17), mul(s4, k15));
+        let k12 = sub(mul(neg(k11), k18), mul(k10, k16));
+        let k13 = sub(mul(neg(s4), k17), mul(c4, k15));
+        let (t4, t5, t6) = (atan2_lanes(k7, k9), atan2_lanes(k10, k11), atan2_lanes(k12, k13));
+        // A special case of atan2 (NaN here) goes alone.
+        let nan = _mm256_or_pd(
+            _mm256_cmp_pd::<_CMP_UNORD_Q>(t4, t5),
+            _mm256_cmp_pd::<_CMP_UNORD_Q>(t6, t6),
+        );
+        let alone = (!(_mm256_movemask_pd(defined) as u8) | _mm256_movemask_pd(nan) as u8) & 0b1111;
+        // The noflip wrist, and the flip: (θ4 + π, −θ5, θ6 + π), −S5 (`both_wrists`).
+        let noflip = [wrap_pi_lanes(t4), wrap_pi_lanes(t5), wrap_pi_lanes(t6)];
+        let flip = [
+            wrap_pi_lanes(add(noflip[0], c(PI))),
+            wrap_pi_lanes(neg(noflip[1])),
+            wrap_pi_lanes(add(noflip[2], c(PI))),
+        ];
+        // Written out, not with `map`: into an AVX function that was not inlined.
+        let (n4, n5, n6) = (lanes(noflip[0]), lanes(noflip[1]), lanes(noflip[2]));
+        let (f4, f5, f6, s5) = (lanes(flip[0]), lanes(flip[1]), lanes(flip[2]), lanes(k10));
+        for k in 0..4 {
+            if alone & 1 << k == 0 {
+                out[k] = rotations[k].map(|_| {
+                    [
+                        WristSolution {
+                            wrist: Wrist::NoFlip,
+                            theta_rad: [n4[k], n5[k], n6[k]],
+                            s5: s5[k],
+                        },
+                        WristSolution {
+                            wrist: Wrist::Flip,
+                            theta_rad: [f4[k], f5[k], f6[k]],
+                            s5: -s5[k],
+                        },
+                    ]
+                });
+            }
+        }
+        // Only the configurations with a rotation need doing alone.
+        let mut with = 0;
+        for (k, r) in rotations.iter().enumerate() {
+            with |= u8::from(r.is_some()) << k;
+        }
+        alone & with
+    }
 }
