@@ -208,6 +208,47 @@ fn configuration(plane: &ArmPlane, elbow: &ElbowAngles, t3: f64) -> ([f64; 3], A
     ([plane.w1, wrap_pi(t2), wrap_pi(t3)], trig)
 }
 
+/// θ1–θ3 and the sines and cosines of the four configurations, in candidate order (right
+/// above, right below, left above, left below), from the two shoulders' planes: eqn 51
+/// (+k4) and eqn 55 (−k4) of each. The same doubles four lanes at a time in AVX registers
+/// where the CPU has them ([`avx::configurations`]), else the four written out.
+#[inline(always)]
+fn four_configurations(elbow: &ElbowTriangle, right: &ArmPlane, left: &ArmPlane) -> ([[f64; 3]; 4], [ArmTrig; 4]) {
+    #[cfg(target_arch = "x86_64")]
+    if avx::available() {
+        // SAFETY: the CPU has AVX (just tested).
+        if let Some(four) = unsafe { avx::configurations(elbow, right, left) } {
+            return four;
+        }
+    }
+    scalar_configurations(elbow, right, left)
+}
+
+/// [`four_configurations`] one configuration at a time.
+#[inline(always)]
+fn scalar_configurations(elbow: &ElbowTriangle, right: &ArmPlane, left: &ArmPlane) -> ([[f64; 3]; 4], [ArmTrig; 4]) {
+    // Two shoulders × two elbows written out through always-inlined helpers: as loops
+    // filling slots, the compiler kept the candidates in selects and stack spills
+    // (~200 instructions a sample more). The four θ3 go through atan2 side by side.
+    let elbows = [
+        elbow.elbow_angles(right, 1.0),
+        elbow.elbow_angles(right, -1.0),
+        elbow.elbow_angles(left, 1.0),
+        elbow.elbow_angles(left, -1.0),
+    ];
+    let [t3_r51, t3_r55, t3_l51, t3_l55] = atan2_each(elbows.map(|e| (e.y3, e.x3)));
+    // Eqn 51 gives k6 ≤ 0: "above" for a right shoulder, "below" for a left one
+    // (docs/equations.md §2).
+    let (right_51, right_51_trig) = configuration(right, &elbows[0], t3_r51);
+    let (right_55, right_55_trig) = configuration(right, &elbows[1], t3_r55);
+    let (left_51, left_51_trig) = configuration(left, &elbows[2], t3_l51);
+    let (left_55, left_55_trig) = configuration(left, &elbows[3], t3_l55);
+    (
+        [right_51, right_55, left_55, left_51],
+        [right_51_trig, right_55_trig, left_55_trig, left_51_trig],
+    )
+}
+
 /// The IJU: all four (θ1, θ2, θ3) for a wrist centre in the base frame.
 ///
 /// Tolerances: a wrist centre inside the shoulder cylinder by at most `shoulder_m`, or
@@ -295,41 +336,24 @@ pub fn solve_arm_trig(
         c_k4,
         k4,
     };
-    // Two shoulders × two elbows written out through always-inlined helpers: as loops
-    // filling slots, the compiler kept the candidates in selects and stack spills
-    // (~200 instructions a sample more). The two φ2 and the four θ3 each go through atan2
-    // side by side.
+    // The two φ2 go through atan2 side by side.
     let k2_of = |(s1, c1): (f64, f64)| c1 * px + s1 * py; // eqn 52
     let (k2_right, k2_left) = (k2_of(trig1[0]), k2_of(trig1[1]));
     let [phi2_right, phi2_left] = atan2_each([(pz, k2_right), (pz, k2_left)]);
     let right = elbow.plane(theta1[0], trig1[0], k2_right, phi2_right);
     let left = elbow.plane(theta1[1], trig1[1], k2_left, phi2_left);
-    // Eqn 51 (+k4) and eqn 55 (−k4) of each shoulder, from its φ2.
-    let elbows = [
-        elbow.elbow_angles(&right, 1.0),
-        elbow.elbow_angles(&right, -1.0),
-        elbow.elbow_angles(&left, 1.0),
-        elbow.elbow_angles(&left, -1.0),
-    ];
-    let [t3_r51, t3_r55, t3_l51, t3_l55] = atan2_each(elbows.map(|e| (e.y3, e.x3)));
-    // Eqn 51 gives k6 ≤ 0: "above" for a right shoulder, "below" for a left one
-    // (docs/equations.md §2).
-    let (right_51, right_51_trig) = configuration(&right, &elbows[0], t3_r51);
-    let (right_55, right_55_trig) = configuration(&right, &elbows[1], t3_r55);
-    let (left_51, left_51_trig) = configuration(&left, &elbows[2], t3_l51);
-    let (left_55, left_55_trig) = configuration(&left, &elbows[3], t3_l55);
+    let (theta, trig) = four_configurations(&elbow, &right, &left);
     let solution = |shoulder, elbow, theta_rad| ArmSolution {
         shoulder,
         elbow,
         theta_rad,
     };
     let candidates = [
-        solution(Shoulder::Right, Elbow::Above, right_51),
-        solution(Shoulder::Right, Elbow::Below, right_55),
-        solution(Shoulder::Left, Elbow::Above, left_55),
-        solution(Shoulder::Left, Elbow::Below, left_51),
+        solution(Shoulder::Right, Elbow::Above, theta[0]),
+        solution(Shoulder::Right, Elbow::Below, theta[1]),
+        solution(Shoulder::Left, Elbow::Above, theta[2]),
+        solution(Shoulder::Left, Elbow::Below, theta[3]),
     ];
-    let trig = [right_51_trig, right_55_trig, left_55_trig, left_51_trig];
     let k6_abs = sqrt_k3 * s_k4;
     debug_assert!(candidates.iter().all(|c| c.theta_rad.iter().all(|t| t.is_finite())));
     let arms = ArmSolutions {
@@ -340,4 +364,165 @@ pub fn solve_arm_trig(
         elbow_singular: k6_abs < thresholds.elbow_m,
     };
     Ok((arms, trig))
+}
+
+/// [`four_configurations`] a configuration a lane: the same IEEE operations in the same
+/// order as [`ElbowTriangle::elbow_angles`] and [`configuration`] (no FMA), so the same
+/// doubles.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx {
+    use std::arch::x86_64::*;
+
+    use super::{ArmPlane, ArmTrig, ElbowTriangle};
+    use crate::fastmath::avx::atan2_lanes;
+
+    /// Whether this CPU has AVX (the macro caches its answer).
+    #[inline]
+    pub(super) fn available() -> bool {
+        is_x86_feature_detected!("avx")
+    }
+
+    /// [`super::wrap_pi`] of each lane: its formula, and the lane itself where |a| < 3.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub(crate) fn wrap_pi_lanes(a: __m256d) -> __m256d {
+        use std::f64::consts::PI;
+        let c = |v: f64| _mm256_set1_pd(v);
+        // floor as `super::floor` gives it: the two differ only at −0, and (a + π)/2π is
+        // never −0.
+        let turns = _mm256_floor_pd(_mm256_div_pd(_mm256_add_pd(a, c(PI)), c(2.0 * PI)));
+        let w = _mm256_sub_pd(a, _mm256_mul_pd(c(2.0 * PI), turns));
+        // `w.min(π)` and minpd agree: minpd gives its second operand when w is NaN.
+        let wrapped = _mm256_blendv_pd(
+            _mm256_min_pd(w, c(PI)),
+            _mm256_add_pd(w, c(2.0 * PI)),
+            _mm256_cmp_pd::<_CMP_LE_OQ>(w, c(-PI)),
+        );
+        let inside = _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(c(-0.0), a), c(3.0));
+        _mm256_blendv_pd(wrapped, a, inside)
+    }
+
+    /// The lanes of `v`.
+    #[inline(always)]
+    fn lanes(v: __m256d) -> [f64; 4] {
+        let mut out = [0.0; 4];
+        // SAFETY: `out` is 32 writable bytes; the unaligned store asks no alignment.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
+        out
+    }
+
+    /// The four configurations in candidate order (lanes: right +k4, right −k4, left −k4,
+    /// left +k4), or `None` where a lane's θ3 pair has no direction or atan2 meets a
+    /// special case: then the scalar path does all four.
+    #[target_feature(enable = "avx")]
+    pub(super) fn configurations(
+        elbow: &ElbowTriangle,
+        right: &ArmPlane,
+        left: &ArmPlane,
+    ) -> Option<([[f64; 3]; 4], [ArmTrig; 4])> {
+        let (add, sub, mul, div) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_div_pd);
+        let c = |v: f64| _mm256_set1_pd(v);
+        let of = |f: fn(&ArmPlane) -> f64| _mm256_set_pd(f(left), f(left), f(right), f(right));
+        let sign = _mm256_set_pd(1.0, -1.0, -1.0, 1.0);
+        let (k2, phi2, s_phi2, c_phi2) = (of(|p| p.k2), of(|p| p.phi2), of(|p| p.s_phi2), of(|p| p.c_phi2));
+        let (k4, s_k4, c_k4, pz) = (c(elbow.k4), c(elbow.s_k4), c(elbow.c_k4), c(elbow.pz));
+        let (a2, a3, d4) = (c(elbow.a2), c(elbow.a3), c(elbow.d4));
+        // `elbow_angles`.
+        let t2 = add(phi2, mul(sign, k4));
+        let s2 = add(mul(s_phi2, c_k4), mul(sign, mul(c_phi2, s_k4)));
+        let c2 = sub(mul(c_phi2, c_k4), mul(sign, mul(s_phi2, s_k4)));
+        let k5 = sub(add(mul(c2, k2), mul(s2, pz)), a2);
+        let k6 = sub(mul(c2, pz), mul(s2, k2));
+        let (y3, x3) = (sub(mul(a3, k6), mul(d4, k5)), add(mul(d4, k6), mul(a3, k5)));
+        // `configuration`: (s3, c3) the pair normalised where its norm is positive and
+        // finite, as `unit_or` takes it.
+        let t3 = atan2_lanes(y3, x3);
+        let norm = _mm256_sqrt_pd(add(mul(y3, y3), mul(x3, x3)));
+        let normal = _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_GT_OQ>(norm, c(0.0)),
+            _mm256_cmp_pd::<_CMP_LT_OQ>(norm, c(f64::INFINITY)),
+        );
+        let special = _mm256_cmp_pd::<_CMP_UNORD_Q>(t3, t3);
+        if _mm256_movemask_pd(normal) != 0b1111 || _mm256_movemask_pd(special) != 0 {
+            return None;
+        }
+        let (s3, c3) = (div(y3, norm), div(x3, norm));
+        let s23 = lanes(add(mul(s2, c3), mul(c2, s3)));
+        let c23 = lanes(sub(mul(c2, c3), mul(s2, s3)));
+        let (t2, t3) = (lanes(wrap_pi_lanes(t2)), lanes(wrap_pi_lanes(t3)));
+        let planes = [right, right, left, left];
+        let mut theta = [[0.0; 3]; 4];
+        let mut trig = [ArmTrig {
+            s1: 0.0,
+            c1: 0.0,
+            s23: 0.0,
+            c23: 0.0,
+        }; 4];
+        for k in 0..4 {
+            theta[k] = [planes[k].w1, t2[k], t3[k]];
+            trig[k] = ArmTrig {
+                s1: planes[k].s1,
+                c1: planes[k].c1,
+                s23: s23[k],
+                c23: c23[k],
+            };
+        }
+        Some((theta, trig))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// The doubles of four configurations, for comparing bit for bit.
+    fn bits((theta, trig): ([[f64; 3]; 4], [ArmTrig; 4])) -> [[u64; 7]; 4] {
+        std::array::from_fn(|k| {
+            let ([a, b, c], t) = (theta[k], trig[k]);
+            [a, b, c, t.s1, t.c1, t.s23, t.c23].map(f64::to_bits)
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+
+        /// The four configurations side by side (AVX lanes where the CPU has them) are
+        /// each one's doubles alone, for any wrist centre, shoulder angles and arm
+        /// lengths; a θ3 pair with no direction (the wrist centre at the elbow's reach
+        /// with a2 = ρ) leaves all four to the scalar path.
+        #[test]
+        fn four_configurations_side_by_side_are_each_alone(
+            q in prop::array::uniform3(-2.0..2.0f64),
+            theta1 in prop::array::uniform2(-7.0..7.0f64),
+            k4 in 0.0..PI,
+            a2 in 0.0..1.0f64,
+            a3 in -0.2..0.2f64,
+            d4 in -0.6..0.6f64,
+            degenerate: bool,
+        ) {
+            let (s_k4, c_k4) = k4.sin_cos();
+            let [_, _, pz] = q;
+            // a3 = d4 = 0: y3 = x3 = 0, no direction.
+            let (a3, d4) = if degenerate { (0.0, 0.0) } else { (a3, d4) };
+            let elbow = ElbowTriangle { a2, a3, d4, pz, k4, s_k4, c_k4 };
+            let plane = |t1: f64| {
+                let sc = t1.sin_cos();
+                let k2 = sc.1 * q[0] + sc.0 * q[1];
+                elbow.plane(t1, sc, k2, atan2(pz, k2))
+            };
+            let (right, left) = (plane(theta1[0]), plane(theta1[1]));
+            prop_assert_eq!(
+                bits(four_configurations(&elbow, &right, &left)),
+                bits(scalar_configurations(&elbow, &right, &left))
+            );
+            #[cfg(target_arch = "x86_64")]
+            if avx::available() {
+                // SAFETY: the CPU has AVX (just tested).
+                let lanes = unsafe { avx::configurations(&elbow, &right, &left) };
+                prop_assert_eq!(lanes.is_none(), degenerate);
+            }
+        }
+    }
 }

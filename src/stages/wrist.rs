@@ -183,32 +183,12 @@ mod avx {
     use crate::fastmath::avx::atan2_lanes;
     use crate::kinematics::Wrist;
     use crate::stages::arm::ArmTrig;
+    use crate::stages::arm::avx::wrap_pi_lanes;
 
     /// Whether this CPU has AVX (the macro caches its answer).
     #[inline]
     pub(super) fn available() -> bool {
         is_x86_feature_detected!("avx")
-    }
-
-    /// [`crate::stages::arm::wrap_pi`] of each lane: its formula, and the lane itself
-    /// where |a| < 3.
-    #[target_feature(enable = "avx")]
-    #[inline]
-    fn wrap_pi_lanes(a: __m256d) -> __m256d {
-        use std::f64::consts::PI;
-        let c = |v: f64| _mm256_set1_pd(v);
-        // floor as `arm::floor` gives it: the two differ only at −0, and (a + π)/2π is
-        // never −0.
-        let turns = _mm256_floor_pd(_mm256_div_pd(_mm256_add_pd(a, c(PI)), c(2.0 * PI)));
-        let w = _mm256_sub_pd(a, _mm256_mul_pd(c(2.0 * PI), turns));
-        // `w.min(π)` and minpd agree: minpd gives its second operand when w is NaN.
-        let wrapped = _mm256_blendv_pd(
-            _mm256_min_pd(w, c(PI)),
-            _mm256_add_pd(w, c(2.0 * PI)),
-            _mm256_cmp_pd::<_CMP_LE_OQ>(w, c(-PI)),
-        );
-        let inside = _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(c(-0.0), a), c(3.0));
-        _mm256_blendv_pd(wrapped, a, inside)
     }
 
     /// The lanes of `v`.
