@@ -3,6 +3,7 @@
 
 use std::fmt;
 use std::io::Write;
+use std::ops::Range;
 
 use nalgebra::Vector3;
 
@@ -490,6 +491,8 @@ fn name(field: Field, units: Units) -> String {
 #[derive(Debug, Clone)]
 pub struct Layout {
     columns: Vec<Column>,
+    /// The columns as they are written: runs of numbers, other columns one by one.
+    ops: Vec<Op>,
     writer: crate::table::Writer,
     /// Each text a row may hold as the format writes it (JSON quotes it).
     shoulder: [Piece; 2],
@@ -513,10 +516,27 @@ struct Column {
     /// What comes before the value: the separator and, for JSON, the key (the first
     /// column's opens the object).
     prefix: Piece,
-    /// For a number: where [`numbers`] puts it, SI → the output unit, and the decimals.
-    number: usize,
-    scale: f64,
-    decimals: usize,
+}
+
+/// A run of number columns to write: the buffer and the position in it, the columns, their
+/// numbers (SI), and the scale to their unit with their decimals.
+type Run<'a> = (&'a mut [u8], usize, &'a [Column], &'a [f64], (f64, usize));
+
+/// A step of writing a row, laid out once so that a row's columns are not matched on
+/// their fields one by one.
+#[derive(Debug, Clone)]
+enum Op {
+    /// Consecutive number columns whose numbers follow one another in [`numbers`], with
+    /// one scale (SI → the output unit) and one number of decimals: each column's number
+    /// is one load, and the decimals are matched once for the run.
+    Numbers {
+        columns: Range<usize>,
+        numbers: Range<usize>,
+        scale: f64,
+        decimals: usize,
+    },
+    /// Any other column, by its index.
+    Field(usize),
 }
 
 impl Layout {
@@ -542,38 +562,56 @@ impl Layout {
             crate::table::Format::Tsv => b"\t",
             _ => b",",
         };
-        let columns: Vec<Column> = fields
-            .iter()
-            .zip(&names)
-            .enumerate()
-            .map(|(k, (&field, name))| {
-                let lead: &[u8] = match (k, json) {
-                    (0, true) => b"{",
-                    (0, false) => b"",
-                    (_, _) => separator,
-                };
-                let key = if json { format!("\"{name}\":") } else { String::new() };
-                let (scale, decimals) = match field {
-                    Field::Time => (1.0, 6),
-                    Field::Wrist(_)
-                    | Field::Tool(_)
-                    | Field::WristSpread
-                    | Field::ToolSpread
-                    | Field::WristResidual
-                    | Field::ToolResidual => units.length_scale(),
-                    Field::Euler(_) | Field::Theta(_) => units.angle_scale(),
-                    Field::SoundSpeed | Field::TempEst => (1.0, 3),
-                    _ => (1.0, 0),
-                };
-                Column {
-                    field,
-                    prefix: Piece::of(&[lead, key.as_bytes()]),
-                    number: number_index(field).unwrap_or(NUMBERS),
-                    scale,
-                    decimals,
-                }
-            })
-            .collect();
+        let mut columns = Vec::new();
+        let mut ops: Vec<Op> = Vec::new();
+        for (k, (&field, name)) in fields.iter().zip(&names).enumerate() {
+            let lead: &[u8] = match (k, json) {
+                (0, true) => b"{",
+                (0, false) => b"",
+                (_, _) => separator,
+            };
+            let key = if json { format!("\"{name}\":") } else { String::new() };
+            columns.push(Column {
+                field,
+                prefix: Piece::of(&[lead, key.as_bytes()]),
+            });
+            let Some(number) = number_index(field) else {
+                ops.push(Op::Field(k));
+                continue;
+            };
+            let (scale, decimals) = match field {
+                Field::Time => (1.0, 6),
+                Field::Wrist(_)
+                | Field::Tool(_)
+                | Field::WristSpread
+                | Field::ToolSpread
+                | Field::WristResidual
+                | Field::ToolResidual => units.length_scale(),
+                Field::Euler(_) | Field::Theta(_) => units.angle_scale(),
+                _ => (1.0, 3),
+            };
+            // The run before goes on when this column's number follows its last one.
+            if let Some(Op::Numbers {
+                columns,
+                numbers,
+                scale: s,
+                decimals: d,
+            }) = ops.last_mut()
+                && columns.end == k
+                && numbers.end == number
+                && (*s, *d) == (scale, decimals)
+            {
+                columns.end += 1;
+                numbers.end += 1;
+                continue;
+            }
+            ops.push(Op::Numbers {
+                columns: k..k + 1,
+                numbers: number..number + 1,
+                scale,
+                decimals,
+            });
+        }
         let quote: &[u8] = if json { b"\"" } else { b"" };
         let text = |s: &str| Piece::of(&[quote, s.as_bytes(), quote]);
         let end = Piece::of(&[if json { b"}\n" } else { b"\n" }]);
@@ -586,6 +624,7 @@ impl Layout {
             + 2 * WINDOW;
         Layout {
             columns,
+            ops,
             writer: crate::table::Writer::new(format, names),
             shoulder: [Shoulder::Right, Shoulder::Left].map(|s| text(s.as_str())),
             elbow: [Elbow::Above, Elbow::Below].map(|e| text(e.as_str())),
@@ -646,78 +685,111 @@ impl Layout {
     fn write(&self, buf: &mut [u8], row: &Row) -> Result<usize, Full> {
         let numbers = numbers(row);
         let mut pos = 0;
-        for col in &self.columns {
-            let w = buf
-                .get_mut(pos..)
-                .and_then(|rest| rest.first_chunk_mut::<{ 2 * WINDOW }>())
-                .ok_or(Full)?;
-            let (head, _) = w.split_at_mut(WINDOW);
-            head.copy_from_slice(&col.prefix.bytes);
-            let at = col.prefix.len % WINDOW;
-            pos += at;
-            let w: &mut [u8; WINDOW] = w[at..].first_chunk_mut().ok_or(Full)?;
-            let v = match col.field {
-                Field::Time
-                | Field::Wrist(_)
-                | Field::Tool(_)
-                | Field::Euler(_)
-                | Field::Theta(_)
-                | Field::WristSpread
-                | Field::ToolSpread
-                | Field::WristResidual
-                | Field::ToolResidual
-                | Field::SoundSpeed
-                | Field::TempEst => numbers.get(col.number).copied().unwrap_or(f64::NAN),
-                Field::Shoulder => {
-                    pos += put(w, row.shoulder.map_or(&self.empty, |s| &self.shoulder[s as usize]));
-                    continue;
+        for op in &self.ops {
+            pos = match op {
+                Op::Numbers {
+                    columns,
+                    numbers: at,
+                    scale,
+                    decimals,
+                } => {
+                    let columns = self.columns.get(columns.clone()).unwrap_or_default();
+                    let values = numbers.get(at.clone()).unwrap_or_default();
+                    let run = (&mut *buf, pos, columns, values, (*scale, *decimals));
+                    // The decimals the units give, each as a constant; any other by value.
+                    match *decimals {
+                        3 => self.numbers_into::<3>(run)?,
+                        4 => self.numbers_into::<4>(run)?,
+                        6 => self.numbers_into::<6>(run)?,
+                        d => self.numbers_one_by_one(run, |w, v| fixed_into_dyn(w, v, d))?,
+                    }
                 }
-                Field::Elbow => {
-                    pos += put(w, row.elbow.map_or(&self.empty, |e| &self.elbow[e as usize]));
-                    continue;
-                }
-                Field::WristLabel => {
-                    pos += put(w, row.wrist.map_or(&self.empty, |l| &self.wrist[l as usize]));
-                    continue;
-                }
-                Field::WristTriples => {
-                    pos += byte_into(w, row.wrist_triples);
-                    continue;
-                }
-                Field::ToolTriples => {
-                    pos += byte_into(w, row.tool_triples);
-                    continue;
-                }
-                Field::Status => {
-                    pos += put(w, &self.status[row.status as usize]);
-                    continue;
-                }
-                Field::Flags => {
-                    pos = self.flags(buf, pos, row.flags)?;
-                    continue;
-                }
-                Field::WristRejected => {
-                    pos = self.receivers(buf, pos, row.wrist_rejected)?;
-                    continue;
-                }
-                Field::ToolRejected => {
-                    pos = self.receivers(buf, pos, row.tool_rejected)?;
-                    continue;
-                }
+                &Op::Field(k) => match self.columns.get(k) {
+                    Some(col) => self.field(buf, pos, col, row)?,
+                    None => pos,
+                },
             };
-            // The number in the column's unit, with its decimals; no value when there is
-            // none (NaN) or it is not finite. (v·scale·10^d below 10^15 says it is finite.)
-            let len = match fixed_into_dyn(w, v * col.scale, col.decimals) {
-                Some(len) => len,
-                None if v.is_finite() => {
-                    pos = fixed_slow(buf, pos, v * col.scale, col.decimals)?;
-                    continue;
-                }
-                None => put(w, &self.empty),
-            };
-            pos += len;
         }
         piece_at(buf, pos, &self.end)
+    }
+
+    /// A run of number columns at `pos`, each with its prefix: `values` in the columns'
+    /// unit (times `scale`) with `D` decimals; returns the position after them. Two
+    /// numbers at a time, each by [`Pair`] where it takes its path (eight digits or
+    /// fewer), else by [`fixed_into`] and beyond.
+    #[inline(always)]
+    fn numbers_into<const D: usize>(
+        &self,
+        (buf, mut pos, columns, values, (scale, decimals)): Run,
+    ) -> Result<usize, Full> {
+        let (column_pairs, last_column) = columns.as_chunks::<2>();
+        let (value_pairs, last_value) = values.as_chunks::<2>();
+        for (columns, &values) in column_pairs.iter().zip(value_pairs) {
+            let pair = Pair::of::<D>(values, scale);
+            for (k, (col, v)) in columns.iter().zip(values).enumerate() {
+                let (at, w) = prefix_at(buf, pos, &col.prefix)?;
+                pos = if pair.fast & (1 << k) != 0 {
+                    at + pair.put::<D>(w, k)
+                } else {
+                    self.number_at(buf, at, (v, scale, decimals), fixed_into::<D>)?
+                };
+            }
+        }
+        self.numbers_one_by_one((buf, pos, last_column, last_value, (scale, decimals)), fixed_into::<D>)
+    }
+
+    /// [`Self::numbers_into`] a number at a time, written by `fixed` (the decimals).
+    #[inline(always)]
+    fn numbers_one_by_one(
+        &self,
+        (buf, mut pos, columns, values, (scale, decimals)): Run,
+        fixed: impl Fn(&mut [u8; WINDOW], f64) -> Option<usize>,
+    ) -> Result<usize, Full> {
+        for (col, &v) in columns.iter().zip(values) {
+            let (at, _) = prefix_at(buf, pos, &col.prefix)?;
+            pos = self.number_at(buf, at, (v, scale, decimals), &fixed)?;
+        }
+        Ok(pos)
+    }
+
+    /// The number `v` times `scale` (SI → its column's unit) with `decimals`, written by
+    /// `fixed` (those decimals) at `pos`, or beyond its fast path; no value when `v` is not
+    /// finite (NaN for none). Returns the position after it.
+    #[inline(always)]
+    fn number_at(
+        &self,
+        buf: &mut [u8],
+        pos: usize,
+        (v, scale, decimals): (f64, f64, usize),
+        fixed: impl Fn(&mut [u8; WINDOW], f64) -> Option<usize>,
+    ) -> Result<usize, Full> {
+        let w = window(buf, pos)?;
+        // (v·scale·10^d below 10^15 says it is finite.)
+        Ok(match fixed(w, v * scale) {
+            Some(len) => pos + len,
+            None if v.is_finite() => fixed_slow(buf, pos, v * scale, decimals)?,
+            None => pos + put(w, &self.empty),
+        })
+    }
+
+    /// A column that is not a number at `pos`, with its prefix; returns the position
+    /// after it.
+    #[inline]
+    fn field(&self, buf: &mut [u8], pos: usize, col: &Column, row: &Row) -> Result<usize, Full> {
+        let (pos, w) = prefix_at(buf, pos, &col.prefix)?;
+        Ok(match col.field {
+            Field::Shoulder => pos + put(w, row.shoulder.map_or(&self.empty, |s| &self.shoulder[s as usize])),
+            Field::Elbow => pos + put(w, row.elbow.map_or(&self.empty, |e| &self.elbow[e as usize])),
+            Field::WristLabel => pos + put(w, row.wrist.map_or(&self.empty, |l| &self.wrist[l as usize])),
+            Field::WristTriples => pos + byte_into(w, row.wrist_triples),
+            Field::ToolTriples => pos + byte_into(w, row.tool_triples),
+            Field::Status => pos + put(w, &self.status[row.status as usize]),
+            Field::Flags => self.flags(buf, pos, row.flags)?,
+            Field::WristRejected => self.receivers(buf, pos, row.wrist_rejected)?,
+            Field::ToolRejected => self.receivers(buf, pos, row.tool_rejected)?,
+            // The numbers are written in runs (Op::Numbers).
+            _ => pos,
+        })
     }
 
     /// The flags' names, `;`-separated, in [`FLAG_NAMES`] order (quoted in JSON), at
@@ -881,6 +953,20 @@ fn window(buf: &mut [u8], pos: usize) -> Result<&mut [u8; WINDOW], Full> {
 fn put(w: &mut [u8; WINDOW], piece: &Piece) -> usize {
     *w = piece.bytes;
     piece.len
+}
+
+/// Stores a column's `prefix` at `pos` with a window after it for the value, both in one
+/// bounds check; returns the position after the prefix and that window.
+#[inline(always)]
+fn prefix_at<'a>(buf: &'a mut [u8], pos: usize, prefix: &Piece) -> Result<(usize, &'a mut [u8; WINDOW]), Full> {
+    let w = buf
+        .get_mut(pos..)
+        .and_then(|rest| rest.first_chunk_mut::<{ 2 * WINDOW }>())
+        .ok_or(Full)?;
+    let (head, _) = w.split_at_mut(WINDOW);
+    head.copy_from_slice(&prefix.bytes);
+    let at = prefix.len % WINDOW;
+    Ok((pos + at, w[at..].first_chunk_mut().ok_or(Full)?))
 }
 
 /// Stores `piece` at `pos`; returns the position after it.
@@ -1051,6 +1137,140 @@ fn fixed_into<const D: usize>(w: &mut [u8; WINDOW], v: f64) -> Option<usize> {
     Some(sign + digits + 1)
 }
 
+/// `|v·10^D|` must stay below this for [`Pair`]'s path: exactly the numbers that round
+/// (half away from zero) below 10^8, to eight digits (as [`FAST_LIMIT`] for 10^15; the
+/// spacing is 2^-26 there).
+const PAIR_LIMIT: f64 = 99_999_999.5;
+
+/// Two numbers to write with `D` decimals ([`fixed_into`] for `D < 8`, for numbers whose
+/// rounded units in the last place have eight digits or fewer, as all a row holds but the
+/// time past 100 s): their digits computed together, two at once in the lanes of SSE2
+/// registers on x86-64.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Pair {
+    /// Which numbers take this path, a bit each; the others' digits mean nothing.
+    fast: u8,
+    /// Each number's eight digits in ASCII, leading zeros included, the most significant
+    /// in the lowest byte (so in order, stored little-endian).
+    ascii: [u64; 2],
+    /// Each number's zero digits, a bit each, the most significant digit's lowest.
+    zeros: [u8; 2],
+    /// Which numbers are written with a minus, a bit each: below zero and not rounded to
+    /// zero (never "-0.000").
+    minus: u8,
+}
+
+impl Pair {
+    /// `values` times `scale`, to be written with `D` decimals. The same float operations
+    /// as [`fixed_into`] (v·scale, then ·10^D, then [`round_half_away`]).
+    #[inline(always)]
+    fn of<const D: usize>(values: [f64; 2], scale: f64) -> Pair {
+        const { assert!(D < 8) };
+        #[cfg(target_arch = "x86_64")]
+        return sse2::pair(values, scale, POW10[D]);
+        #[cfg(not(target_arch = "x86_64"))]
+        return Pair::scalar(values, scale, POW10[D]);
+    }
+
+    /// [`Pair::of`] a number at a time: the reference of the SSE2 path, and the path of
+    /// other targets.
+    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+    fn scalar(values: [f64; 2], scale: f64, pow10: f64) -> Pair {
+        let x = values.map(|v| v * scale * pow10);
+        // Not below the limit: NaN too.
+        let fast = x.map(|x| x.abs() < PAIR_LIMIT);
+        let units = x.map(|x| if x.abs() < PAIR_LIMIT { round_half_away(x) } else { 0 });
+        let ascii = units.map(|n| digits8(n.unsigned_abs()) + ZEROS);
+        let zeros = ascii.map(|a| {
+            (0..8)
+                .filter(|k| (a >> (8 * k)) as u8 == b'0')
+                .fold(0, |z, k| z | 1 << k)
+        });
+        let bits = |b: [bool; 2]| u8::from(b[0]) | u8::from(b[1]) << 1;
+        Pair {
+            fast: bits(fast),
+            ascii,
+            zeros,
+            minus: bits(units.map(|n| n < 0)),
+        }
+    }
+
+    /// Writes number `k` of the pair at the start of `w`, as [`fixed_into`] writes it;
+    /// returns its length.
+    #[inline(always)]
+    fn put<const D: usize>(&self, w: &mut [u8; WINDOW], k: usize) -> usize {
+        let (ascii, zeros) = (self.ascii[k & 1], self.zeros[k & 1]);
+        // The leading zeros, but for the D + 1 digits that are always written (0.0012).
+        let lead = ((!zeros) | (1 << (7 - D))).trailing_zeros() as usize;
+        let digits = 8 - lead;
+        let sign = usize::from(self.minus >> (k & 1)) & 1;
+        w[0] = b'-';
+        w[sign..sign + 8].copy_from_slice(&(ascii >> (8 * lead)).to_le_bytes());
+        if D == 0 {
+            return sign + digits;
+        }
+        // The point and the decimals over what the store before wrote past the integer part.
+        let point = sign + digits - D;
+        let fraction = ((ascii >> (8 * (8 - D))) << 8) | u64::from(b'.');
+        w[point..point + 8].copy_from_slice(&fraction.to_le_bytes());
+        sign + digits + 1
+    }
+}
+
+/// [`Pair::of`] in SSE2 (in every x86-64 CPU).
+#[cfg(target_arch = "x86_64")]
+mod sse2 {
+    use std::arch::x86_64::*;
+
+    use super::{PAIR_LIMIT, Pair};
+
+    /// SAFETY, for every `unsafe` block here: the intrinsics need SSE2, which every x86-64
+    /// CPU has (it is in the target's baseline features); the loads read the arrays they
+    /// are given, with the unaligned loads that ask no alignment.
+    #[inline(always)]
+    pub(super) fn pair(values: [f64; 2], scale: f64, pow10: f64) -> Pair {
+        unsafe {
+            let v = _mm_loadu_pd(values.as_ptr());
+            let x = _mm_mul_pd(_mm_mul_pd(v, _mm_set1_pd(scale)), _mm_set1_pd(pow10));
+            let abs = _mm_and_pd(x, _mm_castsi128_pd(_mm_set1_epi64x(i64::MAX)));
+            // Not below the limit: NaN too.
+            let fast = _mm_movemask_pd(_mm_cmplt_pd(abs, _mm_set1_pd(PAIR_LIMIT)));
+            // round_half_away of |x| (below 10^8, so in 32 bits), as of x with its sign:
+            // the sum is the same but for the sign.
+            let half = _mm_set1_pd(0.5 - f64::EPSILON / 4.0);
+            let units = _mm_cvttpd_epi32(_mm_add_pd(abs, half));
+            let nonzero = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(units, _mm_setzero_si128())));
+            let minus = _mm_movemask_pd(x) & nonzero;
+            // As digits8 does in the lanes of a word, in those of a register (P. Khuong's
+            // method): each number's two halves of four digits, in 32-bit lanes…
+            let units = _mm_unpacklo_epi32(units, _mm_setzero_si128());
+            let high = _mm_srli_epi64(_mm_mul_epu32(units, _mm_set1_epi32(0xd1b7_1759_u32 as i32)), 45);
+            let low = _mm_sub_epi32(units, _mm_mul_epu32(high, _mm_set1_epi32(10_000)));
+            let halves = _mm_shuffle_epi32(_mm_or_si128(high, _mm_slli_epi64(low, 16)), 0b00_00_10_00);
+            // …then in 16-bit lanes their pairs of digits (x·10486 >> 20 = x / 100 for
+            // x < 43 699)…
+            let hundreds = _mm_srli_epi16(_mm_mulhi_epu16(halves, _mm_set1_epi16(10_486)), 4);
+            let rest = _mm_sub_epi16(halves, _mm_mullo_epi16(hundreds, _mm_set1_epi16(100)));
+            let pairs = _mm_unpacklo_epi16(hundreds, rest);
+            // …then their digits, a byte each (x·6592 >> 16 = x·103 >> 10 = x / 10 for x < 179).
+            let tens = _mm_mulhi_epu16(pairs, _mm_set1_epi16(6_592));
+            let ones = _mm_sub_epi16(pairs, _mm_mullo_epi16(tens, _mm_set1_epi16(10)));
+            let digits = _mm_or_si128(tens, _mm_slli_epi16(ones, 8));
+            let zeros = _mm_movemask_epi8(_mm_cmpeq_epi8(digits, _mm_setzero_si128()));
+            let ascii = _mm_add_epi8(digits, _mm_set1_epi8(b'0' as i8));
+            Pair {
+                fast: fast as u8,
+                ascii: [
+                    _mm_cvtsi128_si64(ascii) as u64,
+                    _mm_cvtsi128_si64(_mm_unpackhi_epi64(ascii, ascii)) as u64,
+                ],
+                zeros: [zeros as u8, (zeros >> 8) as u8],
+                minus: minus as u8,
+            }
+        }
+    }
+}
+
 /// [`fixed_into`] with the decimals as a value: `None` beyond its fast path, or for more
 /// than nine decimals.
 #[inline(always)]
@@ -1201,6 +1421,118 @@ mod tests {
             for d in 0..12 {
                 let (fast, reference) = fixed_both_ways(v, d);
                 assert_eq!(fast, reference, "{v:e} at {d}");
+            }
+        }
+    }
+
+    /// Both numbers of a pair as [`Pair`] writes them, and as [`fixed_into`] does; the
+    /// lanes that do not take the pair's path as `None`.
+    fn pair_both_ways<const D: usize>(values: [f64; 2], scale: f64) -> [(Option<String>, String); 2] {
+        let pair = Pair::of::<D>(values, scale);
+        // The SSE2 lanes hold what the scalar reference computes, lane for lane.
+        let reference = Pair::scalar(values, scale, POW10[D]);
+        assert_eq!(pair.fast, reference.fast, "{values:?}");
+        for k in 0..2 {
+            if pair.fast & (1 << k) != 0 {
+                assert_eq!(
+                    (pair.ascii[k], pair.zeros[k], pair.minus & (1 << k)),
+                    (reference.ascii[k], reference.zeros[k], reference.minus & (1 << k)),
+                    "{values:?} lane {k}"
+                );
+            }
+        }
+        [0, 1].map(|k| {
+            let text = |w: &[u8; WINDOW], len| String::from_utf8(w[..len].to_vec()).unwrap();
+            let mut w = [b'x'; WINDOW];
+            let fast = (pair.fast & (1 << k) != 0).then(|| {
+                let len = pair.put::<D>(&mut w, k);
+                text(&w, len)
+            });
+            let mut r = [b'x'; WINDOW];
+            let slow = match fixed_into::<D>(&mut r, values[k] * scale) {
+                Some(len) => text(&r, len),
+                None => "none".into(),
+            };
+            (fast, slow)
+        })
+    }
+
+    #[test]
+    fn pairs_are_written_as_fixed_decimals_are() {
+        use proptest::prelude::*;
+        fn check<const D: usize>(values: [f64; 2], scale: f64) -> Result<(), TestCaseError> {
+            for (fast, slow) in pair_both_ways::<D>(values, scale) {
+                if let Some(fast) = fast {
+                    prop_assert_eq!(fast, slow, "{:?} ×{} at {}", values, scale, D);
+                }
+            }
+            Ok(())
+        }
+        // Near the rounding ties k + 0.5 units in the last place, near the pair's limit
+        // (eight digits), small, and anything (NaN, infinities, huge).
+        let ties = (-100_000_000i64..100_000_000, 0usize..8, any::<bool>()).prop_map(|(k, d, up)| {
+            let t = (k as f64 + 0.5) / 10f64.powi(d as i32);
+            if up { t.next_up() } else { t }
+        });
+        let limit = (0.9e8f64..1.1e8, 0usize..8).prop_map(|(x, d)| x / 10f64.powi(d as i32));
+        let bits = any::<u64>().prop_map(f64::from_bits);
+        let value = prop_oneof![
+            ties,
+            limit,
+            -1e-3f64..1e-3,
+            -400.0f64..400.0,
+            bits,
+            Just(0.0),
+            Just(-0.0)
+        ];
+        let scale = prop::sample::select(vec![1.0, 1000.0, 180.0 / std::f64::consts::PI]);
+        proptest!(ProptestConfig::with_cases(20_000), |(a in value.clone(), b in value, scale in scale)| {
+            let v = [a, b];
+            check::<0>(v, scale)?;
+            check::<1>(v, scale)?;
+            check::<2>(v, scale)?;
+            check::<3>(v, scale)?;
+            check::<4>(v, scale)?;
+            check::<5>(v, scale)?;
+            check::<6>(v, scale)?;
+            check::<7>(v, scale)?;
+        });
+        // Every count of digits, signs and zeros that round to zero, at 0, 3, 4 and 6.
+        for e in 0..9 {
+            for v in [0.0, 0.4, 0.5, 1.0, 5.0, 9.0, 10.0 - 0.5] {
+                let x = v * 10f64.powi(e);
+                for values in [[x, -x], [-x, x]] {
+                    for (fast, slow) in pair_both_ways::<0>(values, 1.0)
+                        .into_iter()
+                        .chain(pair_both_ways::<3>(values.map(|v| v / 1e3), 1.0))
+                        .chain(pair_both_ways::<4>(values.map(|v| v / 1e4), 1.0))
+                        .chain(pair_both_ways::<6>(values.map(|v| v / 1e6), 1.0))
+                    {
+                        // All but 10^8 and beyond take the pair's path.
+                        assert_eq!(fast.as_ref().unwrap_or(&slow), &slow, "{values:?}");
+                        assert_eq!(fast.is_some(), x < 99_999_999.5, "{values:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pair_digits_are_right_for_every_half() {
+        // Every four digits in either half, and the halves' split, beside a second number.
+        for n in (0..10_000u32).flat_map(|k| [k, k * 10_000, k * 10_000 + 9_999 - k, 99_999_999 - k]) {
+            let x = f64::from(n);
+            for values in [[x, 12_345_678.0], [-7.0, x]] {
+                let (pair, reference) = (Pair::of::<0>(values, 1.0), Pair::scalar(values, 1.0, 1.0));
+                assert_eq!(pair, reference, "{values:?}");
+                let k = usize::from(values[0] != x);
+                assert_eq!(&pair.ascii[k].to_le_bytes(), format!("{n:08}").as_bytes(), "{n}");
+                assert_eq!(
+                    pair.zeros[k],
+                    (0..8)
+                        .filter(|&d| format!("{n:08}").as_bytes()[d] == b'0')
+                        .fold(0, |z, d| z | 1 << d)
+                );
             }
         }
     }
