@@ -535,8 +535,8 @@ enum Op {
         scale: f64,
         decimals: usize,
     },
-    /// Any other column, by its index.
-    Field(usize),
+    /// Any other column.
+    Field(Column),
 }
 
 impl Layout {
@@ -576,7 +576,7 @@ impl Layout {
                 prefix: Piece::of(&[lead, key.as_bytes()]),
             });
             let Some(number) = number_index(field) else {
-                ops.push(Op::Field(k));
+                ops.push(Op::Field(columns[k].clone()));
                 continue;
             };
             let (scale, decimals) = match field {
@@ -704,10 +704,7 @@ impl Layout {
                         d => self.numbers_one_by_one(run, |w, v| fixed_into_dyn(w, v, d))?,
                     }
                 }
-                &Op::Field(k) => match self.columns.get(k) {
-                    Some(col) => self.field(buf, pos, col, row)?,
-                    None => pos,
-                },
+                Op::Field(col) => self.field(buf, pos, col, row)?,
             };
         }
         piece_at(buf, pos, &self.end)
@@ -1153,8 +1150,9 @@ struct Pair {
     /// Each number's eight digits in ASCII, leading zeros included, the most significant
     /// in the lowest byte (so in order, stored little-endian).
     ascii: [u64; 2],
-    /// Each number's zero digits, a bit each, the most significant digit's lowest.
-    zeros: [u8; 2],
+    /// Each number's digits that are not zero, a bit each, the most significant digit's
+    /// lowest.
+    nonzero: [u32; 2],
     /// Which numbers are written with a minus, a bit each: below zero and not rounded to
     /// zero (never "-0.000").
     minus: u8,
@@ -1181,16 +1179,16 @@ impl Pair {
         let fast = x.map(|x| x.abs() < PAIR_LIMIT);
         let units = x.map(|x| if x.abs() < PAIR_LIMIT { round_half_away(x) } else { 0 });
         let ascii = units.map(|n| digits8(n.unsigned_abs()) + ZEROS);
-        let zeros = ascii.map(|a| {
+        let nonzero = ascii.map(|a| {
             (0..8)
-                .filter(|k| (a >> (8 * k)) as u8 == b'0')
+                .filter(|k| (a >> (8 * k)) as u8 != b'0')
                 .fold(0, |z, k| z | 1 << k)
         });
         let bits = |b: [bool; 2]| u8::from(b[0]) | u8::from(b[1]) << 1;
         Pair {
             fast: bits(fast),
             ascii,
-            zeros,
+            nonzero,
             minus: bits(units.map(|n| n < 0)),
         }
     }
@@ -1199,9 +1197,9 @@ impl Pair {
     /// returns its length.
     #[inline(always)]
     fn put<const D: usize>(&self, w: &mut [u8; WINDOW], k: usize) -> usize {
-        let (ascii, zeros) = (self.ascii[k & 1], self.zeros[k & 1]);
+        let (ascii, nonzero) = (self.ascii[k & 1], self.nonzero[k & 1]);
         // The leading zeros, but for the D + 1 digits that are always written (0.0012).
-        let lead = ((!zeros) | (1 << (7 - D))).trailing_zeros() as usize;
+        let lead = (nonzero | (1 << (7 - D))).trailing_zeros() as usize;
         let digits = 8 - lead;
         let sign = usize::from(self.minus >> (k & 1)) & 1;
         w[0] = b'-';
@@ -1256,7 +1254,7 @@ mod sse2 {
             let tens = _mm_mulhi_epu16(pairs, _mm_set1_epi16(6_592));
             let ones = _mm_sub_epi16(pairs, _mm_mullo_epi16(tens, _mm_set1_epi16(10)));
             let digits = _mm_or_si128(tens, _mm_slli_epi16(ones, 8));
-            let zeros = _mm_movemask_epi8(_mm_cmpeq_epi8(digits, _mm_setzero_si128()));
+            let nonzero = _mm_movemask_epi8(_mm_cmpeq_epi8(digits, _mm_setzero_si128())) as u32 ^ 0xffff;
             let ascii = _mm_add_epi8(digits, _mm_set1_epi8(b'0' as i8));
             Pair {
                 fast: fast as u8,
@@ -1264,7 +1262,7 @@ mod sse2 {
                     _mm_cvtsi128_si64(ascii) as u64,
                     _mm_cvtsi128_si64(_mm_unpackhi_epi64(ascii, ascii)) as u64,
                 ],
-                zeros: [zeros as u8, (zeros >> 8) as u8],
+                nonzero: [nonzero & 0xff, nonzero >> 8],
                 minus: minus as u8,
             }
         }
@@ -1435,8 +1433,8 @@ mod tests {
         for k in 0..2 {
             if pair.fast & (1 << k) != 0 {
                 assert_eq!(
-                    (pair.ascii[k], pair.zeros[k], pair.minus & (1 << k)),
-                    (reference.ascii[k], reference.zeros[k], reference.minus & (1 << k)),
+                    (pair.ascii[k], pair.nonzero[k], pair.minus & (1 << k)),
+                    (reference.ascii[k], reference.nonzero[k], reference.minus & (1 << k)),
                     "{values:?} lane {k}"
                 );
             }
@@ -1528,9 +1526,9 @@ mod tests {
                 let k = usize::from(values[0] != x);
                 assert_eq!(&pair.ascii[k].to_le_bytes(), format!("{n:08}").as_bytes(), "{n}");
                 assert_eq!(
-                    pair.zeros[k],
+                    pair.nonzero[k],
                     (0..8)
-                        .filter(|&d| format!("{n:08}").as_bytes()[d] == b'0')
+                        .filter(|&d| format!("{n:08}").as_bytes()[d] != b'0')
                         .fold(0, |z, d| z | 1 << d)
                 );
             }
