@@ -3,7 +3,6 @@
 
 use std::fmt;
 use std::io::Write;
-use std::ops::Range;
 
 use nalgebra::Vector3;
 
@@ -459,6 +458,20 @@ const COLUMNS: [(Field, In); 31] = [
     (Field::TempEst, In::Cartesian),
 ];
 
+/// The fields of a table's columns, in order.
+fn fields(table: Table) -> Vec<Field> {
+    COLUMNS
+        .iter()
+        .filter(|(_, t)| {
+            matches!(
+                (t, table),
+                (In::All, _) | (_, Table::Combined) | (In::Cartesian, Table::Cartesian) | (In::Joints, Table::Joints)
+            )
+        })
+        .map(|(f, _)| *f)
+        .collect()
+}
+
 fn name(field: Field, units: Units) -> String {
     let (l, a) = (units.length_suffix(), units.angle_suffix());
     const XYZ: [&str; 3] = ["x", "y", "z"];
@@ -490,7 +503,6 @@ fn name(field: Field, units: Units) -> String {
 /// row (separators, JSON keys, labels, the empty value) laid out once, here.
 #[derive(Debug, Clone)]
 pub struct Layout {
-    columns: Vec<Column>,
     /// The columns as they are written: runs of numbers, other columns one by one.
     ops: Vec<Op>,
     writer: crate::table::Writer,
@@ -507,6 +519,8 @@ pub struct Layout {
     end: Piece,
     /// Room for a row whose numbers all take the fast path, bytes.
     row_bytes: usize,
+    /// Whether every column's prefix is a byte or none (CSV and TSV; JSON's keys are not).
+    short: bool,
 }
 
 /// A column of a layout.
@@ -518,20 +532,27 @@ struct Column {
     prefix: Piece,
 }
 
-/// A run of number columns to write: the buffer and the position in it, the columns, their
-/// numbers (SI), and the scale to their unit with their decimals.
-type Run<'a> = (&'a mut [u8], usize, &'a [Column], &'a [f64], (f64, usize));
+/// Two number columns to write together: the buffer and the position in it, the columns'
+/// prefixes, their numbers (SI), and the scale to their unit with their decimals.
+type TwoNumbers<'a> = (&'a mut [u8], usize, &'a [Piece; 2], [f64; 2], (f64, usize));
 
 /// A step of writing a row, laid out once so that a row's columns are not matched on
 /// their fields one by one.
 #[derive(Debug, Clone)]
 enum Op {
-    /// Consecutive number columns whose numbers follow one another in [`numbers`], with
-    /// one scale (SI → the output unit) and one number of decimals: each column's number
-    /// is one load, and the decimals are matched once for the run.
-    Numbers {
-        columns: Range<usize>,
-        numbers: Range<usize>,
+    /// Two number columns in a row whose numbers follow one another in [`numbers`] (from
+    /// `number` on), with one scale (SI → the output unit) and one number of decimals:
+    /// written together ([`Pair`]), the decimals matched once for both.
+    Pair {
+        prefixes: [Piece; 2],
+        number: usize,
+        scale: f64,
+        decimals: usize,
+    },
+    /// A number column that no other pairs with.
+    Number {
+        prefix: Piece,
+        number: usize,
         scale: f64,
         decimals: usize,
     },
@@ -541,19 +562,7 @@ enum Op {
 
 impl Layout {
     pub fn new(table: Table, units: Units, format: crate::table::Format) -> Layout {
-        let fields: Vec<Field> = COLUMNS
-            .iter()
-            .filter(|(_, t)| {
-                matches!(
-                    (t, table),
-                    (In::All, _)
-                        | (_, Table::Combined)
-                        | (In::Cartesian, Table::Cartesian)
-                        | (In::Joints, Table::Joints)
-                )
-            })
-            .map(|(f, _)| *f)
-            .collect();
+        let fields = fields(table);
         let names: Vec<String> = fields.iter().map(|f| name(*f, units)).collect();
         // What table::Writer writes around the values: `{`, separators, `"name":` keys,
         // quotes around text, null for no value, `}` and the newline.
@@ -590,27 +599,32 @@ impl Layout {
                 Field::Euler(_) | Field::Theta(_) => units.angle_scale(),
                 _ => (1.0, 3),
             };
-            // The run before goes on when this column's number follows its last one.
-            if let Some(Op::Numbers {
-                columns,
-                numbers,
-                scale: s,
-                decimals: d,
-            }) = ops.last_mut()
-                && columns.end == k
-                && numbers.end == number
-                && (*s, *d) == (scale, decimals)
-            {
-                columns.end += 1;
-                numbers.end += 1;
-                continue;
+            // The number before pairs with this one when it is alone, in the column
+            // before, and has the next number before this one's, the same scale and decimals.
+            let prefix = columns[k].prefix;
+            match ops.last_mut() {
+                Some(
+                    last @ &mut Op::Number {
+                        prefix: first,
+                        number: n,
+                        scale: s,
+                        decimals: d,
+                    },
+                ) if n + 1 == number && (s, d) == (scale, decimals) => {
+                    *last = Op::Pair {
+                        prefixes: [first, prefix],
+                        number: n,
+                        scale,
+                        decimals,
+                    }
+                }
+                _ => ops.push(Op::Number {
+                    prefix,
+                    number,
+                    scale,
+                    decimals,
+                }),
             }
-            ops.push(Op::Numbers {
-                columns: k..k + 1,
-                numbers: number..number + 1,
-                scale,
-                decimals,
-            });
         }
         let quote: &[u8] = if json { b"\"" } else { b"" };
         let text = |s: &str| Piece::of(&[quote, s.as_bytes(), quote]);
@@ -623,7 +637,7 @@ impl Layout {
             + end.len
             + 2 * WINDOW;
         Layout {
-            columns,
+            short: columns.iter().all(|c| c.prefix.len <= 1),
             ops,
             writer: crate::table::Writer::new(format, names),
             shoulder: [Shoulder::Right, Shoulder::Left].map(|s| text(s.as_str())),
@@ -667,7 +681,12 @@ impl Layout {
                 if out.len() - end < room {
                     out.resize(end + room.max(ahead), 0);
                 }
-                if let Ok(len) = self.write(&mut out[end..], row) {
+                // Text between the values of a byte at most (CSV, TSV) is stored as that byte.
+                let written = match self.short {
+                    true => self.write::<true>(&mut out[end..], row),
+                    false => self.write::<false>(&mut out[end..], row),
+                };
+                if let Ok(len) = written {
                     end += len;
                     break;
                 }
@@ -682,69 +701,77 @@ impl Layout {
     /// value are stored as whole windows (a few vector moves, no call to memcpy), one
     /// bounds check for both; what a window leaves past its piece is overwritten by the
     /// next or cut off.
-    fn write(&self, buf: &mut [u8], row: &Row) -> Result<usize, Full> {
+    fn write<const SHORT: bool>(&self, buf: &mut [u8], row: &Row) -> Result<usize, Full> {
         let numbers = numbers(row);
         let mut pos = 0;
         for op in &self.ops {
             pos = match op {
-                Op::Numbers {
-                    columns,
-                    numbers: at,
+                Op::Pair {
+                    prefixes,
+                    number,
                     scale,
                     decimals,
                 } => {
-                    let columns = self.columns.get(columns.clone()).unwrap_or_default();
-                    let values = numbers.get(at.clone()).unwrap_or_default();
-                    let run = (&mut *buf, pos, columns, values, (*scale, *decimals));
+                    let values = numbers.get(*number..).and_then(|v| v.first_chunk()).copied();
+                    let two = (
+                        &mut *buf,
+                        pos,
+                        prefixes,
+                        values.unwrap_or([f64::NAN; 2]),
+                        (*scale, *decimals),
+                    );
                     // The decimals the units give, each as a constant; any other by value.
                     match *decimals {
-                        3 => self.numbers_into::<3>(run)?,
-                        4 => self.numbers_into::<4>(run)?,
-                        6 => self.numbers_into::<6>(run)?,
-                        d => self.numbers_one_by_one(run, |w, v| fixed_into_dyn(w, v, d))?,
+                        3 => self.pair_into::<3, SHORT>(two)?,
+                        4 => self.pair_into::<4, SHORT>(two)?,
+                        6 => self.pair_into::<6, SHORT>(two)?,
+                        _ => self.one_by_one::<SHORT>(two)?,
                     }
                 }
-                Op::Field(col) => self.field(buf, pos, col, row)?,
+                Op::Number {
+                    prefix,
+                    number,
+                    scale,
+                    decimals,
+                } => {
+                    let (at, _) = prefix_at::<SHORT>(buf, pos, prefix)?;
+                    let v = numbers.get(*number).copied().unwrap_or(f64::NAN);
+                    self.number_at(buf, at, (v, *scale, *decimals), |w, v| fixed_into_dyn(w, v, *decimals))?
+                }
+                Op::Field(col) => self.field::<SHORT>(buf, pos, col, row)?,
             };
         }
         piece_at(buf, pos, &self.end)
     }
 
-    /// A run of number columns at `pos`, each with its prefix: `values` in the columns'
-    /// unit (times `scale`) with `D` decimals; returns the position after them. Two
-    /// numbers at a time, each by [`Pair`] where it takes its path (eight digits or
-    /// fewer), else by [`fixed_into`] and beyond.
+    /// Two number columns at `pos`, each with its prefix: `values` in the columns' unit
+    /// (times `scale`) with `D` decimals; returns the position after them. Each by [`Pair`]
+    /// where it takes its path (eight digits or fewer), else by [`fixed_into`] and beyond.
     #[inline(always)]
-    fn numbers_into<const D: usize>(
+    fn pair_into<const D: usize, const SHORT: bool>(
         &self,
-        (buf, mut pos, columns, values, (scale, decimals)): Run,
+        (buf, mut pos, prefixes, values, (scale, decimals)): TwoNumbers,
     ) -> Result<usize, Full> {
-        let (column_pairs, last_column) = columns.as_chunks::<2>();
-        let (value_pairs, last_value) = values.as_chunks::<2>();
-        for (columns, &values) in column_pairs.iter().zip(value_pairs) {
-            let pair = Pair::of::<D>(values, scale);
-            for (k, (col, v)) in columns.iter().zip(values).enumerate() {
-                let (at, w) = prefix_at(buf, pos, &col.prefix)?;
-                pos = if pair.fast & (1 << k) != 0 {
-                    at + pair.put::<D>(w, k)
-                } else {
-                    self.number_at(buf, at, (v, scale, decimals), fixed_into::<D>)?
-                };
-            }
+        let pair = Pair::of::<D>(values, scale);
+        for (k, (prefix, v)) in prefixes.iter().zip(values).enumerate() {
+            let (at, w) = prefix_at::<SHORT>(buf, pos, prefix)?;
+            pos = if pair.fast & (1 << k) != 0 {
+                at + pair.put::<D>(w, k)
+            } else {
+                self.number_at(buf, at, (v, scale, decimals), fixed_into::<D>)?
+            };
         }
-        self.numbers_one_by_one((buf, pos, last_column, last_value, (scale, decimals)), fixed_into::<D>)
+        Ok(pos)
     }
 
-    /// [`Self::numbers_into`] a number at a time, written by `fixed` (the decimals).
-    #[inline(always)]
-    fn numbers_one_by_one(
+    /// [`Self::pair_into`] for other decimals: a number at a time.
+    fn one_by_one<const SHORT: bool>(
         &self,
-        (buf, mut pos, columns, values, (scale, decimals)): Run,
-        fixed: impl Fn(&mut [u8; WINDOW], f64) -> Option<usize>,
+        (buf, mut pos, prefixes, values, (scale, decimals)): TwoNumbers,
     ) -> Result<usize, Full> {
-        for (col, &v) in columns.iter().zip(values) {
-            let (at, _) = prefix_at(buf, pos, &col.prefix)?;
-            pos = self.number_at(buf, at, (v, scale, decimals), &fixed)?;
+        for (prefix, v) in prefixes.iter().zip(values) {
+            let (at, _) = prefix_at::<SHORT>(buf, pos, prefix)?;
+            pos = self.number_at(buf, at, (v, scale, decimals), |w, v| fixed_into_dyn(w, v, decimals))?;
         }
         Ok(pos)
     }
@@ -772,8 +799,8 @@ impl Layout {
     /// A column that is not a number at `pos`, with its prefix; returns the position
     /// after it.
     #[inline]
-    fn field(&self, buf: &mut [u8], pos: usize, col: &Column, row: &Row) -> Result<usize, Full> {
-        let (pos, w) = prefix_at(buf, pos, &col.prefix)?;
+    fn field<const SHORT: bool>(&self, buf: &mut [u8], pos: usize, col: &Column, row: &Row) -> Result<usize, Full> {
+        let (pos, w) = prefix_at::<SHORT>(buf, pos, &col.prefix)?;
         Ok(match col.field {
             Field::Shoulder => pos + put(w, row.shoulder.map_or(&self.empty, |s| &self.shoulder[s as usize])),
             Field::Elbow => pos + put(w, row.elbow.map_or(&self.empty, |e| &self.elbow[e as usize])),
@@ -953,16 +980,26 @@ fn put(w: &mut [u8; WINDOW], piece: &Piece) -> usize {
 }
 
 /// Stores a column's `prefix` at `pos` with a window after it for the value, both in one
-/// bounds check; returns the position after the prefix and that window.
+/// bounds check; returns the position after the prefix and that window. `SHORT`: the
+/// prefix is a byte or none (CSV, TSV), stored as its byte, not as a whole window.
 #[inline(always)]
-fn prefix_at<'a>(buf: &'a mut [u8], pos: usize, prefix: &Piece) -> Result<(usize, &'a mut [u8; WINDOW]), Full> {
+fn prefix_at<'a, const SHORT: bool>(
+    buf: &'a mut [u8],
+    pos: usize,
+    prefix: &Piece,
+) -> Result<(usize, &'a mut [u8; WINDOW]), Full> {
     let w = buf
         .get_mut(pos..)
         .and_then(|rest| rest.first_chunk_mut::<{ 2 * WINDOW }>())
         .ok_or(Full)?;
-    let (head, _) = w.split_at_mut(WINDOW);
-    head.copy_from_slice(&prefix.bytes);
-    let at = prefix.len % WINDOW;
+    let at = if SHORT {
+        w[0] = prefix.bytes[0];
+        prefix.len & 1
+    } else {
+        let (head, _) = w.split_at_mut(WINDOW);
+        head.copy_from_slice(&prefix.bytes);
+        prefix.len % WINDOW
+    };
     Ok((pos + at, w[at..].first_chunk_mut().ok_or(Full)?))
 }
 
@@ -1567,7 +1604,7 @@ mod tests {
     /// `Layout::row` as it was before the row was written in place: through
     /// `table::Writer`'s pieces, the flags by `Display` and the numbers by
     /// `push_fixed_reference`. The reference for the rows.
-    fn row_reference(layout: &Layout, units: Units, out: &mut Vec<u8>, row: &Row) {
+    fn row_reference(layout: &Layout, (table, units): (Table, Units), out: &mut Vec<u8>, row: &Row) {
         let w = &layout.writer;
         let num = |out: &mut Vec<u8>, v: Option<f64>, scale: f64, d: usize| match v {
             Some(v) if v.is_finite() => push_fixed_reference(out, v * scale, d),
@@ -1590,9 +1627,9 @@ mod tests {
         };
         w.start(out);
         let ((ls, ld), (asc, ad)) = (units.length_scale(), units.angle_scale());
-        for (k, col) in layout.columns.iter().enumerate() {
+        for (k, field) in fields(table).into_iter().enumerate() {
             w.field(out, k);
-            match col.field {
+            match field {
                 Field::Time => num(out, Some(row.time_s), 1.0, 6),
                 Field::Wrist(i) => num(out, row.wrist_m.map(|p| p[i]), ls, ld),
                 Field::Tool(i) => num(out, row.tool_m.map(|p| p[i]), ls, ld),
@@ -1685,29 +1722,29 @@ mod tests {
                     }
                 },
             );
-        let layouts: Vec<(Layout, Units)> = [Table::Combined, Table::Cartesian, Table::Joints]
+        let layouts: Vec<(Layout, (Table, Units))> = [Table::Combined, Table::Cartesian, Table::Joints]
             .into_iter()
             .flat_map(|t| [Format::Csv, Format::Tsv, Format::Jsonl].map(move |f| (t, f)))
             .flat_map(|(t, f)| {
                 [LengthUnit::M, LengthUnit::Mm].into_iter().flat_map(move |length| {
                     [AngleUnit::Deg, AngleUnit::Rad].map(move |angle| {
                         let units = Units { length, angle };
-                        (Layout::new(t, units, f), units)
+                        (Layout::new(t, units, f), (t, units))
                     })
                 })
             })
             .collect();
         proptest!(ProptestConfig::with_cases(3_000), |(rows in prop::collection::vec(row, 1..12))| {
-            for (layout, units) in &layouts {
+            for (layout, table) in &layouts {
                 // Rows one after another into one buffer, as a block is written, and one
                 // at a time.
                 let (mut a, mut b, mut one) = (b"x\n".to_vec(), b"x\n".to_vec(), b"x\n".to_vec());
                 layout.rows(&mut a, &rows);
                 for r in &rows {
                     layout.row(&mut one, r);
-                    row_reference(layout, *units, &mut b, r);
+                    row_reference(layout, *table, &mut b, r);
                 }
-                prop_assert_eq!(String::from_utf8_lossy(&a), String::from_utf8_lossy(&b), "{:?}", layout.columns.len());
+                prop_assert_eq!(String::from_utf8_lossy(&a), String::from_utf8_lossy(&b), "{:?}", table);
                 prop_assert_eq!(&one, &b);
             }
         });
@@ -1721,10 +1758,19 @@ mod tests {
                 for length in [LengthUnit::M, LengthUnit::Mm] {
                     for angle in [AngleUnit::Deg, AngleUnit::Rad] {
                         let layout = Layout::new(table, Units { length, angle }, format);
-                        for (col, name) in layout.columns.iter().zip(layout.names()) {
+                        // Each column's prefix, in the order of the ops.
+                        let prefixes: Vec<Piece> = (layout.ops.iter())
+                            .flat_map(|op| match op {
+                                Op::Pair { prefixes, .. } => prefixes.to_vec(),
+                                Op::Number { prefix, .. } => vec![*prefix],
+                                Op::Field(col) => vec![col.prefix],
+                            })
+                            .collect();
+                        assert_eq!(prefixes.len(), layout.names().len());
+                        for (prefix, name) in prefixes.iter().zip(layout.names()) {
                             // The separator (or `{`), and for JSON the quoted name and colon.
                             let want = 1 + if format == Format::Jsonl { name.len() + 3 } else { 0 };
-                            assert!(col.prefix.len == want || col.prefix.len == want - 1, "{name}");
+                            assert!(prefix.len == want || prefix.len == want - 1, "{name}");
                         }
                     }
                 }
