@@ -629,13 +629,13 @@ impl Layout {
         let quote: &[u8] = if json { b"\"" } else { b"" };
         let text = |s: &str| Piece::of(&[quote, s.as_bytes(), quote]);
         let end = Piece::of(&[if json { b"}\n" } else { b"\n" }]);
-        // And a field's two windows past the last byte written.
+        // And a pair's four windows past the last byte written.
         let row_bytes = columns
             .iter()
             .map(|c| c.prefix.len + value_bytes(c.field))
             .sum::<usize>()
             + end.len
-            + 2 * WINDOW;
+            + 4 * WINDOW;
         Layout {
             short: columns.iter().all(|c| c.prefix.len <= 1),
             ops,
@@ -753,6 +753,18 @@ impl Layout {
         (buf, mut pos, prefixes, values, (scale, decimals)): TwoNumbers,
     ) -> Result<usize, Full> {
         let pair = Pair::of::<D>(values, scale);
+        if pair.fast == 3 {
+            // Both on the pair's path: a prefix and at most ten bytes each, so that both
+            // fit four windows, taken with one bounds check.
+            let both = (buf.get_mut(pos..))
+                .and_then(|rest| rest.first_chunk_mut::<{ 4 * WINDOW }>())
+                .ok_or(Full)?;
+            let (at, w) = prefix_in::<SHORT>(both.first_chunk_mut().ok_or(Full)?, &prefixes[0])?;
+            // (The mask changes nothing: at + len ≤ 31 + 10.)
+            let next = (at + pair.put::<D>(w, 0)) & (2 * WINDOW - 1);
+            let (at, w) = prefix_in::<SHORT>(both[next..].first_chunk_mut().ok_or(Full)?, &prefixes[1])?;
+            return Ok(pos + next + at + pair.put::<D>(w, 1));
+        }
         for (k, (prefix, v)) in prefixes.iter().zip(values).enumerate() {
             let (at, w) = prefix_at::<SHORT>(buf, pos, prefix)?;
             pos = if pair.fast & (1 << k) != 0 {
@@ -980,8 +992,7 @@ fn put(w: &mut [u8; WINDOW], piece: &Piece) -> usize {
 }
 
 /// Stores a column's `prefix` at `pos` with a window after it for the value, both in one
-/// bounds check; returns the position after the prefix and that window. `SHORT`: the
-/// prefix is a byte or none (CSV, TSV), stored as its byte, not as a whole window.
+/// bounds check; returns the position after the prefix and that window.
 #[inline(always)]
 fn prefix_at<'a, const SHORT: bool>(
     buf: &'a mut [u8],
@@ -992,6 +1003,18 @@ fn prefix_at<'a, const SHORT: bool>(
         .get_mut(pos..)
         .and_then(|rest| rest.first_chunk_mut::<{ 2 * WINDOW }>())
         .ok_or(Full)?;
+    let (at, w) = prefix_in::<SHORT>(w, prefix)?;
+    Ok((pos + at, w))
+}
+
+/// Stores `prefix` at the start of `w`; returns its length and the window after it (there
+/// is always one: the prefix is below a window). `SHORT`: the prefix is a byte or none
+/// (CSV, TSV), stored as its byte, not as a whole window.
+#[inline(always)]
+fn prefix_in<'a, const SHORT: bool>(
+    w: &'a mut [u8; 2 * WINDOW],
+    prefix: &Piece,
+) -> Result<(usize, &'a mut [u8; WINDOW]), Full> {
     let at = if SHORT {
         w[0] = prefix.bytes[0];
         prefix.len & 1
@@ -1000,7 +1023,7 @@ fn prefix_at<'a, const SHORT: bool>(
         head.copy_from_slice(&prefix.bytes);
         prefix.len % WINDOW
     };
-    Ok((pos + at, w[at..].first_chunk_mut().ok_or(Full)?))
+    Ok((at, w[at..].first_chunk_mut().ok_or(Full)?))
 }
 
 /// Stores `piece` at `pos`; returns the position after it.
@@ -1087,9 +1110,9 @@ fn uint_into(w: &mut [u8; WINDOW], n: u64) -> usize {
 
 /// Writes `n` at the start of `w`; returns its length (at most 3): [`uint_into`] for a
 /// byte (triple counts, receivers), its three digits by multiplying with reciprocals
-/// and stored as one word. Out of line: inlined, it is hoisted into every row's start
-/// and costs the numbers' loop registers.
-#[inline(never)]
+/// and stored as one word. Inline: a call costs more than itself, as the constants the
+/// pairs keep in vector registers are loaded again after it.
+#[inline]
 fn byte_into(w: &mut [u8; WINDOW], n: u8) -> usize {
     let n = u32::from(n);
     let len = 1 + usize::from(n >= 10) + usize::from(n >= 100);
