@@ -503,7 +503,8 @@ fn name(field: Field, units: Units) -> String {
 /// row (separators, JSON keys, labels, the empty value) laid out once, here.
 #[derive(Debug, Clone)]
 pub struct Layout {
-    /// The columns as they are written: runs of numbers, other columns one by one.
+    /// The columns as they are written: numbers two by two where they can, the others
+    /// one by one.
     ops: Vec<Op>,
     writer: crate::table::Writer,
     /// Each text a row may hold as the format writes it (JSON quotes it).
@@ -698,9 +699,10 @@ impl Layout {
     }
 
     /// Writes the row at the start of `buf`; returns its length. Each field's prefix and
-    /// value are stored as whole windows (a few vector moves, no call to memcpy), one
-    /// bounds check for both; what a window leaves past its piece is overwritten by the
-    /// next or cut off.
+    /// value are stored as whole windows (a few vector moves, no call to memcpy; a prefix
+    /// of a byte at most as that byte when `SHORT`), one bounds check for both (for a
+    /// pair's two); what a window leaves past its piece is overwritten by the next or cut
+    /// off.
     fn write<const SHORT: bool>(&self, buf: &mut [u8], row: &Row) -> Result<usize, Full> {
         let numbers = numbers(row);
         let mut pos = 0;
@@ -823,7 +825,7 @@ impl Layout {
             Field::Flags => self.flags(buf, pos, row.flags)?,
             Field::WristRejected => self.receivers(buf, pos, row.wrist_rejected)?,
             Field::ToolRejected => self.receivers(buf, pos, row.tool_rejected)?,
-            // The numbers are written in runs (Op::Numbers).
+            // The numbers are written by Op::Pair and Op::Number.
             _ => pos,
         })
     }
