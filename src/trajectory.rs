@@ -702,7 +702,8 @@ impl Layout {
     /// value are stored as whole windows (a few vector moves, no call to memcpy; a prefix
     /// of a byte at most as that byte when `SHORT`), one bounds check for both (for a
     /// pair's two); what a window leaves past its piece is overwritten by the next or cut
-    /// off.
+    /// off. Inlined in `rows`: a call a row costs more than the row's setup.
+    #[inline(always)]
     fn write<const SHORT: bool>(&self, buf: &mut [u8], row: &Row) -> Result<usize, Full> {
         let numbers = numbers(row);
         let mut pos = 0;
