@@ -255,7 +255,7 @@ fn gauss_newton(
     let solved = if !fit_speed && active[0] != active[1] {
         let a = usize::from(active[1]);
         let p0 = [x0[3 * a], x0[3 * a + 1], x0[3 * a + 2]];
-        point_least_squares(positions, obs, a, p0, &mut f.residual, &mut f.leverage)
+        point_least_squares::<Native>(positions, obs, a, p0, &mut f.residual, &mut f.leverage)
             .map(|p| f.x.fixed_rows_mut::<3>(3 * a).copy_from_slice(&p))
     } else {
         // Parameters not in the problem: a unit diagonal, a zero step.
@@ -273,15 +273,6 @@ fn gauss_newton(
 
 /// A symmetric 3 × 3 matrix by rows; only the lower triangle is kept up to date.
 type Sym3 = [[f64; 3]; 3];
-
-/// Observation `k`'s residual and Jacobian row for one point `p` (the three-unknown model).
-#[inline(always)]
-fn point_row(receiver_m: &Vector3<f64>, p: &[f64; 3], range_m: f64) -> Option<(f64, [f64; 3])> {
-    let d = [p[0] - receiver_m.x, p[1] - receiver_m.y, p[2] - receiver_m.z];
-    let dist = (0.0 + (d[0] * d[0] + d[1] * d[1] + d[2] * d[2])).sqrt();
-    // On a receiver the direction is undefined: no fit.
-    (dist > 1e-9).then(|| (dist - range_m, [d[0] / dist, d[1] / dist, d[2] / dist]))
-}
 
 /// The lower Cholesky factor of a symmetric positive-definite 3 × 3 matrix (its lower
 /// triangle read), `None` otherwise. The operations, and their order, are those of
@@ -328,12 +319,87 @@ fn cholesky3_solve(l: &Sym3, b: [f64; 3]) -> [f64; 3] {
     b
 }
 
+/// The receivers' positions two by two: `[pair][coordinate]`, lanes receivers 2·pair and
+/// 2·pair + 1.
+type ReceiverLanes<P> = [[P; 3]; RECEIVERS / 2];
+
+fn receiver_lanes<P: Pair>(positions: &[Vector3<f64>; RECEIVERS]) -> ReceiverLanes<P> {
+    std::array::from_fn(|k| {
+        let (r0, r1) = (&positions[2 * k], &positions[2 * k + 1]);
+        [P::new([r0.x, r1.x]), P::new([r0.y, r1.y]), P::new([r0.z, r1.z])]
+    })
+}
+
+/// Receivers `k` and `k + 1` seen from `p`: the distances and the directions (the Jacobian
+/// rows of |p − R_k|), each lane the three-unknown model's arithmetic, as nalgebra's norm
+/// orders it.
+#[inline(always)]
+fn directions<P: Pair>(receivers: &[P; 3], p: &[P; 3]) -> (P, [P; 3]) {
+    let d = [p[0].sub(receivers[0]), p[1].sub(receivers[1]), p[2].sub(receivers[2])];
+    let dist = P::splat(0.0)
+        .add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])))
+        .sqrt();
+    (dist, [d[0].div(dist), d[1].div(dist), d[2].div(dist)])
+}
+
+/// Bits `k` and `k + 1` of `valid` where the distance `dist` gives no Jacobian row: within
+/// 1e-9 of the receiver (its direction undefined) or NaN.
+#[inline(always)]
+fn on_receivers<P: Pair>(dist: P, valid: u8, k: usize) -> u8 {
+    !(P::bits(dist.gt(P::splat(1e-9))) << k) & valid & 0b11 << k
+}
+
+/// The normal matrix JᵀJ (lower triangle), the gradient JᵀE and the cost EᵀE of the
+/// three-unknown model at `p` over the receivers set in `valid` (ranges `range_m`); `None`
+/// where `p` is on one of them. Two receivers side by side, and each added in turn in
+/// receiver order as the general path adds its rows: products of a receiver's
+/// (j₀, j₁, j₂, e) paired so that each pair's lanes go to two different sums, with a
+/// skipped receiver's products +0.0 (an added +0.0 leaves every sum as it was: a sum
+/// started at +0.0 is never −0.0).
+#[inline(always)]
+fn normal_equations<P: Pair>(
+    receivers: &ReceiverLanes<P>,
+    p: &[f64; 3],
+    range_m: &[f64; RECEIVERS],
+    valid: u8,
+) -> Option<(Sym3, [f64; 3], f64)> {
+    let p = p.map(P::splat);
+    // Lanes: [JᵀJ₀₀, JᵀJ₁₀], [JᵀJ₂₀, JᵀE₀], [JᵀJ₂₁, JᵀE₁], [JᵀJ₂₂, JᵀE₂], [JᵀJ₁₁, EᵀE].
+    let mut sums = [P::splat(0.0); 5];
+    let mut on_receiver = 0;
+    for (pair, r) in receivers.iter().enumerate() {
+        let k = 2 * pair;
+        let (dist, j) = directions(r, &p);
+        // Tested once at the end: a branch a pair kept every pair's values alive.
+        on_receiver |= on_receivers(dist, valid, k);
+        let heard = P::mask_of(valid >> k);
+        let e = dist.sub(P::new([range_m[k], range_m[k + 1]])).keep(heard);
+        let j = j.map(|j| j.keep(heard));
+        // Receiver by receiver: (j₀, j₁) and (j₂, e).
+        let j01 = [j[0].unpack_lo(j[1]), j[0].unpack_hi(j[1])];
+        let j2e = [j[2].unpack_lo(e), j[2].unpack_hi(e)];
+        for (a, b) in j01.into_iter().zip(j2e) {
+            let c = a.unpack_hi(b);
+            sums[0] = sums[0].add(a.mul(a.unpack_lo(a)));
+            sums[1] = sums[1].add(b.mul(a.unpack_lo(a)));
+            sums[2] = sums[2].add(b.mul(a.unpack_hi(a)));
+            sums[3] = sums[3].add(b.mul(b.unpack_lo(b)));
+            sums[4] = sums[4].add(c.mul(c));
+        }
+    }
+    if on_receiver != 0 {
+        return None;
+    }
+    let [[j00, j10], [j20, g0], [j21, g1], [j22, g2], [j11, cost]] = sums.map(P::lanes);
+    Some(([[j00, 0.0, 0.0], [j10, j11, 0.0], [j20, j21, j22]], [g0, g1, g2], cost))
+}
+
 /// Gauss–Newton for one point from `p0` over array `a`'s observations in `obs`: the
 /// three-unknown case of [`least_squares`], the same iteration ([`damped_gauss_newton`])
 /// and the same arithmetic, on plain arrays (lower triangle only, no pass through generic
-/// matrices). The residuals and leverages go into array `a`'s slots of `residual` and
-/// `leverage`.
-fn point_least_squares(
+/// matrices), two receivers side by side. The residuals and leverages go into array `a`'s
+/// slots of `residual` and `leverage`.
+fn point_least_squares<P: Pair>(
     positions: &[Vector3<f64>; RECEIVERS],
     obs: &Obs,
     a: usize,
@@ -342,24 +408,12 @@ fn point_least_squares(
     leverage: &mut [f64; 2 * RECEIVERS],
 ) -> Option<[f64; 3]> {
     let own = &obs[a * RECEIVERS..(a + 1) * RECEIVERS];
-    let eval = |x: &[f64; 3]| -> Option<(Sym3, [f64; 3], f64)> {
-        let mut jtj = [[0.0; 3]; 3];
-        let mut jte = [0.0; 3];
-        let mut cost = 0.0;
-        for (k, o) in own.iter().enumerate() {
-            if let Some(r) = o {
-                let (e, j) = point_row(&positions[k], x, *r)?;
-                for row in 0..3 {
-                    for col in 0..=row {
-                        jtj[row][col] += j[row] * j[col];
-                    }
-                    jte[row] += j[row] * e;
-                }
-                cost += e * e;
-            }
-        }
-        Some((jtj, jte, cost))
-    };
+    let range_m: [f64; RECEIVERS] = std::array::from_fn(|k| own[k].unwrap_or(0.0));
+    let valid = own
+        .iter()
+        .enumerate()
+        .fold(0u8, |m, (k, o)| m | u8::from(o.is_some()) << k);
+    let receivers = receiver_lanes::<P>(positions);
     // nalgebra's amax: |·| folded with `if m >= v { m } else { v }` (NaN-propagating as it is).
     let amax = |v: &[f64; 3]| {
         v[1..]
@@ -368,7 +422,7 @@ fn point_least_squares(
     };
     let (x, l) = damped_gauss_newton(
         p0,
-        eval,
+        |x| normal_equations(&receivers, x, &range_m, valid),
         |jtj, jte| {
             let l = cholesky3(jtj)?;
             let s = cholesky3_solve(&l, *jte);
@@ -378,50 +432,40 @@ fn point_least_squares(
         |x, step, t| [x[0] + step[0] * t, x[1] + step[1] * t, x[2] + step[2] * t],
     )?;
     // The leverages from the last normal matrix (at most STEP_TOLERANCE from x).
-    let range_m: [f64; RECEIVERS] = std::array::from_fn(|k| own[k].unwrap_or(0.0));
     let (mut e, mut h) = ([0.0; RECEIVERS], [0.0; RECEIVERS]);
-    let on_receiver = leverages::<Native>(positions, &x, &range_m, &l, &mut e, &mut h);
-    for (k, o) in own.iter().enumerate() {
-        if o.is_some() {
-            if on_receiver & 1 << k != 0 {
-                return None;
-            }
-            residual[a * RECEIVERS + k] = e[k];
-            leverage[a * RECEIVERS + k] = h[k];
-        }
+    if leverages(&receivers, &x, &range_m, valid, &l, &mut e, &mut h) != 0 {
+        return None;
+    }
+    for k in (0..RECEIVERS).filter(|&k| valid & 1 << k != 0) {
+        residual[a * RECEIVERS + k] = e[k];
+        leverage[a * RECEIVERS + k] = h[k];
     }
     Some(x)
 }
 
 /// The residuals `e` and leverages `h` (J_k (LLᵀ)⁻¹ J_kᵀ) of all eight receivers at `p`
 /// (ranges `range_m`), for the factor `l` of the normal matrix, two receivers side by side:
-/// lane by lane [`point_row`]'s and [`cholesky3_solve`]'s arithmetic in their order, so
-/// each is theirs to the bit (`−c·l` added is `c·l` subtracted, exactly). Bit k of the
-/// result: receiver k is within 1e-9 of `p` (or at a NaN distance), where point_row gives
-/// no row.
+/// lane by lane [`normal_equations`]'s and [`cholesky3_solve`]'s arithmetic in their order,
+/// so each is theirs to the bit (`−c·l` added is `c·l` subtracted, exactly). Returns the
+/// receivers of `valid` on which `p` lies (see [`on_receivers`]).
 #[inline(always)]
 fn leverages<P: Pair>(
-    positions: &[Vector3<f64>; RECEIVERS],
+    receivers: &ReceiverLanes<P>,
     p: &[f64; 3],
     range_m: &[f64; RECEIVERS],
+    valid: u8,
     l: &Sym3,
     e: &mut [f64; RECEIVERS],
     h: &mut [f64; RECEIVERS],
 ) -> u8 {
-    let (zero, tiny) = (P::splat(0.0), P::splat(1e-9));
+    let zero = P::splat(0.0);
     let p = p.map(P::splat);
     let [l00, l10, l11, l20, l21, l22] = [l[0][0], l[1][0], l[1][1], l[2][0], l[2][1], l[2][2]].map(P::splat);
     let mut on_receiver = 0;
-    for k in (0..RECEIVERS).step_by(2) {
-        let (r0, r1) = (&positions[k], &positions[k + 1]);
-        let d = [
-            p[0].sub(P::new([r0.x, r1.x])),
-            p[1].sub(P::new([r0.y, r1.y])),
-            p[2].sub(P::new([r0.z, r1.z])),
-        ];
-        let dist = zero.add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2]))).sqrt();
-        on_receiver |= (!P::bits(dist.gt(tiny)) & 0b11) << k;
-        let j = [d[0].div(dist), d[1].div(dist), d[2].div(dist)];
+    for (pair, r) in receivers.iter().enumerate() {
+        let k = 2 * pair;
+        let (dist, j) = directions(r, &p);
+        on_receiver |= on_receivers(dist, valid, k);
         let c0 = j[0].div(l00);
         let c1 = j[1].sub(c0.mul(l10)).div(l11);
         let b2 = j[2].sub(c0.mul(l20)).sub(c1.mul(l21)).div(l22);
@@ -845,7 +889,7 @@ pub fn refine(
 mod tests {
     use super::*;
     use crate::rig::Rig;
-    use crate::stages::measure::{Trilateration, measure, trilaterate};
+    use crate::stages::measure::{Scalars, Trilateration, measure, trilaterate};
 
     #[test]
     fn mean_weights_corners_by_their_triple_counts_and_moves_to_the_base_frame() {
@@ -1027,7 +1071,8 @@ mod tests {
 
     #[test]
     fn the_three_unknown_path_is_the_general_solver_to_the_bit() {
-        // point_least_squares re-states nalgebra's Cholesky path on plain arrays: on noisy
+        // point_least_squares re-states nalgebra's Cholesky path on plain arrays, two receivers
+        // side by side, on SSE2 and as scalars: on noisy
         // ranges, with receivers missing and from starts near and far, it must give the
         // generic least_squares's point, residuals and leverages exactly, or fail with it.
         let rig = Rig::default();
@@ -1042,7 +1087,9 @@ mod tests {
             let dist = d.norm();
             (dist > 1e-9).then(|| (dist - range_m, d / dist))
         };
-        let mut compared = 0;
+        type PointSolver =
+            fn(&[Vector3<f64>; RECEIVERS], &Obs, usize, [f64; 3], &mut [f64; 16], &mut [f64; 16]) -> Option<[f64; 3]>;
+        let (mut compared, mut failed) = (0, 0);
         for n in 0..3000 {
             let truth = Vector3::new(0.2 + 1.6 * next(), 0.2 + 1.6 * next(), 0.2 + 1.6 * next());
             let a = n % 2;
@@ -1054,26 +1101,34 @@ mod tests {
                 }
             }
             let spread = if n % 11 == 0 { 1.5 } else { 0.01 };
-            let p0 = truth + Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * spread;
+            let mut p0 = truth + Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * spread;
+            // Now and then a start on a receiver: no direction there, no fit.
+            if n % 97 == 0 {
+                p0 = positions[n % RECEIVERS];
+            }
             if obs.iter().flatten().count() < 3 {
                 continue;
             }
-            let (mut res, mut lev) = ([0.0; 2 * RECEIVERS], [0.0; 2 * RECEIVERS]);
-            let fast = point_least_squares(positions, &obs, a, [p0.x, p0.y, p0.z], &mut res, &mut lev);
             let (mut res2, mut lev2) = ([0.0; 2 * RECEIVERS], [0.0; 2 * RECEIVERS]);
             let slow = least_squares(&obs, p0, generic_row, Vector3::zeros(), &mut res2, &mut lev2);
-            match (fast, slow) {
-                (Some(p), Some(q)) => {
-                    assert_eq!(p.map(f64::to_bits), [q.x, q.y, q.z].map(f64::to_bits), "{n}");
-                    assert_eq!(res.map(f64::to_bits), res2.map(f64::to_bits), "{n}");
-                    assert_eq!(lev.map(f64::to_bits), lev2.map(f64::to_bits), "{n}");
-                    compared += 1;
+            // The lanes on SSE2 (where the target has it) and as plain scalars.
+            let paths: [PointSolver; 2] = [point_least_squares::<Native>, point_least_squares::<Scalars>];
+            for fast_path in paths {
+                let (mut res, mut lev) = ([0.0; 2 * RECEIVERS], [0.0; 2 * RECEIVERS]);
+                let fast = fast_path(positions, &obs, a, [p0.x, p0.y, p0.z], &mut res, &mut lev);
+                match (fast, slow) {
+                    (Some(p), Some(q)) => {
+                        assert_eq!(p.map(f64::to_bits), [q.x, q.y, q.z].map(f64::to_bits), "{n}");
+                        assert_eq!(res.map(f64::to_bits), res2.map(f64::to_bits), "{n}");
+                        assert_eq!(lev.map(f64::to_bits), lev2.map(f64::to_bits), "{n}");
+                        compared += 1;
+                    }
+                    (None, None) => failed += 1,
+                    (f, s) => panic!("{n}: {f:?} vs {s:?}"),
                 }
-                (None, None) => {}
-                (f, s) => panic!("{n}: {f:?} vs {s:?}"),
             }
         }
-        assert!(compared > 2000, "{compared}");
+        assert!(compared > 4000 && failed > 0, "{compared} {failed}");
     }
 
     #[test]

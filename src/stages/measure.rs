@@ -145,12 +145,16 @@ pub(super) trait Pair: Copy {
     /// The mask whose lane `l` is set where bit `l` is.
     fn mask_of(bits: u8) -> Self::Mask;
     fn lanes(self) -> [f64; 2];
+    /// Lane 0 of each: [self₀, o₀].
+    fn unpack_lo(self, o: Self) -> Self;
+    /// Lane 1 of each: [self₁, o₁].
+    fn unpack_hi(self, o: Self) -> Self;
 }
 
 /// The portable pair: two scalars.
 #[derive(Clone, Copy)]
 #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
-struct Scalars([f64; 2]);
+pub(super) struct Scalars([f64; 2]);
 
 impl Pair for Scalars {
     type Mask = [bool; 2];
@@ -217,6 +221,14 @@ impl Pair for Scalars {
     #[inline(always)]
     fn lanes(self) -> [f64; 2] {
         self.0
+    }
+    #[inline(always)]
+    fn unpack_lo(self, o: Self) -> Self {
+        Scalars([self.0[0], o.0[0]])
+    }
+    #[inline(always)]
+    fn unpack_hi(self, o: Self) -> Self {
+        Scalars([self.0[1], o.0[1]])
     }
 }
 
@@ -313,6 +325,14 @@ mod sse2 {
             // `out` is 16 writable bytes; the unaligned store asks no alignment.
             unsafe { _mm_storeu_pd(out.as_mut_ptr(), self.0) };
             out
+        }
+        #[inline(always)]
+        fn unpack_lo(self, o: Self) -> Self {
+            Sse2(unsafe { _mm_unpacklo_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn unpack_hi(self, o: Self) -> Self {
+            Sse2(unsafe { _mm_unpackhi_pd(self.0, o.0) })
         }
     }
 }
