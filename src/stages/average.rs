@@ -254,9 +254,7 @@ fn gauss_newton(
     // quarter of the work of the general one).
     let solved = if !fit_speed && active[0] != active[1] {
         let a = usize::from(active[1]);
-        let p0 = [x0[3 * a], x0[3 * a + 1], x0[3 * a + 2]];
-        point_least_squares::<Native>(positions, obs, a, p0, &mut f.residual, &mut f.leverage)
-            .map(|p| f.x.fixed_rows_mut::<3>(3 * a).copy_from_slice(&p))
+        (fit_points::<Native>(positions, obs, 1 << a, f) != 0).then_some(())
     } else {
         // Parameters not in the problem: a unit diagonal, a zero step.
         let pad = Params::from_fn(|c, _| {
@@ -271,211 +269,258 @@ fn gauss_newton(
     }
 }
 
-/// A symmetric 3 × 3 matrix by rows; only the lower triangle is kept up to date.
-type Sym3 = [[f64; 3]; 3];
+/// Both arrays' points side by side, a coordinate a pair: lane `a` array `a`'s.
+type Points<P> = [P; 3];
 
-/// The lower Cholesky factor of a symmetric positive-definite 3 × 3 matrix (its lower
-/// triangle read), `None` otherwise. The operations, and their order, are those of
-/// nalgebra's `Cholesky::new`, so that the fit is the general path's to the bit.
-#[inline(always)]
-fn cholesky3(m: &Sym3) -> Option<Sym3> {
-    // nalgebra's test: not zero and a square root (so neither negative nor NaN).
-    let root = |v: f64| (v > 0.0).then(|| v.sqrt());
-    let mut l = *m;
-    let d0 = root(l[0][0])?;
-    l[0][0] = d0;
-    l[1][0] /= d0;
-    l[2][0] /= d0;
-    let f = -l[1][0];
-    l[1][1] += f * l[1][0];
-    l[2][1] += f * l[2][0];
-    let d1 = root(l[1][1])?;
-    l[1][1] = d1;
-    l[2][1] /= d1;
-    let f = -l[2][0];
-    l[2][2] += f * l[2][0];
-    let f = -l[2][1];
-    l[2][2] += f * l[2][1];
-    l[2][2] = root(l[2][2])?;
-    Some(l)
+/// A symmetric 3 × 3 matrix in each lane, its lower triangle by rows: 00, 10, 11, 20, 21, 22.
+type Sym3<P> = [P; 6];
+
+/// The normal equations of the three-unknown model in each lane: JᵀJ, the gradient JᵀE and
+/// the cost EᵀE.
+#[derive(Clone, Copy)]
+struct Normal<P> {
+    jtj: Sym3<P>,
+    jte: [P; 3],
+    cost: P,
 }
 
-/// Solves L·Lᵀ·x = b for the factor of [`cholesky3`], in nalgebra's order of operations
-/// (forward substitution by columns, back substitution by dot products from zero).
-#[inline(always)]
-fn cholesky3_solve(l: &Sym3, b: [f64; 3]) -> [f64; 3] {
-    let mut b = b;
-    let c = b[0] / l[0][0];
-    b[0] = c;
-    b[1] += -c * l[1][0];
-    b[2] += -c * l[2][0];
-    let c = b[1] / l[1][1];
-    b[1] = c;
-    b[2] += -c * l[2][1];
-    b[2] /= l[2][2];
-    b[2] = (b[2] - 0.0) / l[2][2];
-    b[1] = (b[1] - (0.0 + l[2][1] * b[2])) / l[1][1];
-    b[0] = (b[0] - (0.0 + l[1][0] * b[1] + l[2][0] * b[2])) / l[0][0];
-    b
+/// What the point fits read: each receiver's position in both lanes, both arrays' ranges
+/// side by side, and per receiver the lanes that hear it (bit `a`: array `a` has the range
+/// and is fitted).
+struct PointObs<P> {
+    position_m: [[P; 3]; RECEIVERS],
+    range_m: [P; RECEIVERS],
+    heard: [u8; RECEIVERS],
 }
 
-/// The receivers' positions two by two: `[pair][coordinate]`, lanes receivers 2·pair and
-/// 2·pair + 1.
-type ReceiverLanes<P> = [[P; 3]; RECEIVERS / 2];
-
-fn receiver_lanes<P: Pair>(positions: &[Vector3<f64>; RECEIVERS]) -> ReceiverLanes<P> {
-    std::array::from_fn(|k| {
-        let (r0, r1) = (&positions[2 * k], &positions[2 * k + 1]);
-        [P::new([r0.x, r1.x]), P::new([r0.y, r1.y]), P::new([r0.z, r1.z])]
-    })
+/// The lanes `a` of `select` where `m` is set, those of `other` elsewhere.
+#[inline(always)]
+fn merge<P: Pair, const N: usize>(m: P::Mask, select: &[P; N], other: &[P; N]) -> [P; N] {
+    std::array::from_fn(|c| P::select(m, select[c], other[c]))
 }
 
-/// Receivers `k` and `k + 1` seen from `p`: the distances and the directions (the Jacobian
-/// rows of |p − R_k|), each lane the three-unknown model's arithmetic, as nalgebra's norm
-/// orders it.
+/// Receiver `k` seen from both lanes' points `x`: the distances and the directions (the
+/// Jacobian rows of |x − R_k|), as nalgebra's norm orders the arithmetic.
 #[inline(always)]
-fn directions<P: Pair>(receivers: &[P; 3], p: &[P; 3]) -> (P, [P; 3]) {
-    let d = [p[0].sub(receivers[0]), p[1].sub(receivers[1]), p[2].sub(receivers[2])];
+fn direction<P: Pair>(receiver_m: &[P; 3], x: &Points<P>) -> (P, [P; 3]) {
+    let d = [
+        x[0].sub(receiver_m[0]),
+        x[1].sub(receiver_m[1]),
+        x[2].sub(receiver_m[2]),
+    ];
     let dist = P::splat(0.0)
         .add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])))
         .sqrt();
     (dist, [d[0].div(dist), d[1].div(dist), d[2].div(dist)])
 }
 
-/// Bits `k` and `k + 1` of `valid` where the distance `dist` gives no Jacobian row: within
-/// 1e-9 of the receiver (its direction undefined) or NaN.
+/// The lanes of `heard` whose distance `dist` gives no Jacobian row: within 1e-9 of the
+/// receiver (its direction undefined) or NaN.
 #[inline(always)]
-fn on_receivers<P: Pair>(dist: P, valid: u8, k: usize) -> u8 {
-    !(P::bits(dist.gt(P::splat(1e-9))) << k) & valid & 0b11 << k
+fn on_receiver<P: Pair>(dist: P, heard: u8) -> u8 {
+    !P::bits(dist.gt(P::splat(1e-9))) & heard
 }
 
-/// The normal matrix JᵀJ (lower triangle), the gradient JᵀE and the cost EᵀE of the
-/// three-unknown model at `p` over the receivers set in `valid` (ranges `range_m`); `None`
-/// where `p` is on one of them. Two receivers side by side, and each added in turn in
-/// receiver order as the general path adds its rows: products of a receiver's
-/// (j₀, j₁, j₂, e) paired so that each pair's lanes go to two different sums, with a
-/// skipped receiver's products +0.0 (an added +0.0 leaves every sum as it was: a sum
+/// [`Normal`] at `x`, and the lanes whose point is on one of the receivers they hear (no
+/// fit there). Each lane the general path's arithmetic, receiver after receiver; a receiver
+/// a lane does not hear adds +0.0 to its sums, which leaves them as they were (a sum
 /// started at +0.0 is never −0.0).
 #[inline(always)]
-fn normal_equations<P: Pair>(
-    receivers: &ReceiverLanes<P>,
-    p: &[f64; 3],
-    range_m: &[f64; RECEIVERS],
-    valid: u8,
-) -> Option<(Sym3, [f64; 3], f64)> {
-    let p = p.map(P::splat);
-    // Lanes: [JᵀJ₀₀, JᵀJ₁₀], [JᵀJ₂₀, JᵀE₀], [JᵀJ₂₁, JᵀE₁], [JᵀJ₂₂, JᵀE₂], [JᵀJ₁₁, EᵀE].
-    let mut sums = [P::splat(0.0); 5];
-    let mut on_receiver = 0;
-    for (pair, r) in receivers.iter().enumerate() {
-        let k = 2 * pair;
-        let (dist, j) = directions(r, &p);
-        // Tested once at the end: a branch a pair kept every pair's values alive.
-        on_receiver |= on_receivers(dist, valid, k);
-        let heard = P::mask_of(valid >> k);
-        let e = dist.sub(P::new([range_m[k], range_m[k + 1]])).keep(heard);
+fn normal_equations<P: Pair>(obs: &PointObs<P>, x: &Points<P>) -> (Normal<P>, u8) {
+    let zero = P::splat(0.0);
+    let mut n = Normal {
+        jtj: [zero; 6],
+        jte: [zero; 3],
+        cost: zero,
+    };
+    let mut on = 0;
+    for k in 0..RECEIVERS {
+        let (dist, j) = direction(&obs.position_m[k], x);
+        on |= on_receiver(dist, obs.heard[k]);
+        let heard = P::mask_of(obs.heard[k]);
+        let e = dist.sub(obs.range_m[k]).keep(heard);
         let j = j.map(|j| j.keep(heard));
-        // Receiver by receiver: (j₀, j₁) and (j₂, e).
-        let j01 = [j[0].unpack_lo(j[1]), j[0].unpack_hi(j[1])];
-        let j2e = [j[2].unpack_lo(e), j[2].unpack_hi(e)];
-        for (a, b) in j01.into_iter().zip(j2e) {
-            let c = a.unpack_hi(b);
-            sums[0] = sums[0].add(a.mul(a.unpack_lo(a)));
-            sums[1] = sums[1].add(b.mul(a.unpack_lo(a)));
-            sums[2] = sums[2].add(b.mul(a.unpack_hi(a)));
-            sums[3] = sums[3].add(b.mul(b.unpack_lo(b)));
-            sums[4] = sums[4].add(c.mul(c));
+        let products = [
+            j[0].mul(j[0]),
+            j[1].mul(j[0]),
+            j[1].mul(j[1]),
+            j[2].mul(j[0]),
+            j[2].mul(j[1]),
+            j[2].mul(j[2]),
+        ];
+        for (sum, p) in n.jtj.iter_mut().zip(products) {
+            *sum = sum.add(p);
+        }
+        for (sum, j) in n.jte.iter_mut().zip(j) {
+            *sum = sum.add(j.mul(e));
+        }
+        n.cost = n.cost.add(e.mul(e));
+    }
+    (n, on)
+}
+
+/// The lower Cholesky factor of each lane's `m`, and the lanes where it has one (positive
+/// definite). The operations, and their order, are those of nalgebra's `Cholesky::new`, so
+/// that the fit is the general path's to the bit (`−f·l` added is `f·l` subtracted,
+/// exactly).
+#[inline(always)]
+fn cholesky3<P: Pair>(m: &Sym3<P>) -> (Sym3<P>, u8) {
+    let zero = P::splat(0.0);
+    let [m00, m10, m11, m20, m21, m22] = *m;
+    // nalgebra's test: not zero and a square root (so neither negative nor NaN).
+    let mut factored = P::bits(m00.gt(zero));
+    let l00 = m00.sqrt();
+    let (l10, l20) = (m10.div(l00), m20.div(l00));
+    let l11 = m11.sub(l10.mul(l10));
+    factored &= P::bits(l11.gt(zero));
+    let l11 = l11.sqrt();
+    let l21 = m21.sub(l10.mul(l20)).div(l11);
+    let l22 = m22.sub(l20.mul(l20)).sub(l21.mul(l21));
+    factored &= P::bits(l22.gt(zero));
+    ([l00, l10, l11, l20, l21, l22.sqrt()], factored)
+}
+
+/// Solves L·Lᵀ·s = b in each lane for the factor of [`cholesky3`], in nalgebra's order of
+/// operations (forward substitution by columns, back substitution by dot products from
+/// zero; `b − 0.0` is `b` exactly).
+#[inline(always)]
+fn cholesky3_solve<P: Pair>(l: &Sym3<P>, b: &[P; 3]) -> [P; 3] {
+    let zero = P::splat(0.0);
+    let [l00, l10, l11, l20, l21, l22] = *l;
+    let c0 = b[0].div(l00);
+    let c1 = b[1].sub(c0.mul(l10)).div(l11);
+    let c2 = b[2].sub(c0.mul(l20)).sub(c1.mul(l21)).div(l22);
+    let s2 = c2.div(l22);
+    let s1 = c1.sub(zero.add(l21.mul(s2))).div(l11);
+    let s0 = c0.sub(zero.add(l10.mul(s1)).add(l20.mul(s2))).div(l00);
+    [s0, s1, s2]
+}
+
+/// nalgebra's amax in each lane: |·| folded with `if m >= v { m } else { v }`
+/// (NaN-propagating as it is).
+#[inline(always)]
+fn amax<P: Pair>(v: &[P; 3]) -> P {
+    v[1..].iter().fold(v[0].abs(), |m, s| {
+        let s = s.abs();
+        P::select(s.le(m), m, s)
+    })
+}
+
+/// Gauss–Newton for the points of the arrays in `lanes` (bit `a`: array `a`) from `x0`,
+/// side by side, lane by lane [`damped_gauss_newton`]'s iteration on the three-unknown case
+/// of [`least_squares`], with the same arithmetic (lower triangle only, no pass through
+/// generic matrices): a lane that has converged, or failed, is left as it is while the
+/// other goes on. Returns the solutions, the factors of their last normal matrices (at
+/// most [`STEP_TOLERANCE`] from them) and the lanes that converged to a finite point.
+#[inline(always)]
+fn points_gauss_newton<P: Pair>(obs: &PointObs<P>, lanes: u8, x0: Points<P>) -> (Points<P>, Sym3<P>, u8) {
+    let mut x = x0;
+    let (mut n, on) = normal_equations(obs, &x);
+    let mut running = lanes & !on;
+    let (mut solution, mut factor, mut done) = (x0, [P::splat(0.0); 6], 0);
+    for _ in 0..MAX_ITERATIONS {
+        if running == 0 {
+            break;
+        }
+        let (l, factored) = cholesky3(&n.jtj);
+        running &= factored;
+        // The step is −s: x + t·(−s) is x − t·s exactly.
+        let s = cholesky3_solve(&l, &n.jte);
+        // Far below a count (0.3 mm): the last step is taken without a line search (t = 1
+        // scales it exactly).
+        let converged = running & P::bits(P::splat(STEP_TOLERANCE).gt(amax(&s)));
+        if converged != 0 {
+            let m = P::mask_of(converged);
+            solution = merge(m, &std::array::from_fn(|c| x[c].sub(s[c])), &solution);
+            factor = merge(m, &l, &factor);
+            done |= converged;
+            running &= !converged;
+        }
+        // Halve a step that does not lower the cost (far from the minimum).
+        let (mut searching, mut t) = (running, P::splat(1.0));
+        for _ in 0..20 {
+            if searching == 0 {
+                break;
+            }
+            let trial = std::array::from_fn(|c| x[c].sub(s[c].mul(t)));
+            let (n2, on2) = normal_equations(obs, &trial);
+            let accepted = searching & !on2 & P::bits(n2.cost.le(n.cost));
+            if accepted != 0 {
+                let m = P::mask_of(accepted);
+                x = merge(m, &trial, &x);
+                n = Normal {
+                    jtj: merge(m, &n2.jtj, &n.jtj),
+                    jte: merge(m, &n2.jte, &n.jte),
+                    cost: P::select(m, n2.cost, n.cost),
+                };
+                searching &= !accepted;
+            }
+            t = t.mul(P::splat(0.5));
+        }
+        // No step lowers the cost: x is the minimum to rounding (and the normal matrix
+        // unchanged, so `l` is its factor).
+        if searching != 0 {
+            let m = P::mask_of(searching);
+            solution = merge(m, &x, &solution);
+            factor = merge(m, &l, &factor);
+            done |= searching;
+            running &= !searching;
         }
     }
-    if on_receiver != 0 {
-        return None;
-    }
-    let [[j00, j10], [j20, g0], [j21, g1], [j22, g2], [j11, cost]] = sums.map(P::lanes);
-    Some(([[j00, 0.0, 0.0], [j10, j11, 0.0], [j20, j21, j22]], [g0, g1, g2], cost))
+    let finite = solution.iter().fold(done, |f, v| f & P::bits(v.finite()));
+    (solution, factor, finite)
 }
 
-/// Gauss–Newton for one point from `p0` over array `a`'s observations in `obs`: the
-/// three-unknown case of [`least_squares`], the same iteration ([`damped_gauss_newton`])
-/// and the same arithmetic, on plain arrays (lower triangle only, no pass through generic
-/// matrices), two receivers side by side. The residuals and leverages go into array `a`'s
-/// slots of `residual` and `leverage`.
-fn point_least_squares<P: Pair>(
-    positions: &[Vector3<f64>; RECEIVERS],
-    obs: &Obs,
-    a: usize,
-    p0: [f64; 3],
-    residual: &mut [f64; 2 * RECEIVERS],
-    leverage: &mut [f64; 2 * RECEIVERS],
-) -> Option<[f64; 3]> {
-    let own = &obs[a * RECEIVERS..(a + 1) * RECEIVERS];
-    let range_m: [f64; RECEIVERS] = std::array::from_fn(|k| own[k].unwrap_or(0.0));
-    let valid = own
-        .iter()
-        .enumerate()
-        .fold(0u8, |m, (k, o)| m | u8::from(o.is_some()) << k);
-    let receivers = receiver_lanes::<P>(positions);
-    // nalgebra's amax: |·| folded with `if m >= v { m } else { v }` (NaN-propagating as it is).
-    let amax = |v: &[f64; 3]| {
-        v[1..]
-            .iter()
-            .fold(v[0].abs(), |m, s| if m >= s.abs() { m } else { s.abs() })
+/// The point fits of the arrays in `lanes` from their points in `fit.x`, over their
+/// observations in `obs`, side by side ([`points_gauss_newton`]); into `fit`, for each
+/// array that converged, its point and its residuals and leverages h = J_k (LLᵀ)⁻¹ J_kᵀ
+/// (zero where it has no range) at the point, from the factor of the last normal matrix.
+/// Returns those arrays: not one with fewer than three ranges, singular normal equations,
+/// a point on a receiver, or no convergence.
+fn fit_points<P: Pair>(positions: &[Vector3<f64>; RECEIVERS], obs: &Obs, lanes: u8, fit: &mut Fitted) -> u8 {
+    let heard: [u8; RECEIVERS] =
+        std::array::from_fn(|k| (u8::from(obs[k].is_some()) | u8::from(obs[RECEIVERS + k].is_some()) << 1) & lanes);
+    let three = (0..2).fold(0, |m, a| {
+        let n = heard.iter().filter(|&&h| h & 1 << a != 0).count();
+        m | u8::from(n >= 3) << a
+    });
+    let lanes = lanes & three;
+    if lanes == 0 {
+        return 0;
+    }
+    let obs = PointObs {
+        position_m: positions.map(|r| [P::splat(r.x), P::splat(r.y), P::splat(r.z)]),
+        range_m: std::array::from_fn(|k| P::new([obs[k].unwrap_or(0.0), obs[RECEIVERS + k].unwrap_or(0.0)])),
+        heard,
     };
-    let (x, l) = damped_gauss_newton(
-        p0,
-        |x| normal_equations(&receivers, x, &range_m, valid),
-        |jtj, jte| {
-            let l = cholesky3(jtj)?;
-            let s = cholesky3_solve(&l, *jte);
-            Some((l, [-s[0], -s[1], -s[2]]))
-        },
-        amax,
-        |x, step, t| [x[0] + step[0] * t, x[1] + step[1] * t, x[2] + step[2] * t],
-    )?;
-    // The leverages from the last normal matrix (at most STEP_TOLERANCE from x).
-    let (mut e, mut h) = ([0.0; RECEIVERS], [0.0; RECEIVERS]);
-    if leverages(&receivers, &x, &range_m, valid, &l, &mut e, &mut h) != 0 {
-        return None;
+    let x0 = std::array::from_fn(|c| P::new([fit.x[c], fit.x[3 + c]]));
+    let (x, l, mut ok) = points_gauss_newton(&obs, lanes, x0);
+    let mut e = [[0.0; 2]; RECEIVERS];
+    let mut h = [[0.0; 2]; RECEIVERS];
+    for k in 0..RECEIVERS {
+        let (dist, j) = direction(&obs.position_m[k], &x);
+        ok &= !on_receiver(dist, obs.heard[k]);
+        let s = cholesky3_solve(&l, &j);
+        let heard = P::mask_of(obs.heard[k]);
+        e[k] = dist.sub(obs.range_m[k]).keep(heard).lanes();
+        h[k] = j[0]
+            .mul(s[0])
+            .add(j[1].mul(s[1]))
+            .add(j[2].mul(s[2]))
+            .keep(heard)
+            .lanes();
     }
-    for k in (0..RECEIVERS).filter(|&k| valid & 1 << k != 0) {
-        residual[a * RECEIVERS + k] = e[k];
-        leverage[a * RECEIVERS + k] = h[k];
+    let x = x.map(P::lanes);
+    for a in (0..2).filter(|&a| ok & 1 << a != 0) {
+        for (c, x) in x.iter().enumerate() {
+            fit.x[3 * a + c] = x[a];
+        }
+        for (k, (e, h)) in e.iter().zip(&h).enumerate() {
+            fit.residual[a * RECEIVERS + k] = e[a];
+            fit.leverage[a * RECEIVERS + k] = h[a];
+        }
     }
-    Some(x)
-}
-
-/// The residuals `e` and leverages `h` (J_k (LLᵀ)⁻¹ J_kᵀ) of all eight receivers at `p`
-/// (ranges `range_m`), for the factor `l` of the normal matrix, two receivers side by side:
-/// lane by lane [`normal_equations`]'s and [`cholesky3_solve`]'s arithmetic in their order,
-/// so each is theirs to the bit (`−c·l` added is `c·l` subtracted, exactly). Returns the
-/// receivers of `valid` on which `p` lies (see [`on_receivers`]).
-#[inline(always)]
-fn leverages<P: Pair>(
-    receivers: &ReceiverLanes<P>,
-    p: &[f64; 3],
-    range_m: &[f64; RECEIVERS],
-    valid: u8,
-    l: &Sym3,
-    e: &mut [f64; RECEIVERS],
-    h: &mut [f64; RECEIVERS],
-) -> u8 {
-    let zero = P::splat(0.0);
-    let p = p.map(P::splat);
-    let [l00, l10, l11, l20, l21, l22] = [l[0][0], l[1][0], l[1][1], l[2][0], l[2][1], l[2][2]].map(P::splat);
-    let mut on_receiver = 0;
-    for (pair, r) in receivers.iter().enumerate() {
-        let k = 2 * pair;
-        let (dist, j) = directions(r, &p);
-        on_receiver |= on_receivers(dist, valid, k);
-        let c0 = j[0].div(l00);
-        let c1 = j[1].sub(c0.mul(l10)).div(l11);
-        let b2 = j[2].sub(c0.mul(l20)).sub(c1.mul(l21)).div(l22);
-        let s2 = b2.sub(zero).div(l22);
-        let s1 = c1.sub(zero.add(l21.mul(s2))).div(l11);
-        let s0 = c0.sub(zero.add(l10.mul(s1)).add(l20.mul(s2))).div(l00);
-        [e[k], e[k + 1]] = dist.sub(P::new([range_m[k], range_m[k + 1]])).lanes();
-        [h[k], h[k + 1]] = j[0].mul(s0).add(j[1].mul(s1)).add(j[2].mul(s2)).lanes();
-    }
-    on_receiver
+    ok
 }
 
 /// Damped Gauss–Newton from `x0`, the iteration of both solvers: `eval(x)` gives the normal
@@ -581,49 +626,58 @@ fn least_squares<const N: usize>(
 /// [`MIN_RECEIVERS`] without it). The scale is its own array's: a receiver that echoes for
 /// both arrays must not hide behind the other array's echo.
 fn worst(fit: &Fitted, obs: &Obs, sigma_m: f64) -> Option<usize> {
+    let [w, t] = [0, 1].map(|a| worst_in(fit, obs, a, sigma_m));
+    // The first of equals: the wrist array's.
+    match (w, t) {
+        (Some((_, b)), Some((i, excess))) if excess > b => Some(i),
+        (None, Some((i, _))) => Some(i),
+        (w, _) => w.map(|(i, _)| i),
+    }
+}
+
+/// [`worst`] within array `a`: the observation and by how much it exceeds its threshold.
+fn worst_in(fit: &Fitted, obs: &Obs, a: usize, sigma_m: f64) -> Option<(usize, f64)> {
+    let range = a * RECEIVERS..(a + 1) * RECEIVERS;
+    let n = obs[range.clone()].iter().filter(|o| o.is_some()).count();
+    if n <= MIN_RECEIVERS {
+        return None;
+    }
+    // Three coordinates per array, one range left out.
+    let dof = n - 4;
+    let threshold = reject_threshold(dof);
+    // The variance below is never under σ², so a range with e² < threshold² σ² (1 − h)
+    // cannot exceed the threshold: screened with SCREEN_SHARE to spare (the rounding of
+    // either side is some 1e-15), most rows test no range fully and need no rss.
+    let screen_m2 = SCREEN_SHARE * threshold * threshold * sigma_m * sigma_m;
+    let mut rss = None;
     let mut best: Option<(usize, f64)> = None;
-    for a in 0..2 {
-        let range = a * RECEIVERS..(a + 1) * RECEIVERS;
-        let n = obs[range.clone()].iter().filter(|o| o.is_some()).count();
-        if n <= MIN_RECEIVERS {
+    for i in range.clone().filter(|&i| obs[i].is_some()) {
+        let one_minus_h = 1.0 - fit.leverage[i];
+        // A range the fit passes through exactly (leverage 1) cannot be tested.
+        if one_minus_h.is_nan() || one_minus_h <= 1e-6 {
             continue;
         }
-        // Three coordinates per array, one range left out.
-        let dof = n - 4;
-        let threshold = reject_threshold(dof);
-        // The variance below is never under σ², so a range with e² < threshold² σ² (1 − h)
-        // cannot exceed the threshold: screened with SCREEN_SHARE to spare (the rounding of
-        // either side is some 1e-15), most rows test no range fully and need no rss.
-        let screen_m2 = SCREEN_SHARE * threshold * threshold * sigma_m * sigma_m;
-        let mut rss = None;
-        for i in range.clone().filter(|&i| obs[i].is_some()) {
-            let one_minus_h = 1.0 - fit.leverage[i];
-            // A range the fit passes through exactly (leverage 1) cannot be tested.
-            if one_minus_h.is_nan() || one_minus_h <= 1e-6 {
-                continue;
-            }
-            let e = fit.residual[i];
-            if e * e < screen_m2 * one_minus_h {
-                continue;
-            }
-            let rss = *rss.get_or_insert_with(|| {
-                range
-                    .clone()
-                    .filter(|&j| obs[j].is_some())
-                    .map(|j| fit.residual[j].powi(2))
-                    .sum::<f64>()
-            });
-            // The variance without observation i (the deletion formula), floored at the
-            // stated noise so that a row of tiny residuals does not make noise look like
-            // an echo.
-            let s2 = ((rss - e * e / one_minus_h) / dof as f64).max(sigma_m * sigma_m);
-            let excess = e.abs() / (s2 * one_minus_h).sqrt() / threshold;
-            if excess > 1.0 && best.is_none_or(|(_, b)| excess > b) {
-                best = Some((i, excess));
-            }
+        let e = fit.residual[i];
+        if e * e < screen_m2 * one_minus_h {
+            continue;
+        }
+        let rss = *rss.get_or_insert_with(|| {
+            range
+                .clone()
+                .filter(|&j| obs[j].is_some())
+                .map(|j| fit.residual[j].powi(2))
+                .sum::<f64>()
+        });
+        // The variance without observation i (the deletion formula), floored at the
+        // stated noise so that a row of tiny residuals does not make noise look like
+        // an echo.
+        let s2 = ((rss - e * e / one_minus_h) / dof as f64).max(sigma_m * sigma_m);
+        let excess = e.abs() / (s2 * one_minus_h).sqrt() / threshold;
+        if excess > 1.0 && best.is_none_or(|(_, b)| excess > b) {
+            best = Some((i, excess));
         }
     }
-    best.map(|(i, _)| i)
+    best
 }
 
 /// How many stated σ a range's leave-one-out prediction must miss by in the exact test:
@@ -779,24 +833,23 @@ pub fn refine(
         }
     }
     x0[6] = 1.0;
-    // Rejection from `obs` on, with or without the speed as an unknown, into `fit` (`None`
-    // where no fit is made) and the active arrays' `stats` (RMS residual and χ² test);
+    // Rejection from `obs` on, with the speed as an unknown, into `fit` (`None` where no
+    // fit is made) and the active arrays' `stats` (RMS residual and χ² test);
     // what is rejected is taken out of `obs` and added to `rejected`. All in place: the
     // fit, the ranges and the sets are some 600 bytes, and passed in and out by value they
     // were copied each time.
     let fit_all = |active: [bool; 2],
-                   fit_speed: bool,
                    obs: &mut Obs,
                    rejected: &mut [ReceiverSet; 2],
                    mut x: Params,
                    fit: &mut Option<Fitted>,
                    stats: &mut [(f64, bool); 2]| {
         loop {
-            gauss_newton(positions, obs, active, fit_speed, x, fit);
+            gauss_newton(positions, obs, active, true, x, fit);
             let Some(f) = fit.as_ref() else {
                 return;
             };
-            if fit_speed && !(1.0 / MAX_SPEED_RATIO..=MAX_SPEED_RATIO).contains(&f.x[6]) {
+            if !(1.0 / MAX_SPEED_RATIO..=MAX_SPEED_RATIO).contains(&f.x[6]) {
                 *fit = None;
                 return;
             }
@@ -818,7 +871,7 @@ pub fn refine(
                     residual_test(stats);
                     (0..2)
                         .filter(|&a| active[a] && stats[a].1)
-                        .find_map(|a| leave_each_out(positions, f, obs, a, active, fit_speed, sigma_m))
+                        .find_map(|a| leave_each_out(positions, f, obs, a, active, true, sigma_m))
                 }
             };
             let Some(i) = reject else {
@@ -830,31 +883,62 @@ pub fn refine(
             x = f.x;
         }
     };
-    // At the nominal speed the two arrays are separate problems: one that cannot be fitted
-    // leaves the other's fit alone.
-    let mut x = x0;
-    let mut kept: Obs = [None; 2 * RECEIVERS];
+    // At the nominal speed the two arrays are separate problems, fitted side by side (a lane
+    // each, fit_points): one that cannot be fitted leaves the other's fit alone. What the
+    // robust AU rejects in an array is taken out of `kept`, and that array fitted again
+    // from where its fit ended.
+    let mut kept = obs;
     let mut rejected = [ReceiverSet::default(); 2];
     let mut fitted = [false; 2];
     let mut stats = [(0.0, false); 2];
-    for a in 0..2 {
-        if !active[a] {
-            continue;
+    let mut fit = Fitted {
+        x: x0,
+        residual: [0.0; 2 * RECEIVERS],
+        leverage: [0.0; 2 * RECEIVERS],
+    };
+    let mut pending = u8::from(active[0]) | u8::from(active[1]) << 1;
+    while pending != 0 {
+        let (lanes, converged) = (pending, fit_points::<Native>(positions, &kept, pending, &mut fit));
+        for a in (0..2).filter(|&a| lanes & 1 << a != 0) {
+            let array = a * RECEIVERS..(a + 1) * RECEIVERS;
+            if converged & 1 << a == 0 {
+                // The eqn-7 point stands, with nothing rejected.
+                pending &= !(1 << a);
+                kept[array].fill(None);
+                rejected[a] = ReceiverSet::default();
+                continue;
+            }
+            let reject = if settings.solver == Solver::Robust {
+                // A large echo can bend the fit so far that the linearised residuals no
+                // longer point at it: an array that fails the residual test is tested
+                // exactly.
+                worst_in(&fit, &kept, a, sigma_m).map(|(i, _)| i).or_else(|| {
+                    stats[a] = array_residual(&fit, &kept, a, sigma_m);
+                    let only = [a == 0, a == 1];
+                    stats[a]
+                        .1
+                        .then(|| leave_each_out(positions, &fit, &kept, a, only, false, sigma_m))
+                        .flatten()
+                })
+            } else {
+                stats[a] = array_residual(&fit, &kept, a, sigma_m);
+                None
+            };
+            match reject {
+                Some(i) => {
+                    kept[i] = None;
+                    rejected[a].insert(i % RECEIVERS);
+                }
+                None => {
+                    pending &= !(1 << a);
+                    fitted[a] = true;
+                }
+            }
         }
-        let only = [a == 0, a == 1];
-        let mut own: Obs = [None; 2 * RECEIVERS];
-        own[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&obs[a * RECEIVERS..(a + 1) * RECEIVERS]);
-        let mut r = rejected;
-        let mut fit = None;
-        let mut s = stats;
-        fit_all(only, false, &mut own, &mut r, x0, &mut fit, &mut s);
-        if let Some(fit) = &fit {
-            x.fixed_rows_mut::<3>(3 * a).copy_from(&fit.x.fixed_rows::<3>(3 * a));
-            kept[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&own[a * RECEIVERS..(a + 1) * RECEIVERS]);
-            rejected[a] = r[a];
-            stats[a] = s[a];
-            fitted[a] = true;
-        }
+    }
+    let mut x = x0;
+    for a in (0..2).filter(|&a| fitted[a]) {
+        x.fixed_rows_mut::<3>(3 * a).copy_from(&fit.x.fixed_rows::<3>(3 * a));
     }
     // With the speed fitted, both arrays are one problem, from the echoes found at the
     // nominal speed on (a free scale would absorb part of an echo common to both arrays;
@@ -864,7 +948,7 @@ pub fn refine(
         // A failed fit leaves what the nominal speed kept and rejected.
         let (mut o, mut r, mut s) = (kept, rejected, stats);
         let mut fit = None;
-        fit_all(fitted, true, &mut o, &mut r, x, &mut fit, &mut s);
+        fit_all(fitted, &mut o, &mut r, x, &mut fit, &mut s);
         if let Some(fit) = &fit {
             out.fitted_speed_mps = Some(fit.x[6] * settings.speed_mps);
             x = fit.x;
@@ -1070,11 +1154,12 @@ mod tests {
     }
 
     #[test]
-    fn the_three_unknown_path_is_the_general_solver_to_the_bit() {
-        // point_least_squares re-states nalgebra's Cholesky path on plain arrays, two receivers
-        // side by side, on SSE2 and as scalars: on noisy
-        // ranges, with receivers missing and from starts near and far, it must give the
-        // generic least_squares's point, residuals and leverages exactly, or fail with it.
+    fn the_point_fits_side_by_side_are_the_general_solver_to_the_bit() {
+        // fit_points re-states nalgebra's Cholesky path on plain arrays, both arrays side by
+        // side, on SSE2 and as scalars: on noisy ranges, with receivers missing and from
+        // starts near and far (so that one lane goes on while the other has converged or
+        // failed), each array must get the generic least_squares's point, residuals and
+        // leverages exactly, or fail with it, and an array not fitted keeps its slots.
         let rig = Rig::default();
         let positions = &rig.geometry.positions_m;
         let mut seed = 5u64;
@@ -1087,48 +1172,73 @@ mod tests {
             let dist = d.norm();
             (dist > 1e-9).then(|| (dist - range_m, d / dist))
         };
-        type PointSolver =
-            fn(&[Vector3<f64>; RECEIVERS], &Obs, usize, [f64; 3], &mut [f64; 16], &mut [f64; 16]) -> Option<[f64; 3]>;
+        type Solver = fn(&[Vector3<f64>; RECEIVERS], &Obs, u8, &mut Fitted) -> u8;
+        // The lanes on SSE2 (where the target has it) and as plain scalars.
+        let paths: [Solver; 2] = [fit_points::<Native>, fit_points::<Scalars>];
         let (mut compared, mut failed) = (0, 0);
         for n in 0..3000 {
-            let truth = Vector3::new(0.2 + 1.6 * next(), 0.2 + 1.6 * next(), 0.2 + 1.6 * next());
-            let a = n % 2;
             let mut obs: Obs = [None; 2 * RECEIVERS];
-            for k in 0..RECEIVERS {
-                let noise = (next() - 0.5) * if n % 7 == 0 { 0.05 } else { 0.001 };
-                if next() > 0.15 {
-                    obs[a * RECEIVERS + k] = Some((truth - positions[k]).norm() + noise);
-                }
-            }
-            let spread = if n % 11 == 0 { 1.5 } else { 0.01 };
-            let mut p0 = truth + Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * spread;
-            // Now and then a start on a receiver: no direction there, no fit.
-            if n % 97 == 0 {
-                p0 = positions[n % RECEIVERS];
-            }
-            if obs.iter().flatten().count() < 3 {
-                continue;
-            }
-            let (mut res2, mut lev2) = ([0.0; 2 * RECEIVERS], [0.0; 2 * RECEIVERS]);
-            let slow = least_squares(&obs, p0, generic_row, Vector3::zeros(), &mut res2, &mut lev2);
-            // The lanes on SSE2 (where the target has it) and as plain scalars.
-            let paths: [PointSolver; 2] = [point_least_squares::<Native>, point_least_squares::<Scalars>];
-            for fast_path in paths {
-                let (mut res, mut lev) = ([0.0; 2 * RECEIVERS], [0.0; 2 * RECEIVERS]);
-                let fast = fast_path(positions, &obs, a, [p0.x, p0.y, p0.z], &mut res, &mut lev);
-                match (fast, slow) {
-                    (Some(p), Some(q)) => {
-                        assert_eq!(p.map(f64::to_bits), [q.x, q.y, q.z].map(f64::to_bits), "{n}");
-                        assert_eq!(res.map(f64::to_bits), res2.map(f64::to_bits), "{n}");
-                        assert_eq!(lev.map(f64::to_bits), lev2.map(f64::to_bits), "{n}");
-                        compared += 1;
+            let mut x0 = Params::zeros();
+            for a in 0..2 {
+                let truth = Vector3::new(0.2 + 1.6 * next(), 0.2 + 1.6 * next(), 0.2 + 1.6 * next());
+                for k in 0..RECEIVERS {
+                    let noise = (next() - 0.5) * if (n + a) % 7 == 0 { 0.05 } else { 0.001 };
+                    if next() > 0.15 {
+                        obs[a * RECEIVERS + k] = Some((truth - positions[k]).norm() + noise);
                     }
-                    (None, None) => failed += 1,
-                    (f, s) => panic!("{n}: {f:?} vs {s:?}"),
+                }
+                // Far starts make Gauss–Newton halve its steps.
+                let spread = match (n + 3 * a) % 11 {
+                    0 => 1.5,
+                    1 | 2 => 8.0,
+                    _ => 0.01,
+                };
+                let mut p0 = truth + Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * spread;
+                // Now and then a start on a receiver: no direction there, no fit.
+                if (n + 5 * a) % 97 == 0 {
+                    p0 = positions[n % RECEIVERS];
+                }
+                x0.fixed_rows_mut::<3>(3 * a).copy_from(&p0);
+            }
+            let lanes = [3, 1, 2][n % 3];
+            for fast_path in paths {
+                let mut fit = Fitted {
+                    x: x0,
+                    residual: [7.0; 2 * RECEIVERS],
+                    leverage: [7.0; 2 * RECEIVERS],
+                };
+                let converged = fast_path(positions, &obs, lanes, &mut fit);
+                for a in 0..2 {
+                    let slots = a * RECEIVERS..(a + 1) * RECEIVERS;
+                    let p = fit.x.fixed_rows::<3>(3 * a).into_owned();
+                    if lanes & 1 << a == 0 {
+                        assert_eq!(converged & 1 << a, 0);
+                        assert_eq!(p, x0.fixed_rows::<3>(3 * a), "{n}");
+                        assert!(fit.residual[slots.clone()].iter().all(|&e| e == 7.0), "{n}");
+                        continue;
+                    }
+                    let mut own: Obs = [None; 2 * RECEIVERS];
+                    own[slots.clone()].copy_from_slice(&obs[slots.clone()]);
+                    let (mut res, mut lev) = ([0.0; 2 * RECEIVERS], [0.0; 2 * RECEIVERS]);
+                    let p0 = x0.fixed_rows::<3>(3 * a).into_owned();
+                    let enough = own.iter().flatten().count() >= 3;
+                    let slow =
+                        least_squares(&own, p0, generic_row, Vector3::zeros(), &mut res, &mut lev).filter(|_| enough);
+                    match (converged & 1 << a != 0, slow) {
+                        (true, Some(q)) => {
+                            assert_eq!(p.map(f64::to_bits), q.map(f64::to_bits), "{n}");
+                            let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                            assert_eq!(bits(&fit.residual[slots.clone()]), bits(&res[slots.clone()]), "{n}");
+                            assert_eq!(bits(&fit.leverage[slots.clone()]), bits(&lev[slots]), "{n}");
+                            compared += 1;
+                        }
+                        (false, None) => failed += 1,
+                        (f, s) => panic!("{n} array {a}: {f:?} vs {s:?}"),
+                    }
                 }
             }
         }
-        assert!(compared > 4000 && failed > 0, "{compared} {failed}");
+        assert!(compared > 6000 && failed > 20, "{compared} {failed}");
     }
 
     #[test]

@@ -145,10 +145,12 @@ pub(super) trait Pair: Copy {
     /// The mask whose lane `l` is set where bit `l` is.
     fn mask_of(bits: u8) -> Self::Mask;
     fn lanes(self) -> [f64; 2];
-    /// Lane 0 of each: [self₀, o₀].
-    fn unpack_lo(self, o: Self) -> Self;
-    /// Lane 1 of each: [self₁, o₁].
-    fn unpack_hi(self, o: Self) -> Self;
+    /// |·| of each lane (the sign bit cleared).
+    fn abs(self) -> Self;
+    /// Lanes ≤ `o`'s (not NaN).
+    fn le(self, o: Self) -> Self::Mask;
+    /// `a`'s lanes where `m` is set, `b`'s where it is not.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
 }
 
 /// The portable pair: two scalars.
@@ -223,12 +225,16 @@ impl Pair for Scalars {
         self.0
     }
     #[inline(always)]
-    fn unpack_lo(self, o: Self) -> Self {
-        Scalars([self.0[0], o.0[0]])
+    fn abs(self) -> Self {
+        Scalars(self.0.map(f64::abs))
     }
     #[inline(always)]
-    fn unpack_hi(self, o: Self) -> Self {
-        Scalars([self.0[1], o.0[1]])
+    fn le(self, o: Self) -> [bool; 2] {
+        [self.0[0] <= o.0[0], self.0[1] <= o.0[1]]
+    }
+    #[inline(always)]
+    fn select(m: [bool; 2], a: Self, b: Self) -> Self {
+        Scalars([0, 1].map(|l| if m[l] { a.0[l] } else { b.0[l] }))
     }
 }
 
@@ -327,12 +333,17 @@ mod sse2 {
             out
         }
         #[inline(always)]
-        fn unpack_lo(self, o: Self) -> Self {
-            Sse2(unsafe { _mm_unpacklo_pd(self.0, o.0) })
+        fn abs(self) -> Self {
+            Sse2(unsafe { _mm_and_pd(self.0, _mm_castsi128_pd(_mm_set1_epi64x(i64::MAX))) })
         }
         #[inline(always)]
-        fn unpack_hi(self, o: Self) -> Self {
-            Sse2(unsafe { _mm_unpackhi_pd(self.0, o.0) })
+        fn le(self, o: Self) -> __m128d {
+            // Ordered: false for NaN, as `<=` is.
+            unsafe { _mm_cmple_pd(self.0, o.0) }
+        }
+        #[inline(always)]
+        fn select(m: __m128d, a: Self, b: Self) -> Self {
+            Sse2(unsafe { _mm_or_pd(_mm_and_pd(m, a.0), _mm_andnot_pd(m, b.0)) })
         }
     }
 }
