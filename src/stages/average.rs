@@ -225,18 +225,18 @@ fn row(
     Some((dist - scale * range_m, j))
 }
 
-/// Gauss–Newton from `x0` over the observations `obs`, into `fit`; `active[a]`: array `a`
-/// is fitted. `None` on singular normal equations, a point on a receiver, or no
-/// convergence. In place: a fit is 312 bytes, and returned by value it was copied twice.
+/// Gauss–Newton with the speed of sound from `x0` over the observations `obs`, into `fit`;
+/// `active[a]`: array `a` is fitted. `None` on singular normal equations, a point on a
+/// receiver, or no convergence. In place: a fit is 312 bytes, and returned by value it was
+/// copied twice. (At the nominal speed each array is its own problem: [`fit_points`].)
 fn gauss_newton(
     positions: &[Vector3<f64>; RECEIVERS],
     obs: &Obs,
     active: [bool; 2],
-    fit_speed: bool,
     x0: Params,
     fit: &mut Option<Fitted>,
 ) {
-    let params = 3 * active.iter().filter(|&&a| a).count() + usize::from(fit_speed);
+    let params = 3 * active.iter().filter(|&&a| a).count() + 1;
     if obs.iter().filter(|o| o.is_some()).count() < params {
         *fit = None;
         return;
@@ -250,21 +250,12 @@ fn gauss_newton(
     f.x = x0;
     f.residual.fill(0.0);
     f.leverage.fill(0.0);
-    // One array at the nominal speed: three unknowns, a 3 × 3 system (the common case; a
-    // quarter of the work of the general one).
-    let solved = if !fit_speed && active[0] != active[1] {
-        let a = usize::from(active[1]);
-        (fit_points::<Native>(positions, obs, 1 << a, f) != 0).then_some(())
+    // Parameters not in the problem: a unit diagonal, a zero step.
+    let pad = Params::from_fn(|c, _| if c < 6 && !active[c / 3] { 1.0 } else { 0.0 });
+    let row = |x: &Params, i, r| row(positions, x, i, r, true);
+    if let Some(x) = least_squares(obs, x0, row, pad, &mut f.residual, &mut f.leverage) {
+        f.x = x;
     } else {
-        // Parameters not in the problem: a unit diagonal, a zero step.
-        let pad = Params::from_fn(|c, _| {
-            let inactive = if c < 6 { !active[c / 3] } else { !fit_speed };
-            if inactive { 1.0 } else { 0.0 }
-        });
-        let row = |x: &Params, i, r| row(positions, x, i, r, fit_speed);
-        least_squares(obs, x0, row, pad, &mut f.residual, &mut f.leverage).map(|x| f.x = x)
-    };
-    if solved.is_none() {
         *fit = None;
     }
 }
@@ -471,22 +462,45 @@ fn points_gauss_newton<P: Pair>(obs: &PointObs<P>, lanes: u8, x0: Points<P>) -> 
     (solution, factor, finite)
 }
 
+/// What [`fit_points`] finds, per array (bit or index `a`: array `a`).
+struct PointFits {
+    /// The arrays fitted.
+    converged: u8,
+    /// Their ranges.
+    ranges: [usize; 2],
+    /// Their sums of squared residuals, in receiver order (as [`array_residual`] adds them).
+    rss_m2: [f64; 2],
+    /// Those with a range [`worst_in`]'s screen does not pass: only the full test can tell
+    /// whether it goes.
+    suspect: u8,
+}
+
 /// The point fits of the arrays in `lanes` from their points in `fit.x`, over their
 /// observations in `obs`, side by side ([`points_gauss_newton`]); into `fit`, for each
 /// array that converged, its point and its residuals and leverages h = J_k (LLᵀ)⁻¹ J_kᵀ
 /// (zero where it has no range) at the point, from the factor of the last normal matrix.
-/// Returns those arrays: not one with fewer than three ranges, singular normal equations,
-/// a point on a receiver, or no convergence.
-fn fit_points<P: Pair>(positions: &[Vector3<f64>; RECEIVERS], obs: &Obs, lanes: u8, fit: &mut Fitted) -> u8 {
+/// Not fitted: an array with fewer than three ranges, singular normal equations, a point on
+/// a receiver, or no convergence. The screen of the rejection test is [`worst_in`]'s, at
+/// the stated noise `sigma_m`, with the same arithmetic.
+fn fit_points<P: Pair>(
+    positions: &[Vector3<f64>; RECEIVERS],
+    obs: &Obs,
+    lanes: u8,
+    sigma_m: f64,
+    fit: &mut Fitted,
+) -> PointFits {
     let heard: [u8; RECEIVERS] =
         std::array::from_fn(|k| (u8::from(obs[k].is_some()) | u8::from(obs[RECEIVERS + k].is_some()) << 1) & lanes);
-    let three = (0..2).fold(0, |m, a| {
-        let n = heard.iter().filter(|&&h| h & 1 << a != 0).count();
-        m | u8::from(n >= 3) << a
-    });
-    let lanes = lanes & three;
+    let ranges = [0, 1].map(|a| heard.iter().filter(|&&h| h & 1 << a != 0).count());
+    let lanes = lanes & (u8::from(ranges[0] >= 3) | u8::from(ranges[1] >= 3) << 1);
+    let mut fits = PointFits {
+        converged: 0,
+        ranges,
+        rss_m2: [0.0; 2],
+        suspect: 0,
+    };
     if lanes == 0 {
-        return 0;
+        return fits;
     }
     let obs = PointObs {
         position_m: positions.map(|r| [P::splat(r.x), P::splat(r.y), P::splat(r.z)]),
@@ -495,6 +509,13 @@ fn fit_points<P: Pair>(positions: &[Vector3<f64>; RECEIVERS], obs: &Obs, lanes: 
     };
     let x0 = std::array::from_fn(|c| P::new([fit.x[c], fit.x[3 + c]]));
     let (x, l, mut ok) = points_gauss_newton(&obs, lanes, x0);
+    // Where no range may go, nothing is screened out (worst_in tests nothing).
+    let screen_m2 = P::new(ranges.map(|n| {
+        let threshold = reject_threshold(n.saturating_sub(4));
+        SCREEN_SHARE * threshold * threshold * sigma_m * sigma_m
+    }));
+    let (one, testable_above) = (P::splat(1.0), P::splat(1e-6));
+    let (mut rss, mut suspect) = (P::splat(0.0), 0);
     let mut e = [[0.0; 2]; RECEIVERS];
     let mut h = [[0.0; 2]; RECEIVERS];
     for k in 0..RECEIVERS {
@@ -502,13 +523,18 @@ fn fit_points<P: Pair>(positions: &[Vector3<f64>; RECEIVERS], obs: &Obs, lanes: 
         ok &= !on_receiver(dist, obs.heard[k]);
         let s = cholesky3_solve(&l, &j);
         let heard = P::mask_of(obs.heard[k]);
-        e[k] = dist.sub(obs.range_m[k]).keep(heard).lanes();
-        h[k] = j[0]
-            .mul(s[0])
-            .add(j[1].mul(s[1]))
-            .add(j[2].mul(s[2]))
-            .keep(heard)
-            .lanes();
+        let ek = dist.sub(obs.range_m[k]).keep(heard);
+        let hk = j[0].mul(s[0]).add(j[1].mul(s[1])).add(j[2].mul(s[2])).keep(heard);
+        // An unheard receiver adds +0.0: the sum is as array_residual's.
+        let e2 = ek.mul(ek);
+        rss = rss.add(e2);
+        // worst_in's tests: 1 − h ≤ 1e-6 (or NaN) cannot be tested, e² < screen·(1 − h)
+        // passes.
+        let one_minus_h = one.sub(hk);
+        let testable = P::bits(one_minus_h.gt(testable_above));
+        let passes = P::bits(screen_m2.mul(one_minus_h).gt(e2));
+        suspect |= obs.heard[k] & testable & !passes;
+        (e[k], h[k]) = (ek.lanes(), hk.lanes());
     }
     let x = x.map(P::lanes);
     for a in (0..2).filter(|&a| ok & 1 << a != 0) {
@@ -520,7 +546,11 @@ fn fit_points<P: Pair>(positions: &[Vector3<f64>; RECEIVERS], obs: &Obs, lanes: 
             fit.leverage[a * RECEIVERS + k] = h[a];
         }
     }
-    ok
+    let many = u8::from(ranges[0] > MIN_RECEIVERS) | u8::from(ranges[1] > MIN_RECEIVERS) << 1;
+    fits.converged = ok;
+    fits.rss_m2 = rss.lanes();
+    fits.suspect = suspect & ok & many;
+    fits
 }
 
 /// Damped Gauss–Newton from `x0`, the iteration of both solvers: `eval(x)` gives the normal
@@ -719,7 +749,18 @@ fn leave_each_out(
     for i in range.clone().filter(|&i| obs[i].is_some()) {
         let mut without = *obs;
         without[i] = None;
-        gauss_newton(positions, &without, active, fit_speed, fit.x, &mut refit);
+        if fit_speed {
+            gauss_newton(positions, &without, active, fit.x, &mut refit);
+        } else {
+            let f = refit.insert(Fitted {
+                x: fit.x,
+                residual: [0.0; 2 * RECEIVERS],
+                leverage: [0.0; 2 * RECEIVERS],
+            });
+            if fit_points::<Native>(positions, &without, 1 << a, sigma_m, f).converged == 0 {
+                refit = None;
+            }
+        }
         let Some(f) = &refit else {
             continue;
         };
@@ -753,8 +794,13 @@ fn array_residual(fit: &Fitted, obs: &Obs, a: usize, sigma_m: f64) -> (f64, bool
             n += 1;
         }
     }
-    let rms = if n > 0 { (rss / n as f64).sqrt() } else { 0.0 };
-    let excess = n > 3 && rss > sigma_m * sigma_m * chi2_999((n - 3) as f64);
+    residual_test(rss, n, sigma_m)
+}
+
+/// RMS residual and the χ² test of `n` ranges whose squared residuals sum to `rss_m2`.
+fn residual_test(rss_m2: f64, n: usize, sigma_m: f64) -> (f64, bool) {
+    let rms = if n > 0 { (rss_m2 / n as f64).sqrt() } else { 0.0 };
+    let excess = n > 3 && rss_m2 > sigma_m * sigma_m * chi2_999((n - 3) as f64);
     (rms, excess)
 }
 
@@ -773,8 +819,7 @@ fn point_residual(
             n += 1;
         }
     }
-    let rms = if n > 0 { (rss / n as f64).sqrt() } else { 0.0 };
-    (rms, n > 3 && rss > sigma_m * sigma_m * chi2_999((n - 3) as f64))
+    residual_test(rss, n, sigma_m)
 }
 
 /// The AU beyond eqn 7: `paper` only adds the residual of the eqn-7 points;
@@ -845,7 +890,7 @@ pub fn refine(
                    fit: &mut Option<Fitted>,
                    stats: &mut [(f64, bool); 2]| {
         loop {
-            gauss_newton(positions, obs, active, true, x, fit);
+            gauss_newton(positions, obs, active, x, fit);
             let Some(f) = fit.as_ref() else {
                 return;
             };
@@ -898,10 +943,13 @@ pub fn refine(
     };
     let mut pending = u8::from(active[0]) | u8::from(active[1]) << 1;
     while pending != 0 {
-        let (lanes, converged) = (pending, fit_points::<Native>(positions, &kept, pending, &mut fit));
+        let (lanes, fits) = (
+            pending,
+            fit_points::<Native>(positions, &kept, pending, sigma_m, &mut fit),
+        );
         for a in (0..2).filter(|&a| lanes & 1 << a != 0) {
             let array = a * RECEIVERS..(a + 1) * RECEIVERS;
-            if converged & 1 << a == 0 {
+            if fits.converged & 1 << a == 0 {
                 // The eqn-7 point stands, with nothing rejected.
                 pending &= !(1 << a);
                 kept[array].fill(None);
@@ -912,8 +960,10 @@ pub fn refine(
                 // A large echo can bend the fit so far that the linearised residuals no
                 // longer point at it: an array that fails the residual test is tested
                 // exactly.
-                worst_in(&fit, &kept, a, sigma_m).map(|(i, _)| i).or_else(|| {
-                    stats[a] = array_residual(&fit, &kept, a, sigma_m);
+                let suspect = fits.suspect & 1 << a != 0;
+                let worst = suspect.then(|| worst_in(&fit, &kept, a, sigma_m)).flatten();
+                worst.map(|(i, _)| i).or_else(|| {
+                    stats[a] = residual_test(fits.rss_m2[a], fits.ranges[a], sigma_m);
                     let only = [a == 0, a == 1];
                     stats[a]
                         .1
@@ -921,7 +971,7 @@ pub fn refine(
                         .flatten()
                 })
             } else {
-                stats[a] = array_residual(&fit, &kept, a, sigma_m);
+                stats[a] = residual_test(fits.rss_m2[a], fits.ranges[a], sigma_m);
                 None
             };
             match reject {
@@ -1159,7 +1209,9 @@ mod tests {
         // side, on SSE2 and as scalars: on noisy ranges, with receivers missing and from
         // starts near and far (so that one lane goes on while the other has converged or
         // failed), each array must get the generic least_squares's point, residuals and
-        // leverages exactly, or fail with it, and an array not fitted keeps its slots.
+        // leverages exactly, or fail with it, and an array not fitted keeps its slots; the
+        // sum of its squared residuals is the residual test's, and an array the screen
+        // passes is one the full test rejects nothing of.
         let rig = Rig::default();
         let positions = &rig.geometry.positions_m;
         let mut seed = 5u64;
@@ -1172,10 +1224,11 @@ mod tests {
             let dist = d.norm();
             (dist > 1e-9).then(|| (dist - range_m, d / dist))
         };
-        type Solver = fn(&[Vector3<f64>; RECEIVERS], &Obs, u8, &mut Fitted) -> u8;
+        type Solver = fn(&[Vector3<f64>; RECEIVERS], &Obs, u8, f64, &mut Fitted) -> PointFits;
         // The lanes on SSE2 (where the target has it) and as plain scalars.
         let paths: [Solver; 2] = [fit_points::<Native>, fit_points::<Scalars>];
-        let (mut compared, mut failed) = (0, 0);
+        let sigma_m = 3e-4;
+        let (mut compared, mut failed, mut suspects) = (0, 0, 0);
         for n in 0..3000 {
             let mut obs: Obs = [None; 2 * RECEIVERS];
             let mut x0 = Params::zeros();
@@ -1207,7 +1260,8 @@ mod tests {
                     residual: [7.0; 2 * RECEIVERS],
                     leverage: [7.0; 2 * RECEIVERS],
                 };
-                let converged = fast_path(positions, &obs, lanes, &mut fit);
+                let fits = fast_path(positions, &obs, lanes, sigma_m, &mut fit);
+                let converged = fits.converged;
                 for a in 0..2 {
                     let slots = a * RECEIVERS..(a + 1) * RECEIVERS;
                     let p = fit.x.fixed_rows::<3>(3 * a).into_owned();
@@ -1229,7 +1283,19 @@ mod tests {
                             assert_eq!(p.map(f64::to_bits), q.map(f64::to_bits), "{n}");
                             let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                             assert_eq!(bits(&fit.residual[slots.clone()]), bits(&res[slots.clone()]), "{n}");
-                            assert_eq!(bits(&fit.leverage[slots.clone()]), bits(&lev[slots]), "{n}");
+                            assert_eq!(bits(&fit.leverage[slots.clone()]), bits(&lev[slots.clone()]), "{n}");
+                            // The residual test's sum, and the screen: an array not suspect
+                            // is one worst_in rejects nothing of.
+                            let rss = slots
+                                .filter(|&i| own[i].is_some())
+                                .fold(0.0, |s, i| s + res[i] * res[i]);
+                            assert_eq!(fits.rss_m2[a].to_bits(), rss.to_bits(), "{n}");
+                            assert_eq!(fits.ranges[a], own.iter().flatten().count());
+                            if fits.suspect & 1 << a == 0 {
+                                assert_eq!(worst_in(&fit, &own, a, sigma_m), None, "{n}");
+                            } else {
+                                suspects += 1;
+                            }
                             compared += 1;
                         }
                         (false, None) => failed += 1,
@@ -1238,7 +1304,10 @@ mod tests {
                 }
             }
         }
-        assert!(compared > 6000 && failed > 20, "{compared} {failed}");
+        assert!(
+            compared > 6000 && failed > 20 && suspects > 200,
+            "{compared} {failed} {suspects}"
+        );
     }
 
     #[test]
