@@ -482,6 +482,7 @@ struct PointFits {
 /// Not fitted: an array with fewer than three ranges, singular normal equations, a point on
 /// a receiver, or no convergence. The screen of the rejection test is [`worst_in`]'s, at
 /// the stated noise `sigma_m`, with the same arithmetic.
+#[inline(always)]
 fn fit_points<P: Pair>(
     positions: &[Vector3<f64>; RECEIVERS],
     obs: &Obs,
@@ -551,6 +552,36 @@ fn fit_points<P: Pair>(
     fits.rss_m2 = rss.lanes();
     fits.suspect = suspect & ok & many;
     fits
+}
+
+/// [`fit_points`] on SSE2's two lanes, in AVX's three-operand encoding where the CPU has
+/// it: the same operations, without the register copies that the two-operand form needs.
+fn fit_points_native(
+    positions: &[Vector3<f64>; RECEIVERS],
+    obs: &Obs,
+    lanes: u8,
+    sigma_m: f64,
+    fit: &mut Fitted,
+) -> PointFits {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, just tested.
+        return unsafe { fit_points_avx(positions, obs, lanes, sigma_m, fit) };
+    }
+    fit_points::<Native>(positions, obs, lanes, sigma_m, fit)
+}
+
+/// [`fit_points`] compiled for AVX (no FMA: each operation rounds as SSE2's).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn fit_points_avx(
+    positions: &[Vector3<f64>; RECEIVERS],
+    obs: &Obs,
+    lanes: u8,
+    sigma_m: f64,
+    fit: &mut Fitted,
+) -> PointFits {
+    fit_points::<Native>(positions, obs, lanes, sigma_m, fit)
 }
 
 /// Damped Gauss–Newton from `x0`, the iteration of both solvers: `eval(x)` gives the normal
@@ -757,7 +788,7 @@ fn leave_each_out(
                 residual: [0.0; 2 * RECEIVERS],
                 leverage: [0.0; 2 * RECEIVERS],
             });
-            if fit_points::<Native>(positions, &without, 1 << a, sigma_m, f).converged == 0 {
+            if fit_points_native(positions, &without, 1 << a, sigma_m, f).converged == 0 {
                 refit = None;
             }
         }
@@ -943,10 +974,7 @@ pub fn refine(
     };
     let mut pending = u8::from(active[0]) | u8::from(active[1]) << 1;
     while pending != 0 {
-        let (lanes, fits) = (
-            pending,
-            fit_points::<Native>(positions, &kept, pending, sigma_m, &mut fit),
-        );
+        let (lanes, fits) = (pending, fit_points_native(positions, &kept, pending, sigma_m, &mut fit));
         for a in (0..2).filter(|&a| lanes & 1 << a != 0) {
             let array = a * RECEIVERS..(a + 1) * RECEIVERS;
             if fits.converged & 1 << a == 0 {
@@ -1225,8 +1253,8 @@ mod tests {
             (dist > 1e-9).then(|| (dist - range_m, d / dist))
         };
         type Solver = fn(&[Vector3<f64>; RECEIVERS], &Obs, u8, f64, &mut Fitted) -> PointFits;
-        // The lanes on SSE2 (where the target has it) and as plain scalars.
-        let paths: [Solver; 2] = [fit_points::<Native>, fit_points::<Scalars>];
+        // The lanes on AVX and SSE2 (where the CPU has them) and as plain scalars.
+        let paths: [Solver; 3] = [fit_points_native, fit_points::<Native>, fit_points::<Scalars>];
         let sigma_m = 3e-4;
         let (mut compared, mut failed, mut suspects) = (0, 0, 0);
         for n in 0..3000 {
