@@ -315,9 +315,10 @@ fn on_receiver<P: Pair>(dist: P, heard: u8) -> u8 {
 /// [`Normal`] at `x`, and the lanes whose point is on one of the receivers they hear (no
 /// fit there). Each lane the general path's arithmetic, receiver after receiver; a receiver
 /// a lane does not hear adds +0.0 to its sums, which leaves them as they were (a sum
-/// started at +0.0 is never −0.0).
+/// started at +0.0 is never −0.0). `HEARD`: every fitted lane hears every receiver (the
+/// common case, no masks).
 #[inline(always)]
-fn normal_equations<P: Pair>(obs: &PointObs<P>, x: &Points<P>) -> (Normal<P>, u8) {
+fn normal_equations<P: Pair, const HEARD: bool>(obs: &PointObs<P>, x: &Points<P>) -> (Normal<P>, u8) {
     let zero = P::splat(0.0);
     let mut n = Normal {
         jtj: [zero; 6],
@@ -328,9 +329,13 @@ fn normal_equations<P: Pair>(obs: &PointObs<P>, x: &Points<P>) -> (Normal<P>, u8
     for k in 0..RECEIVERS {
         let (dist, j) = direction(&obs.position_m[k], x);
         on |= on_receiver(dist, obs.heard[k]);
-        let heard = P::mask_of(obs.heard[k]);
-        let e = dist.sub(obs.range_m[k]).keep(heard);
-        let j = j.map(|j| j.keep(heard));
+        let e = dist.sub(obs.range_m[k]);
+        let (e, j) = if HEARD {
+            (e, j)
+        } else {
+            let heard = P::mask_of(obs.heard[k]);
+            (e.keep(heard), j.map(|j| j.keep(heard)))
+        };
         let products = [
             j[0].mul(j[0]),
             j[1].mul(j[0]),
@@ -403,10 +408,15 @@ fn amax<P: Pair>(v: &[P; 3]) -> P {
 /// generic matrices): a lane that has converged, or failed, is left as it is while the
 /// other goes on. Returns the solutions, the factors of their last normal matrices (at
 /// most [`STEP_TOLERANCE`] from them) and the lanes that converged to a finite point.
+/// `HEARD` as in [`normal_equations`].
 #[inline(always)]
-fn points_gauss_newton<P: Pair>(obs: &PointObs<P>, lanes: u8, x0: Points<P>) -> (Points<P>, Sym3<P>, u8) {
+fn points_gauss_newton<P: Pair, const HEARD: bool>(
+    obs: &PointObs<P>,
+    lanes: u8,
+    x0: Points<P>,
+) -> (Points<P>, Sym3<P>, u8) {
     let mut x = x0;
-    let (mut n, on) = normal_equations(obs, &x);
+    let (mut n, on) = normal_equations::<P, HEARD>(obs, &x);
     let mut running = lanes & !on;
     let (mut solution, mut factor, mut done) = (x0, [P::splat(0.0); 6], 0);
     for _ in 0..MAX_ITERATIONS {
@@ -434,7 +444,7 @@ fn points_gauss_newton<P: Pair>(obs: &PointObs<P>, lanes: u8, x0: Points<P>) -> 
                 break;
             }
             let trial = std::array::from_fn(|c| x[c].sub(s[c].mul(t)));
-            let (n2, on2) = normal_equations(obs, &trial);
+            let (n2, on2) = normal_equations::<P, HEARD>(obs, &trial);
             let accepted = searching & !on2 & P::bits(n2.cost.le(n.cost));
             if accepted != 0 {
                 let m = P::mask_of(accepted);
@@ -509,7 +519,14 @@ fn fit_points<P: Pair>(
         heard,
     };
     let x0 = std::array::from_fn(|c| P::new([fit.x[c], fit.x[3 + c]]));
-    let (x, l, mut ok) = points_gauss_newton(&obs, lanes, x0);
+    // Masks only where a fitted array misses a range: +0.0 elsewhere is the value itself
+    // (and a lane not fitted is not read).
+    let heard_all = obs.heard.iter().all(|&h| h == lanes);
+    let (x, l, mut ok) = if heard_all {
+        points_gauss_newton::<P, true>(&obs, lanes, x0)
+    } else {
+        points_gauss_newton::<P, false>(&obs, lanes, x0)
+    };
     // Where no range may go, nothing is screened out (worst_in tests nothing).
     let screen_m2 = P::new(ranges.map(|n| {
         let threshold = reject_threshold(n.saturating_sub(4));
