@@ -601,10 +601,11 @@ fn fit_points_avx(
     fit_points::<Native>(positions, obs, lanes, sigma_m, fit)
 }
 
-/// Damped Gauss–Newton from `x0`, the iteration of both solvers: `eval(x)` gives the normal
-/// matrix JᵀJ, the gradient JᵀE and the cost EᵀE at x (`None`: no fit there), `factor(m, g)`
-/// the factor of the normal matrix and the step −m⁻¹g (`None`: singular), `amax` a step's
-/// largest magnitude and `advance(x, step, t)` x + t · step. Returns the solution and the
+/// Damped Gauss–Newton from `x0`, [`least_squares`]'s iteration ([`points_gauss_newton`]
+/// runs it lane by lane): `eval(x)` gives the normal matrix JᵀJ, the gradient JᵀE and the
+/// cost EᵀE at x (`None`: no fit there), `factor(m, g)` the factor of the normal matrix and
+/// the step −m⁻¹g (`None`: singular), `amax` a step's largest magnitude and
+/// `advance(x, step, t)` x + t · step. Returns the solution and the
 /// factor of the last normal matrix (the one at most [`STEP_TOLERANCE`] from it), `None`
 /// without convergence or with a non-finite solution.
 fn damped_gauss_newton<X: Copy, M, L>(
