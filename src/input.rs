@@ -97,10 +97,15 @@ impl Source {
 /// written at once (live pipes); it never changes what is read.
 pub trait WouldBlock {
     fn would_block(&self) -> bool;
+    /// Whether it ever would (a pipe, FIFO or terminal may; a file never does).
+    fn can_block(&self) -> bool;
 }
 
 impl WouldBlock for &[u8] {
     fn would_block(&self) -> bool {
+        false
+    }
+    fn can_block(&self) -> bool {
         false
     }
 }
@@ -148,6 +153,9 @@ impl WouldBlock for Stream {
         // Readable, at its end (POLLHUP) or in error: a read returns at once.
         n == 0
     }
+    fn can_block(&self) -> bool {
+        self.pollable
+    }
 }
 
 impl Read for Stream {
@@ -173,79 +181,169 @@ enum Scanned {
     Partial,
 }
 
-const ONES: u64 = 0x0101_0101_0101_0101;
-const HIGHS: u64 = 0x8080_8080_8080_8080;
-
-/// 0x80 in each byte of `w` that equals `b`, exactly (no false positives past the first).
-#[inline]
-fn bytes_equal(w: u64, b: u8) -> u64 {
-    let v = w ^ (ONES * u64::from(b));
-    !(((v & !HIGHS) + !HIGHS) | v) & HIGHS
+/// Where the fields of a record start in its bytes, and where one after the last would
+/// start (the last one's end plus the gap between fields): field `k` is
+/// `at[k]..at[k + 1] - gap`.
+#[derive(Debug, Default)]
+struct Starts {
+    /// Room for them: longer than `len`, so that the line scan writes the delimiters of
+    /// sixteen bytes without a check for each.
+    at: Vec<usize>,
+    len: usize,
 }
 
-/// Not 0 if a byte of `w` may be `\n`, `\r` or `"`: they are all below 0x23, and a word
-/// with no byte below that (most of them: only a space or a control character is) holds
-/// none of them.
-#[inline]
-fn maybe_stop(w: u64) -> u64 {
-    w.wrapping_sub(ONES * 0x23) & !w & HIGHS
-}
-
-/// Pushes the delimiters `delims` marks (0x80 in a byte of the word at `at`) to `ends`.
-#[inline]
-fn push_delimiters(ends: &mut Vec<usize>, at: usize, mut delims: u64) {
-    while delims != 0 {
-        ends.push(at + delims.trailing_zeros() as usize / 8);
-        delims &= delims - 1;
+impl Starts {
+    fn clear(&mut self) {
+        self.len = 0;
     }
+
+    fn as_slice(&self) -> &[usize] {
+        self.at.get(..self.len).unwrap_or_default()
+    }
+
+    /// Its number of fields.
+    fn fields(&self) -> usize {
+        self.len.saturating_sub(1)
+    }
+
+    /// At least `n` more places after the first `len`.
+    #[inline]
+    fn room(&mut self, n: usize) -> &mut [usize] {
+        if self.at.len() < self.len + n {
+            self.at.resize(2 * self.at.len() + n, 0);
+        }
+        &mut self.at[self.len..]
+    }
+
+    fn push(&mut self, start: usize) {
+        self.room(1)[0] = start;
+        self.len += 1;
+    }
+
+    /// Pushes `base + k` for each bit `k` set in `bits`.
+    #[inline(always)]
+    fn push_bits(&mut self, base: usize, mut bits: u64) {
+        // Always there: `room` made the place.
+        if let Some(room) = self.room(64).first_chunk_mut::<64>() {
+            let mut n = 0;
+            while bits != 0 {
+                // At most 64 bits: the mask keeps the compiler from checking `n`.
+                room[n & 63] = base + bits.trailing_zeros() as usize;
+                n += 1;
+                bits &= bits - 1;
+            }
+            self.len += n;
+        }
+    }
+}
+
+/// The bytes that may stop a line scan, `\n`, `\r` and `"`, are all below this one; few
+/// others are (a space, control characters).
+const STOP_BELOW: u8 = b'"' + 1;
+
+/// Bit `k` set where byte `k` of `chunk` is `delimiter` (the first mask), and where it
+/// is below [`STOP_BELOW`] (the second).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn chunk_masks(chunk: &[u8; 16], delimiter: u8) -> (u32, u32) {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is in every x86-64 CPU (the baseline target); `chunk` is 16 readable
+    // bytes, and the unaligned load asks no alignment.
+    unsafe {
+        let v = _mm_loadu_si128(chunk.as_ptr().cast());
+        let delims = _mm_cmpeq_epi8(v, _mm_set1_epi8(delimiter as i8));
+        let low = _mm_cmpeq_epi8(_mm_min_epu8(v, _mm_set1_epi8((STOP_BELOW - 1) as i8)), v);
+        (_mm_movemask_epi8(delims) as u32, _mm_movemask_epi8(low) as u32)
+    }
+}
+
+/// Bit `k` set where byte `k` of `chunk` is `\n`, `\r` or `"`, which stop a line scan.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn chunk_stops(chunk: &[u8; 16]) -> u32 {
+    use std::arch::x86_64::*;
+    // SAFETY: as in `chunk_masks`.
+    unsafe {
+        let v = _mm_loadu_si128(chunk.as_ptr().cast());
+        let eq = |b: u8| _mm_cmpeq_epi8(v, _mm_set1_epi8(b as i8));
+        _mm_movemask_epi8(_mm_or_si128(_mm_or_si128(eq(b'\n'), eq(b'\r')), eq(b'"'))) as u32
+    }
+}
+
+/// The bits of `chunk` where `is` holds.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn bits_where(chunk: &[u8; 16], is: impl Fn(u8) -> bool) -> u32 {
+    chunk.iter().enumerate().fold(0, |m, (k, &b)| m | u32::from(is(b)) << k)
+}
+
+/// [`chunk_masks`] a byte at a time: on other targets, and the reference of its test.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn chunk_masks_bytewise(chunk: &[u8; 16], delimiter: u8) -> (u32, u32) {
+    (
+        bits_where(chunk, |b| b == delimiter),
+        bits_where(chunk, |b| b < STOP_BELOW),
+    )
+}
+
+/// [`chunk_stops`] a byte at a time.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn chunk_stops_bytewise(chunk: &[u8; 16]) -> u32 {
+    bits_where(chunk, |b| matches!(b, b'\n' | b'\r' | b'"'))
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+use {chunk_masks_bytewise as chunk_masks, chunk_stops_bytewise as chunk_stops};
+
+/// The delimiters and the stops (`\n`, `\r`, `"`) of 64 bytes, a bit a byte.
+#[inline(always)]
+fn block_masks(block: &[u8; 64], delimiter: u8) -> (u64, u64) {
+    let chunks = block.as_chunks::<16>().0;
+    let (mut delims, mut low) = (0, 0);
+    for (k, chunk) in chunks.iter().enumerate() {
+        let (d, l) = chunk_masks(chunk, delimiter);
+        delims |= u64::from(d) << (16 * k);
+        low |= u64::from(l) << (16 * k);
+    }
+    // Most blocks of a line have no byte that may stop it; those that do are looked at
+    // again for the ones that do.
+    let mut stops = 0;
+    if low != 0 {
+        for (k, chunk) in chunks.iter().enumerate() {
+            stops |= u64::from(chunk_stops(chunk)) << (16 * k);
+        }
+    }
+    (delims, stops)
 }
 
 /// Scans `rest` for the end of its first line, a quote or the end of the bytes, whichever
-/// comes first, and puts the delimiters before it into `ends`. Eight bytes a step: fields
-/// are a few bytes long, so a search per field (memchr) costs more than it saves.
-fn scan_line(rest: &[u8], delimiter: u8, ends: &mut Vec<usize>) -> Scanned {
-    ends.clear();
+/// comes first, and puts where each field before it starts into `starts` (0, then one
+/// past each delimiter). All the delimiters and stops of many bytes are found at
+/// once: fields are a few bytes long, so a search per field (memchr) costs more.
+fn scan_line(rest: &[u8], delimiter: u8, starts: &mut Starts) -> Scanned {
+    starts.clear();
+    starts.push(0);
     let mut i = 0;
-    // Sixteen bytes a step while none of them may stop the line (most of it), then eight.
-    while let Some((a, b)) = rest.get(i..i + 16).and_then(|pair| pair.split_first_chunk::<8>()) {
-        let (a, b) = (
-            u64::from_le_bytes(*a),
-            u64::from_le_bytes(b.try_into().unwrap_or_default()),
-        );
-        if maybe_stop(a) | maybe_stop(b) != 0 {
-            break;
-        }
-        push_delimiters(ends, i, bytes_equal(a, delimiter));
-        push_delimiters(ends, i + 8, bytes_equal(b, delimiter));
-        i += 16;
-    }
-    while let Some(word) = rest.get(i..i + 8) {
-        let w = u64::from_le_bytes(word.try_into().unwrap_or_default());
-        let mut delims = bytes_equal(w, delimiter);
-        let stops = if maybe_stop(w) == 0 {
-            0
-        } else {
-            bytes_equal(w, b'\n') | bytes_equal(w, b'\r') | bytes_equal(w, b'"')
-        };
-        let stop = (stops != 0).then(|| stops.trailing_zeros() as usize / 8);
-        if let Some(k) = stop {
-            delims &= (1u64 << (8 * k)) - 1;
-        }
-        push_delimiters(ends, i, delims);
-        if let Some(k) = stop {
-            return if word[k] == b'"' {
+    // 64 bytes a step (a line of a log is about 100), the last few (the end of the input
+    // read, not of each line) one at a time.
+    while let Some(chunk) = rest.get(i..).and_then(<[u8]>::first_chunk::<64>) {
+        let (delims, stops) = block_masks(chunk, delimiter);
+        // The bits below the first stop (all of them without one).
+        starts.push_bits(i + 1, delims & stops.wrapping_sub(1) & !stops);
+        if stops != 0 {
+            let k = stops.trailing_zeros() as usize;
+            return if chunk[k] == b'"' {
                 Scanned::Quote
             } else {
                 Scanned::Line(i + k)
             };
         }
-        i += 8;
+        i += 64;
     }
     for (k, &b) in rest[i..].iter().enumerate() {
         match b {
             b'\n' | b'\r' => return Scanned::Line(i + k),
             b'"' => return Scanned::Quote,
-            _ if b == delimiter => ends.push(i + k),
+            _ if b == delimiter => starts.push(i + k + 1),
             _ => {}
         }
     }
@@ -460,8 +558,8 @@ pub struct Record<'a> {
     /// The record's bytes: the line itself (fields separated by one delimiter byte each)
     /// or, for a record with quotes, the unquoted fields one after another.
     data: &'a [u8],
-    /// The end of each field in `data`.
-    ends: &'a [usize],
+    /// Where each field starts in `data`, and where one after the last would.
+    starts: &'a [usize],
     /// Bytes between one field's end and the next one's start: 1 or 0.
     gap: usize,
 }
@@ -469,12 +567,12 @@ pub struct Record<'a> {
 impl<'a> Record<'a> {
     /// Its number of fields.
     pub fn len(&self) -> usize {
-        self.ends.len()
+        self.starts.len().saturating_sub(1)
     }
 
     /// Whether it has no fields (only before the first record is read).
     pub fn is_empty(&self) -> bool {
-        self.ends.is_empty()
+        self.len() == 0
     }
 
     /// Field `k`, as read (quotes removed, spaces kept).
@@ -487,12 +585,9 @@ impl<'a> Record<'a> {
     /// Where field `k` is in [`Record::bytes`].
     #[inline]
     fn span(&self, k: usize) -> Option<(usize, usize)> {
-        let end = *self.ends.get(k)?;
-        let start = match k.checked_sub(1) {
-            Some(j) => self.ends.get(j).map_or(0, |&e| e + self.gap),
-            None => 0,
-        };
-        Some((start, end))
+        let start = *self.starts.get(k)?;
+        let next = *self.starts.get(k + 1)?;
+        Some((start, next.wrapping_sub(self.gap)))
     }
 
     /// The eight bytes from the start of field `k`, and its length, when as many follow
@@ -546,7 +641,7 @@ pub struct CsvInput<R: Read> {
     held: Held,
     /// The fields of a record parsed by `csv_core`.
     parsed: Vec<u8>,
-    ends: Vec<usize>,
+    starts: Starts,
     line: u64,
 }
 
@@ -563,6 +658,11 @@ impl<R: Read + WouldBlock> CsvInput<R> {
     pub fn would_block(&mut self) -> bool {
         let parsed = self.bytes_read();
         self.src.last_line_end <= parsed && self.src.inner.would_block()
+    }
+
+    /// Whether [`CsvInput::would_block`] can ever be true.
+    pub fn can_block(&self) -> bool {
+        self.src.inner.can_block()
     }
 }
 
@@ -591,7 +691,7 @@ impl<R: Read> CsvInput<R> {
             fast: !matches!(delimiter, b'"' | b'\n' | b'\r'),
             held: Held::Parsed,
             parsed: Vec::new(),
-            ends: Vec::new(),
+            starts: Starts::default(),
             line: 0,
         }
     }
@@ -616,12 +716,12 @@ impl<R: Read> CsvInput<R> {
         match self.held {
             Held::Line(start) => Record {
                 data: self.buf.get(start..self.end).unwrap_or_default(),
-                ends: &self.ends,
+                starts: self.starts.as_slice(),
                 gap: 1,
             },
             Held::Parsed => Record {
                 data: &self.parsed,
-                ends: &self.ends,
+                starts: self.starts.as_slice(),
                 gap: 0,
             },
         }
@@ -670,7 +770,7 @@ impl<R: Read> CsvInput<R> {
             return Err(InputError::UnclosedQuote {
                 file: self.file.clone(),
                 line,
-                column: self.ends.len().max(1),
+                column: self.starts.fields().max(1),
             });
         }
         Ok(got)
@@ -711,7 +811,7 @@ impl<R: Read> CsvInput<R> {
                 }
                 continue;
             }
-            let len = match scan_line(rest, self.delimiter, &mut self.ends) {
+            let len = match scan_line(rest, self.delimiter, &mut self.starts) {
                 Scanned::Line(len) => len,
                 Scanned::Quote => return self.read_quoted(),
                 Scanned::Partial => {
@@ -721,7 +821,7 @@ impl<R: Read> CsvInput<R> {
                         return self.read_quoted();
                     }
                     if self.fill()? == 0 {
-                        self.ends.push(self.end - self.pos);
+                        self.starts.push(self.end - self.pos + 1);
                         self.held = Held::Line(self.pos);
                         self.pos = self.end;
                         return Ok(true);
@@ -729,7 +829,7 @@ impl<R: Read> CsvInput<R> {
                     continue;
                 }
             };
-            self.ends.push(len);
+            self.starts.push(len + 1);
             self.held = Held::Line(self.pos);
             // Past its terminator (a `\n` after a `\r` is skipped with the blank lines).
             self.pos += len + 1;
@@ -742,7 +842,10 @@ impl<R: Read> CsvInput<R> {
         use csv_core::ReadRecordResult;
         self.held = Held::Parsed;
         self.parsed.clear();
-        self.ends.clear();
+        // csv_core writes the ends of the fields, which are where the next ones start
+        // (no gap), after the first one's start.
+        self.starts.clear();
+        self.starts.push(0);
         let (mut out_len, mut ends_len) = (0, 0);
         loop {
             if self.pos == self.end {
@@ -755,14 +858,10 @@ impl<R: Read> CsvInput<R> {
             if self.parsed.len() < out_len + 1024 {
                 self.parsed.resize((out_len + 1024).max(2 * self.parsed.len()), 0);
             }
-            if self.ends.len() < ends_len + 64 {
-                self.ends.resize((ends_len + 64).max(2 * self.ends.len()), 0);
-            }
-            let (res, nin, nout, nend) = self.core.read_record(
-                &self.buf[self.pos..self.end],
-                &mut self.parsed[out_len..],
-                &mut self.ends[ends_len..],
-            );
+            let ends = &mut self.starts.room(ends_len + 64)[ends_len..];
+            let (res, nin, nout, nend) =
+                self.core
+                    .read_record(&self.buf[self.pos..self.end], &mut self.parsed[out_len..], ends);
             self.pos += nin;
             out_len += nout;
             ends_len += nend;
@@ -770,12 +869,12 @@ impl<R: Read> CsvInput<R> {
                 ReadRecordResult::InputEmpty | ReadRecordResult::OutputFull | ReadRecordResult::OutputEndsFull => {}
                 ReadRecordResult::Record => {
                     self.parsed.truncate(out_len);
-                    self.ends.truncate(ends_len);
+                    self.starts.len += ends_len;
                     return Ok(true);
                 }
                 ReadRecordResult::End => {
                     self.parsed.clear();
-                    self.ends.clear();
+                    self.starts.clear();
                     return Ok(false);
                 }
             }
@@ -791,7 +890,7 @@ impl<R: Read> CsvInput<R> {
                 expected: expected(),
             });
         }
-        let mut names: Vec<String> = (0..self.ends.len()).map(|k| self.field_text(k)).collect();
+        let mut names: Vec<String> = (0..self.starts.fields()).map(|k| self.field_text(k)).collect();
         if let Some(first) = names.first_mut() {
             // A byte-order mark from a spreadsheet export is not part of the name.
             *first = first.trim_start_matches('\u{feff}').trim().to_string();
@@ -802,7 +901,7 @@ impl<R: Read> CsvInput<R> {
     /// The record last read has from `min` to `max` fields (`names`: the header's, for
     /// the message); else an error naming its line and the first missing or extra column.
     pub fn check_width(&self, names: &[String], min: usize, max: usize) -> Result<(), InputError> {
-        let (n, line) = (self.ends.len(), self.line);
+        let (n, line) = (self.starts.fields(), self.line);
         if n < min {
             return Err(InputError::ShortRow {
                 file: self.file.clone(),
@@ -1150,11 +1249,21 @@ mod tests {
     #[test]
     fn lines_are_scanned_as_byte_by_byte() {
         use proptest::prelude::*;
-        // Any bytes, but mostly those that matter, so that words hold several.
+        // Any bytes, but mostly those that matter, so that chunks hold several; and lines
+        // of delimiters only, sixteen to a chunk.
         let byte = prop_oneof![any::<u8>(), prop::sample::select(vec![b',', b'\n', b'\r', b'"', b'a'])];
-        proptest!(ProptestConfig::with_cases(5000), |(bytes in prop::collection::vec(byte, 0..80))| {
-            let mut ends = vec![99];
-            let got = scan_line(&bytes, b',', &mut ends);
+        let bytes = prop_oneof![
+            prop::collection::vec(byte, 0..200),
+            (0usize..200, prop::sample::select(vec![&b""[..], b"\n", b"\""])).prop_map(|(n, end)| {
+                let mut v = vec![b','; n];
+                v.extend_from_slice(end);
+                v
+            }),
+        ];
+        proptest!(ProptestConfig::with_cases(5000), |(bytes in bytes)| {
+            let mut starts = Starts::default();
+            starts.push(99);
+            let got = scan_line(&bytes, b',', &mut starts);
             let stop = bytes.iter().position(|&b| matches!(b, b'\n' | b'\r' | b'"'));
             let want = match stop {
                 Some(k) if bytes[k] == b'"' => Scanned::Quote,
@@ -1162,9 +1271,28 @@ mod tests {
                 None => Scanned::Partial,
             };
             let before = &bytes[..stop.unwrap_or(bytes.len())];
-            let want_ends: Vec<usize> = (0..before.len()).filter(|&k| before[k] == b',').collect();
+            let want_starts: Vec<usize> =
+                std::iter::once(0).chain((0..before.len()).filter(|&k| before[k] == b',').map(|k| k + 1)).collect();
             prop_assert_eq!(got, want);
-            prop_assert_eq!(ends, want_ends);
+            prop_assert_eq!(starts.as_slice(), &want_starts[..]);
+        });
+    }
+
+    #[test]
+    fn chunk_masks_are_those_found_a_byte_at_a_time() {
+        use proptest::prelude::*;
+        let byte = prop_oneof![
+            any::<u8>(),
+            prop::sample::select(vec![b',', b';', b'\n', b'\r', b'"', b' ', b'#', b'!'])
+        ];
+        proptest!(ProptestConfig::with_cases(5000), |(chunk in prop::array::uniform16(byte), delimiter in prop_oneof![Just(b','), Just(b';'), any::<u8>()])| {
+            let at = |pred: &dyn Fn(u8) -> bool| (0..16).filter(|&k| pred(chunk[k])).fold(0u32, |m, k| m | 1 << k);
+            let want = (at(&|b| b == delimiter), at(&|b| b <= b'"'));
+            prop_assert_eq!(chunk_masks(&chunk, delimiter), want);
+            prop_assert_eq!(chunk_masks_bytewise(&chunk, delimiter), want);
+            let stops = at(&|b| matches!(b, b'\n' | b'\r' | b'"'));
+            prop_assert_eq!(chunk_stops(&chunk), stops);
+            prop_assert_eq!(chunk_stops_bytewise(&chunk), stops);
         });
     }
 

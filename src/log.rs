@@ -61,6 +61,9 @@ impl<R: Read + WouldBlock> LogReader<R> {
     /// many samples, and whether it stopped for that reason. What is read, and so the
     /// output, is the same either way; only when it is handed on differs.
     pub fn read_available(&mut self, out: &mut Vec<Sample>, max: usize) -> Result<(usize, bool), InputError> {
+        if !self.csv.can_block() {
+            return Ok((self.read_block(out, max)?, false));
+        }
         let mut n = 0;
         while n < max {
             if n > 0 && !self.pending && self.csv.would_block() {
@@ -196,17 +199,24 @@ impl<R: Read> LogReader<R> {
             }
         }
         self.csv.check_width(&c.names, c.width, c.max_width)?;
-        let count = |col: usize| -> Result<u32, InputError> {
-            record
-                .count(col)
-                .ok_or_else(|| self.field_error(col, "a non-negative integer count (empty or 0 for no echo)"))
+        let (wrist, tool) = match (plain_counts(fields, &c.wrist), plain_counts(fields, &c.tool)) {
+            (Some(wrist), Some(tool)) => (wrist, tool),
+            // A field that is not 0 to 8 digits: each one is read on its own, in this
+            // order, so that the error is the one it always was.
+            _ => {
+                let count = |col: usize| -> Result<u32, InputError> {
+                    parse_count(record.field(col))
+                        .ok_or_else(|| self.field_error(col, "a non-negative integer count (empty or 0 for no echo)"))
+                };
+                let mut wrist = [0u32; RECEIVERS];
+                let mut tool = [0u32; RECEIVERS];
+                for k in 0..RECEIVERS {
+                    wrist[k] = count(c.wrist[k])?;
+                    tool[k] = count(c.tool[k])?;
+                }
+                (wrist, tool)
+            }
         };
-        let mut wrist = [0u32; RECEIVERS];
-        let mut tool = [0u32; RECEIVERS];
-        for k in 0..RECEIVERS {
-            wrist[k] = count(c.wrist[k])?;
-            tool[k] = count(c.tool[k])?;
-        }
         let time_s = match c.time_s {
             Some(col) => parse_finite(record.field(col)).ok_or_else(|| self.field_error(col, "a time in seconds"))?,
             None => self.row as f64,
@@ -271,50 +281,93 @@ impl<'a> Trimmed<'a> {
     fn field(&self, col: usize) -> &'a [u8] {
         self.0.get(col).unwrap_or_default().trim_ascii()
     }
+}
 
-    /// The count in a field: [`parse_count`] of it. Inlined into the sixteen counts of a
-    /// row: one to eight digits (a count as loggers write it) are read from one word here,
-    /// anything else out of line.
-    #[inline(always)]
-    fn count(&self, col: usize) -> Option<u32> {
-        match self.0.word(col).and_then(|(word, len)| eight_digits(word, len)) {
-            Some(n) => Some(n),
-            None => self.count_otherwise(col),
+/// The counts in the fields `cols` of `record` when each is 0 to 8 digits (as loggers
+/// write them; empty is 0), four at a time ([`four_counts`]); `None` when one is not
+/// (or too near the end of the bytes read), for [`parse_count`] to read.
+#[inline(always)]
+fn plain_counts(record: Record<'_>, cols: &[usize; RECEIVERS]) -> Option<[u32; RECEIVERS]> {
+    const { assert!(RECEIVERS.is_multiple_of(4)) };
+    let mut out = [0u32; RECEIVERS];
+    for (cols, out) in cols.as_chunks::<4>().0.iter().zip(out.as_chunks_mut::<4>().0) {
+        let mut words = [0u64; 4];
+        let mut fit = true;
+        for (w, &col) in words.iter_mut().zip(cols) {
+            let (word, len) = record.word(col)?;
+            *w = digit_word(word, len);
+            fit &= len <= 8;
         }
+        if !fit {
+            return None;
+        }
+        *out = four_counts(words)?;
     }
+    Some(out)
+}
 
-    #[inline(never)]
-    fn count_otherwise(&self, col: usize) -> Option<u32> {
-        parse_count(self.field(col))
+/// The first `len` bytes of `word` (a field), less '0' each, moved up so that the last
+/// is the top byte, with zeros below the first: if they are digits, the digits of an
+/// eight-digit number with leading zeros, most significant first. Any `len` over 8
+/// gives a meaningless word.
+#[inline(always)]
+fn digit_word(word: [u8; 8], len: usize) -> u64 {
+    // A byte that is not a digit borrows from the ones after it only, so each byte up to
+    // the first that is not a digit is its value, and that one is over 9.
+    let v = u64::from_le_bytes(word).wrapping_sub(0x3030_3030_3030_3030);
+    // A shift by 64 (an empty field) gives zero.
+    v.checked_shl(64u32.wrapping_sub((len as u32).wrapping_mul(8)))
+        .unwrap_or(0)
+}
+
+/// The numbers four [`digit_word`]s write, if every byte of them is a digit (0 to 9), in
+/// SSE2 (in every x86-64 CPU): the pairs of digits, fours and eights of each word are
+/// combined at once, as simdjson and fast_float do with SSSE3.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn four_counts(words: [u64; 4]) -> Option<[u32; 4]> {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is in the baseline x86-64 target; the store is of 16 bytes into a
+    // [u32; 4], unaligned (which it allows).
+    unsafe {
+        let a = _mm_set_epi64x(words[1] as i64, words[0] as i64);
+        let b = _mm_set_epi64x(words[3] as i64, words[2] as i64);
+        let nine = _mm_set1_epi8(9);
+        let highest = _mm_max_epu8(_mm_max_epu8(a, b), nine);
+        if _mm_movemask_epi8(_mm_cmpeq_epi8(highest, nine)) != 0xffff {
+            return None;
+        }
+        // In 16 bits, each pair of digits (the first the higher): 10 a + b.
+        let pairs = |v| {
+            let high = _mm_and_si128(v, _mm_set1_epi16(0xff));
+            _mm_add_epi16(_mm_mullo_epi16(high, _mm_set1_epi16(10)), _mm_srli_epi16(v, 8))
+        };
+        // In 32 bits, each four: 100 a + b (the multipliers 100 and 1 in 16 bits each).
+        let fours = |v| _mm_madd_epi16(pairs(v), _mm_set1_epi32(1 << 16 | 100));
+        // Each eight: 10⁴ a + b, from the fours packed into 16 bits (they are below 10⁴).
+        let eights = _mm_madd_epi16(_mm_packs_epi32(fours(a), fours(b)), _mm_set1_epi32(1 << 16 | 10_000));
+        let mut out = [0u32; 4];
+        _mm_storeu_si128(out.as_mut_ptr().cast(), eights);
+        Some(out)
     }
 }
 
-/// The number the first `len` bytes of `word` write, if there are 1 to 8 of them and
-/// they are all digits (the SWAR method of simdjson and fast_float): each byte less '0'
-/// is a digit's value up to the first byte that is not a digit; the field's bytes,
-/// shifted up past the rest, are combined at once.
-#[inline]
-fn eight_digits(word: [u8; 8], len: usize) -> Option<u32> {
-    const ZEROS: u64 = 0x3030_3030_3030_3030;
-    // The field's first byte is the word's lowest. No byte before the first that is not
-    // a digit borrows, so each is its value up to that byte, which is 10 or more: with
-    // 0x76 added its high bit is set, or it was set already.
-    let v = u64::from_le_bytes(word).wrapping_sub(ZEROS);
-    let not_digits = (v.wrapping_add(0x7676_7676_7676_7676) | v) & 0x8080_8080_8080_8080;
-    // The digits the word starts with, eight when all are.
-    let digits = not_digits.trailing_zeros() as usize / 8;
-    // Not 1 ≤ len ≤ digits (0 wraps).
-    if len.wrapping_sub(1) >= digits {
-        return None;
+/// [`four_counts`] a digit at a time: on other targets, and the reference of its test.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn four_counts_bytewise(words: [u64; 4]) -> Option<[u32; 4]> {
+    let mut out = [0u32; 4];
+    for (n, w) in out.iter_mut().zip(words) {
+        let digits = w.to_le_bytes();
+        if digits.iter().any(|&d| d > 9) {
+            return None;
+        }
+        *n = digits.iter().fold(0, |n, &d| n * 10 + u32::from(d));
     }
-    // The field's digits at the top, zeros (leading zeros of the number) below them.
-    let v = v << (64 - 8 * len);
-    // Pairs of digits, then fours, then all eight.
-    let v = v.wrapping_mul(10).wrapping_add(v >> 8);
-    let lo = (v & 0x0000_00ff_0000_00ff).wrapping_mul(100 + (1_000_000 << 32));
-    let hi = ((v >> 16) & 0x0000_00ff_0000_00ff).wrapping_mul(1 + (10_000 << 32));
-    Some((lo.wrapping_add(hi) >> 32) as u32)
+    Some(out)
 }
+
+#[cfg(not(target_arch = "x86_64"))]
+use four_counts_bytewise as four_counts;
 
 fn header_columns(header: &Header, rig: &Rig, file: &str) -> Result<Columns, InputError> {
     let wants: Vec<&str> = rig
@@ -418,15 +471,29 @@ mod tests {
     }
 
     #[test]
-    fn eight_digits_at_once_are_the_count_one_at_a_time() {
+    fn plain_counts_are_the_count_one_at_a_time() {
         use proptest::prelude::*;
+        // A field of up to nine bytes, mostly digits, and the bytes after it in its word.
         let byte = prop_oneof![prop::sample::select(b"0123456789".to_vec()), any::<u8>()];
         proptest!(ProptestConfig::with_cases(20_000), |(word in prop::array::uniform8(byte), len in 0usize..=9)| {
             let field = &word[..len.min(8)];
-            let digits = (1..=8).contains(&len) && field.iter().all(u8::is_ascii_digit);
-            let want = digits.then(|| parse_count_reference(field)).flatten();
-            prop_assert_eq!(eight_digits(word, len), want, "{:?}", word);
+            let plain = len <= 8 && field.iter().all(u8::is_ascii_digit);
+            let want = plain.then(|| parse_count_reference(field)).flatten();
+            let got = (len <= 8).then(|| four_counts([digit_word(word, len); 4])).flatten();
+            prop_assert_eq!(got, want.map(|n| [n; 4]), "{:?} {}", word, len);
         });
+    }
+
+    #[test]
+    fn four_counts_are_those_read_a_digit_at_a_time() {
+        use proptest::prelude::*;
+        // Words of digit values mostly, some with a byte over 9 (any byte, or just 10).
+        let byte = prop_oneof![8 => 0u8..=9, 1 => Just(10u8), 1 => any::<u8>()];
+        let word = prop::array::uniform8(byte).prop_map(u64::from_le_bytes);
+        proptest!(ProptestConfig::with_cases(20_000), |(words in prop::array::uniform4(word))| {
+            prop_assert_eq!(four_counts(words), four_counts_bytewise(words), "{:x?}", words);
+        });
+        assert_eq!(four_counts([0x0909_0909_0909_0909; 4]), Some([99_999_999; 4]));
     }
 
     #[test]
