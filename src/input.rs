@@ -595,9 +595,19 @@ impl<'a> Record<'a> {
     /// counts from, eight digits at once.
     #[inline]
     pub fn word(&self, k: usize) -> Option<([u8; 8], usize)> {
-        let (start, end) = self.span(k)?;
-        let bytes = self.data.get(start..)?.first_chunk::<8>()?;
-        Some((*bytes, end.wrapping_sub(start)))
+        self.words::<1>(k).map(|[w]| w)
+    }
+
+    /// [`Record::word`] of the `N` fields from `first` on.
+    #[inline(always)]
+    pub fn words<const N: usize>(&self, first: usize) -> Option<[([u8; 8], usize); N]> {
+        let starts = self.starts.get(first..)?.get(..=N)?;
+        let mut out = [([0; 8], 0); N];
+        for (w, pair) in out.iter_mut().zip(starts.windows(2)) {
+            let bytes = self.data.get(pair[0]..)?.first_chunk::<8>()?;
+            *w = (*bytes, pair[1].wrapping_sub(self.gap).wrapping_sub(pair[0]));
+        }
+        Some(out)
     }
 
     /// Its fields in order.

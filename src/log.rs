@@ -30,6 +30,20 @@ struct Columns {
     width: usize,
     /// Fields a record may have (a positional log may carry θ6 as one more).
     max_width: usize,
+    /// The first of the count columns when they are side by side in order (the wrist's,
+    /// then the tool's), as a log mostly has them: read together.
+    counts_from: Option<usize>,
+}
+
+/// The first of the count columns `wrist` and `tool` when they are side by side in order.
+fn side_by_side(wrist: &[usize; RECEIVERS], tool: &[usize; RECEIVERS]) -> Option<usize> {
+    let first = wrist[0];
+    wrist
+        .iter()
+        .chain(tool)
+        .enumerate()
+        .all(|(k, &col)| col == first + k)
+        .then_some(first)
 }
 
 /// A count log being read, one block of samples at a time.
@@ -119,11 +133,14 @@ impl<R: Read> LogReader<R> {
         })?;
         let columns = if no_header {
             let names = positional_names();
+            let wrist = std::array::from_fn(|k| 2 + k);
+            let tool = std::array::from_fn(|k| 2 + RECEIVERS + k);
             Columns {
                 time_s: Some(0),
                 temp_c: Some(1),
-                wrist: std::array::from_fn(|k| 2 + k),
-                tool: std::array::from_fn(|k| 2 + RECEIVERS + k),
+                counts_from: side_by_side(&wrist, &tool),
+                wrist,
+                tool,
                 theta6_deg: Some(2 + 2 * RECEIVERS),
                 rh_pct: None,
                 width: 2 + 2 * RECEIVERS,
@@ -199,8 +216,18 @@ impl<R: Read> LogReader<R> {
             }
         }
         self.csv.check_width(&c.names, c.width, c.max_width)?;
-        let (wrist, tool) = match (plain_counts(fields, &c.wrist), plain_counts(fields, &c.tool)) {
-            (Some(wrist), Some(tool)) => (wrist, tool),
+        let words = match c.counts_from {
+            Some(first) => fields.words::<COUNTS>(first),
+            None => (|| {
+                let mut words = [([0; 8], 0); COUNTS];
+                for (w, &col) in words.iter_mut().zip(c.wrist.iter().chain(&c.tool)) {
+                    *w = fields.word(col)?;
+                }
+                Some(words)
+            })(),
+        };
+        let (wrist, tool) = match words.as_ref().and_then(plain_counts) {
+            Some([wrist, tool]) => (wrist, tool),
             // A field that is not 0 to 8 digits: each one is read on its own, in this
             // order, so that the error is the one it always was.
             _ => {
@@ -283,25 +310,26 @@ impl<'a> Trimmed<'a> {
     }
 }
 
-/// The counts in the fields `cols` of `record` when each is 0 to 8 digits (as loggers
-/// write them; empty is 0), four at a time ([`four_counts`]); `None` when one is not
-/// (or too near the end of the bytes read), for [`parse_count`] to read.
+/// The counts of the wrist's and the tool's receivers in a row.
+const COUNTS: usize = 2 * RECEIVERS;
+
+/// The counts in the fields whose [`Record::word`]s are `words` (the wrist's, then the
+/// tool's) when each is 0 to 8 digits (as loggers write them; empty is 0), four at a
+/// time ([`four_counts`]); `None` when one is not, for [`parse_count`] to read.
 #[inline(always)]
-fn plain_counts(record: Record<'_>, cols: &[usize; RECEIVERS]) -> Option<[u32; RECEIVERS]> {
-    const { assert!(RECEIVERS.is_multiple_of(4)) };
-    let mut out = [0u32; RECEIVERS];
-    for (cols, out) in cols.as_chunks::<4>().0.iter().zip(out.as_chunks_mut::<4>().0) {
-        let mut words = [0u64; 4];
+fn plain_counts(words: &[([u8; 8], usize); COUNTS]) -> Option<[[u32; RECEIVERS]; 2]> {
+    let mut out = [[0u32; RECEIVERS]; 2];
+    let quads = out.as_flattened_mut().as_chunks_mut::<4>().0;
+    for (words, out) in words.as_chunks::<4>().0.iter().zip(quads) {
         let mut fit = true;
-        for (w, &col) in words.iter_mut().zip(cols) {
-            let (word, len) = record.word(col)?;
-            *w = digit_word(word, len);
+        let digits = words.map(|(word, len)| {
             fit &= len <= 8;
-        }
+            digit_word(word, len)
+        });
         if !fit {
             return None;
         }
-        *out = four_counts(words)?;
+        *out = four_counts(digits)?;
     }
     Some(out)
 }
@@ -315,9 +343,9 @@ fn digit_word(word: [u8; 8], len: usize) -> u64 {
     // A byte that is not a digit borrows from the ones after it only, so each byte up to
     // the first that is not a digit is its value, and that one is over 9.
     let v = u64::from_le_bytes(word).wrapping_sub(0x3030_3030_3030_3030);
-    // A shift by 64 (an empty field) gives zero.
-    v.checked_shl(64u32.wrapping_sub((len as u32).wrapping_mul(8)))
-        .unwrap_or(0)
+    // Up by 64 - 8 len bits in two equal shifts, so that an empty field's 64 give zero.
+    let half = 32u32.wrapping_sub((len as u32).wrapping_mul(4));
+    v.wrapping_shl(half).wrapping_shl(half)
 }
 
 /// The numbers four [`digit_word`]s write, if every byte of them is a digit (0 to 9), in
@@ -378,9 +406,12 @@ fn header_columns(header: &Header, rig: &Rig, file: &str) -> Result<Columns, Inp
         .map(String::as_str)
         .collect();
     let found = header.require(file, &wants, rig.log.delimiter)?;
+    let wrist = std::array::from_fn(|k| found[k]);
+    let tool = std::array::from_fn(|k| found[RECEIVERS + k]);
     Ok(Columns {
-        wrist: std::array::from_fn(|k| found[k]),
-        tool: std::array::from_fn(|k| found[RECEIVERS + k]),
+        counts_from: side_by_side(&wrist, &tool),
+        wrist,
+        tool,
         time_s: header.find(file, &rig.log.time_s)?,
         temp_c: header.find(file, &rig.log.temp_c)?,
         theta6_deg: header.find(file, &rig.log.theta6_deg)?,
@@ -501,20 +532,36 @@ mod tests {
         use proptest::prelude::*;
         // Counts as loggers write them, and fields the fast paths leave to parse_count:
         // spaces, decimals, signs, too many digits; some quoted (read by csv_core).
-        let digits = prop::collection::vec(prop::sample::select(b"0123456789".to_vec()), 0..11);
+        // Rows of counts of 0 to 8 digits only (read four at a time) too.
+        let digits = |n| prop::collection::vec(prop::sample::select(b"0123456789".to_vec()), 0..n);
         let other = prop::collection::vec(prop::sample::select(b"0123456789 .e-".to_vec()), 0..6);
-        let count = (prop_oneof![3 => digits, 1 => other], prop::bool::weighted(0.1));
+        let count = (prop_oneof![3 => digits(11), 1 => other], prop::bool::weighted(0.1));
+        let plain = (digits(9), prop::bool::weighted(0.02));
         let temp = prop::sample::select(vec![
             "20.000", "20.000", "19.5", " 20.000", "", "20.0001", "abc", "-300",
         ]);
-        let rows = prop::collection::vec((prop::collection::vec(count, 16), temp), 1..4);
-        proptest!(ProptestConfig::with_cases(2000), |(rows in rows, crlf in any::<bool>())| {
-            let mut text = format!("{HEADER}\n");
+        let counts = prop_oneof![prop::collection::vec(count, 16), prop::collection::vec(plain, 16)];
+        let rows = prop::collection::vec((counts, temp), 1..4);
+        // The counts side by side in order (read together), or the tool's first (read one
+        // by one) and then other columns (digits too).
+        let names = |kind: &str| {
+            (1..=RECEIVERS)
+                .map(|k| format!("{kind}{k}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        let tool_first = format!("time_s,temp_c,{},{},{}", names("tool"), names("wrist"), names("x"));
+        proptest!(ProptestConfig::with_cases(2000), |(rows in rows, crlf in any::<bool>(), swap in any::<bool>())| {
+            let mut text = format!("{}\n", if swap { &tool_first } else { HEADER });
             for (fields, temp) in &rows {
                 text += &format!("0,{temp}");
-                for (f, quoted) in fields {
+                let (wrist, tool) = fields.split_at(RECEIVERS);
+                for (f, quoted) in if swap { tool.iter().chain(wrist) } else { wrist.iter().chain(tool) } {
                     let f = String::from_utf8(f.clone()).unwrap();
                     text += &if *quoted { format!(",\"{f}\"") } else { format!(",{f}") };
+                }
+                if swap {
+                    text += &",9".repeat(RECEIVERS);
                 }
                 text += if crlf { "\r\n" } else { "\n" };
             }
