@@ -602,9 +602,15 @@ impl<'a> Record<'a> {
     #[inline(always)]
     pub fn words<const N: usize>(&self, first: usize) -> Option<[([u8; 8], usize); N]> {
         let starts = self.starts.get(first..)?.get(..=N)?;
+        // The last start that has eight bytes after it.
+        let last = self.data.len().checked_sub(8)?;
         let mut out = [([0; 8], 0); N];
         for (w, pair) in out.iter_mut().zip(starts.windows(2)) {
-            let bytes = self.data.get(pair[0]..)?.first_chunk::<8>()?;
+            let start = pair[0];
+            if start > last {
+                return None;
+            }
+            let bytes = self.data.get(start..start + 8)?.first_chunk::<8>()?;
             *w = (*bytes, pair[1].wrapping_sub(self.gap).wrapping_sub(pair[0]));
         }
         Some(out)
