@@ -8,7 +8,6 @@
 //! and an error must name the line a lab sees in its editor. `\n`, `\r\n` and a lone `\r`
 //! each end a line.
 
-use std::collections::VecDeque;
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read};
 
@@ -370,10 +369,11 @@ enum Quote {
     ClosingOrDoubled,
 }
 
-/// Counts lines and follows the quoting as the csv crate reads, remembering where each
-/// non-blank line starts until the records before it have been read.
-struct LineCounter<R> {
-    inner: R,
+/// Counts lines and follows the quoting as the csv crate reads, over the bytes it is
+/// given: those parsed, for the line of each record and the errors, and (for an input
+/// that can block) those read, for where the last whole line read ends.
+#[derive(Debug, Clone, PartialEq)]
+struct LineCounter {
     delimiter: u8,
     offset: u64,
     line: u64,
@@ -386,14 +386,14 @@ struct LineCounter<R> {
     quote_bytes: u64,
     /// Just past the end of the last line that had content (and was not inside quotes).
     last_line_end: u64,
-    at_eof: bool,
-    starts: VecDeque<(u64, u64)>,
+    /// The line the first content (not a line end) since [`LineCounter::record_line`]
+    /// was on.
+    content_line: Option<u64>,
 }
 
-impl<R> LineCounter<R> {
-    fn new(inner: R, delimiter: u8) -> Self {
+impl LineCounter {
+    fn new(delimiter: u8) -> Self {
         LineCounter {
-            inner,
             delimiter,
             offset: 0,
             line: 1,
@@ -404,23 +404,72 @@ impl<R> LineCounter<R> {
             quote_line: 0,
             quote_bytes: 0,
             last_line_end: 0,
-            at_eof: false,
-            starts: VecDeque::new(),
+            content_line: None,
         }
     }
 
-    /// The line of the first non-blank line starting at or after byte `byte`; forgets the
-    /// lines before it.
-    fn line_at(&mut self, byte: u64) -> u64 {
-        while self.starts.front().is_some_and(|&(off, _)| off < byte) {
-            self.starts.pop_front();
-        }
-        self.starts.front().map_or(self.line, |&(_, line)| line)
+    /// The line of the first content scanned since the last call (of the record those
+    /// bytes hold), or the line now when there was none.
+    fn record_line(&mut self) -> u64 {
+        self.content_line.take().unwrap_or(self.line)
     }
 
-    /// At the end of the input inside a quoted field: the line it was opened on.
-    fn unclosed_quote(&self) -> Option<u64> {
-        (self.at_eof && self.quote == Quote::Quoted).then_some(self.quote_line)
+    /// Inside a quoted field: the line it was opened on.
+    fn open_quote(&self) -> Option<u64> {
+        (self.quote == Quote::Quoted).then_some(self.quote_line)
+    }
+
+    /// [`LineCounter::scan`] of blank lines, `line_ends` (`\n` and `\r` only), then a
+    /// line with no quote and no line end, `content`, and its end `end` (if any, and only
+    /// after content): what the fast path of [`CsvInput`] reads, counted without looking
+    /// at each byte again.
+    #[inline]
+    fn count_line(&mut self, line_ends: &[u8], content: &[u8], end: Option<u8>) -> Result<(), TooLong> {
+        if self.quote == Quote::Quoted {
+            self.scan(line_ends)?;
+            self.scan(content)?;
+            return end.map_or(Ok(()), |b| self.scan(&[b]));
+        }
+        for &b in line_ends {
+            if !(b == b'\n' && self.after_cr) {
+                if !self.at_line_start {
+                    self.last_line_end = self.offset + 1;
+                }
+                self.new_line();
+            }
+            self.after_cr = b == b'\r';
+            self.offset += 1;
+            self.quote = Quote::FieldStart;
+        }
+        let Some(&last) = content.last() else {
+            return Ok(());
+        };
+        if self.at_line_start {
+            self.content_line.get_or_insert(self.line);
+            self.at_line_start = false;
+        }
+        self.line_bytes += content.len() as u64;
+        if self.line_bytes > MAX_LINE_BYTES {
+            return Err(TooLong {
+                line: self.line,
+                quoted: false,
+            });
+        }
+        self.after_cr = false;
+        self.offset += content.len() as u64;
+        self.quote = if last == self.delimiter {
+            Quote::FieldStart
+        } else {
+            Quote::Unquoted
+        };
+        if let Some(b) = end {
+            self.last_line_end = self.offset + 1;
+            self.new_line();
+            self.after_cr = b == b'\r';
+            self.offset += 1;
+            self.quote = Quote::FieldStart;
+        }
+        Ok(())
     }
 
     fn new_line(&mut self) {
@@ -445,7 +494,7 @@ impl<R> LineCounter<R> {
             let content = end.unwrap_or(bytes.len()) - pos;
             if content > 0 {
                 if self.at_line_start {
-                    self.starts.push_back((self.offset + pos as u64, self.line));
+                    self.content_line.get_or_insert(self.line);
                     self.at_line_start = false;
                 }
                 self.line_bytes += content as u64;
@@ -493,7 +542,7 @@ impl<R> LineCounter<R> {
                 }
                 _ => {
                     if self.at_line_start {
-                        self.starts.push_back((self.offset, self.line));
+                        self.content_line.get_or_insert(self.line);
                         self.at_line_start = false;
                     }
                     self.line_bytes += 1;
@@ -536,15 +585,9 @@ impl<R> LineCounter<R> {
     }
 }
 
-impl<R: Read> Read for LineCounter<R> {
-    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-        let n = self.inner.read(buf)?;
-        if n == 0 {
-            self.at_eof = true;
-        }
-        self.scan(&buf[..n])
-            .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
-        Ok(n)
+impl From<TooLong> for io::Error {
+    fn from(e: TooLong) -> io::Error {
+        io::Error::new(io::ErrorKind::InvalidData, e)
     }
 }
 
@@ -639,7 +682,14 @@ enum Held {
 /// handed to `csv_core`, the csv crate's own parser, so both give the same fields.
 pub struct CsvInput<R: Read> {
     file: String,
-    src: LineCounter<R>,
+    src: R,
+    /// The lines of the bytes parsed.
+    lines: LineCounter,
+    /// The lines of the bytes read, once [`CsvInput::would_block`] asks where the last
+    /// whole line read ends.
+    ahead: Option<LineCounter>,
+    /// A read gave no bytes.
+    at_eof: bool,
     core: csv_core::Reader,
     delimiter: u8,
     /// Input read but not yet parsed: `buf[pos..end]`.
@@ -673,12 +723,22 @@ impl<R: Read + WouldBlock> CsvInput<R> {
     /// and the input has no data ready.
     pub fn would_block(&mut self) -> bool {
         let parsed = self.bytes_read();
-        self.src.last_line_end <= parsed && self.src.inner.would_block()
+        let ahead = match &mut self.ahead {
+            Some(ahead) => ahead,
+            None => {
+                // The bytes read are those parsed and those buffered after them.
+                let mut ahead = self.lines.clone();
+                // A line too long is an error when it is parsed; here it only counts.
+                let _ = ahead.scan(&self.buf[self.pos..self.end]);
+                self.ahead.insert(ahead)
+            }
+        };
+        ahead.last_line_end <= parsed && self.src.would_block()
     }
 
     /// Whether [`CsvInput::would_block`] can ever be true.
     pub fn can_block(&self) -> bool {
-        self.src.inner.can_block()
+        self.src.can_block()
     }
 }
 
@@ -695,7 +755,10 @@ impl<R: Read> CsvInput<R> {
     pub fn new(reader: R, file: String, delimiter: u8) -> CsvInput<R> {
         CsvInput {
             file,
-            src: LineCounter::new(reader, delimiter),
+            src: reader,
+            lines: LineCounter::new(delimiter),
+            ahead: None,
+            at_eof: false,
             core: csv_core::ReaderBuilder::new().delimiter(delimiter).build(),
             delimiter,
             buf: vec![0; 2 * READ_BYTES].into_boxed_slice(),
@@ -719,7 +782,7 @@ impl<R: Read> CsvInput<R> {
 
     /// The input being read.
     pub fn input(&self) -> &R {
-        &self.src.inner
+        &self.src
     }
 
     /// Bytes parsed so far.
@@ -753,8 +816,6 @@ impl<R: Read> CsvInput<R> {
         if self.done {
             return Ok(false);
         }
-        // Where the csv crate says a record starts: just past the one before.
-        let at = self.bytes_read();
         let got = match self.read_record() {
             Ok(got) => got,
             Err(source) => {
@@ -778,11 +839,12 @@ impl<R: Read> CsvInput<R> {
             }
         };
         if got {
-            self.line = self.src.line_at(at);
+            self.line = self.lines.record_line();
         } else {
             self.done = true;
         }
-        if let Some(line) = self.src.unclosed_quote() {
+        // At the end of the input inside a quoted field: the line it was opened on.
+        if let Some(line) = self.at_eof.then(|| self.lines.open_quote()).flatten() {
             return Err(InputError::UnclosedQuote {
                 file: self.file.clone(),
                 line,
@@ -802,6 +864,11 @@ impl<R: Read> CsvInput<R> {
             self.pos = 0;
         }
         let n = self.src.read(&mut self.buf[self.end..])?;
+        self.at_eof = n == 0;
+        if let Some(ahead) = &mut self.ahead {
+            // A line too long is an error when it is parsed; here it only counts.
+            let _ = ahead.scan(&self.buf[self.end..self.end + n]);
+        }
         self.end += n;
         Ok(n)
     }
@@ -819,7 +886,10 @@ impl<R: Read> CsvInput<R> {
                 .iter()
                 .position(|&b| b != b'\n' && b != b'\r')
                 .unwrap_or(rest.len());
-            self.pos += skip;
+            if skip > 0 {
+                self.lines.count_line(&rest[..skip], &[], None)?;
+                self.pos += skip;
+            }
             let rest = &self.buf[self.pos..self.end];
             if rest.is_empty() {
                 if self.fill()? == 0 {
@@ -837,6 +907,7 @@ impl<R: Read> CsvInput<R> {
                         return self.read_quoted();
                     }
                     if self.fill()? == 0 {
+                        self.lines.count_line(&[], &self.buf[self.pos..self.end], None)?;
                         self.starts.push(self.end - self.pos + 1);
                         self.held = Held::Line(self.pos);
                         self.pos = self.end;
@@ -845,6 +916,8 @@ impl<R: Read> CsvInput<R> {
                     continue;
                 }
             };
+            let (line, end) = rest.split_at(len);
+            self.lines.count_line(&[], line, end.first().copied())?;
             self.starts.push(len + 1);
             self.held = Held::Line(self.pos);
             // Past its terminator (a `\n` after a `\r` is skipped with the blank lines).
@@ -878,6 +951,7 @@ impl<R: Read> CsvInput<R> {
             let (res, nin, nout, nend) =
                 self.core
                     .read_record(&self.buf[self.pos..self.end], &mut self.parsed[out_len..], ends);
+            self.lines.scan(&self.buf[self.pos..self.pos + nin])?;
             self.pos += nin;
             out_len += nout;
             ends_len += nend;
@@ -1189,8 +1263,37 @@ mod tests {
         }
     }
 
+    /// The reader of the reference: [`LineCounter`] over each piece as it is read, as
+    /// [`CsvInput`] once counted lines (for its errors and an unclosed quote at the end).
+    struct Counted<R> {
+        inner: R,
+        lines: LineCounter,
+        at_eof: bool,
+    }
+
+    impl<R: Read> Read for Counted<R> {
+        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+            let n = self.inner.read(buf)?;
+            self.at_eof |= n == 0;
+            self.lines.scan(&buf[..n])?;
+            Ok(n)
+        }
+    }
+
+    /// The line of the first byte from `at` on that does not end a line, as an editor
+    /// counts them (`\r\n` one end), or the line after the last end if there is none.
+    fn line_of_content_from(bytes: &[u8], at: usize) -> u64 {
+        let first = (at..bytes.len())
+            .find(|&k| !matches!(bytes[k], b'\n' | b'\r'))
+            .unwrap_or(bytes.len());
+        let ends = (0..first)
+            .filter(|&k| bytes[k] == b'\r' || (bytes[k] == b'\n' && (k == 0 || bytes[k - 1] != b'\r')))
+            .count();
+        1 + ends as u64
+    }
+
     /// The same table read as [`CsvInput`] read it before it split lines itself: the csv
-    /// crate's reader over the same [`LineCounter`]: the reference.
+    /// crate's reader, lines counted from the whole text: the reference.
     fn read_all_with_the_csv_crate(bytes: &[u8], sizes: &[usize], delimiter: u8) -> Reads {
         let r = Pieces {
             bytes: bytes.to_vec(),
@@ -1203,7 +1306,11 @@ mod tests {
             .flexible(true)
             .delimiter(delimiter)
             .buffer_capacity(1 << 16)
-            .from_reader(LineCounter::new(r, delimiter));
+            .from_reader(Counted {
+                inner: r,
+                lines: LineCounter::new(delimiter),
+                at_eof: false,
+            });
         let mut record = csv::ByteRecord::new();
         let mut out = Vec::new();
         loop {
@@ -1214,11 +1321,9 @@ mod tests {
                     return out;
                 }
             };
-            let line = got.then(|| {
-                let byte = record.position().map_or(0, |p| p.byte());
-                rdr.get_mut().line_at(byte)
-            });
-            if let Some(line) = rdr.get_ref().unclosed_quote() {
+            let line = got.then(|| line_of_content_from(bytes, record.position().map_or(0, |p| p.byte()) as usize));
+            let counted = rdr.get_ref();
+            if let Some(line) = counted.at_eof.then(|| counted.lines.open_quote()).flatten() {
                 let e = InputError::UnclosedQuote {
                     file: "t".into(),
                     line,
@@ -1382,8 +1487,8 @@ mod tests {
             prop::collection::vec(1usize..40, 1..10),
         );
         proptest!(ProptestConfig::with_cases(2000), |((bytes, cuts) in strategy)| {
-            let mut fast = LineCounter::new(&b""[..], b',');
-            let mut slow = LineCounter::new(&b""[..], b',');
+            let mut fast = LineCounter::new(b',');
+            let mut slow = LineCounter::new(b',');
             let mut pos = 0;
             for c in cuts.iter().cycle() {
                 if pos >= bytes.len() {
@@ -1394,12 +1499,29 @@ mod tests {
                 slow.scan_bytes(&bytes[pos..end]).unwrap();
                 pos = end;
             }
-            prop_assert_eq!(fast.line, slow.line);
-            prop_assert_eq!(&fast.starts, &slow.starts);
-            prop_assert_eq!(fast.last_line_end, slow.last_line_end);
-            prop_assert_eq!(fast.quote, slow.quote);
-            prop_assert_eq!(fast.after_cr, slow.after_cr);
-            prop_assert_eq!(fast.line_bytes, slow.line_bytes);
+            prop_assert_eq!(fast, slow);
+        });
+    }
+
+    #[test]
+    fn a_line_counted_at_once_is_the_line_scanned() {
+        use proptest::prelude::*;
+        // Any bytes first (so that it may be inside quotes), then blank lines, a line with
+        // neither quotes nor line ends, and its end.
+        let any = prop::collection::vec(prop::sample::select(b"a1,;\n\r\" ".to_vec()), 0..30);
+        let ends = prop::collection::vec(prop::sample::select(b"\n\r".to_vec()), 0..4);
+        let content = prop::collection::vec(prop::sample::select(b"a1,; ".to_vec()), 0..20);
+        let end = prop::option::of(prop::sample::select(b"\n\r".to_vec()));
+        proptest!(ProptestConfig::with_cases(5000), |(before in any, ends in ends, content in content, end in end)| {
+            let end = end.filter(|_| !content.is_empty());
+            let mut counted = LineCounter::new(b',');
+            counted.scan(&before).unwrap();
+            let mut scanned = counted.clone();
+            counted.count_line(&ends, &content, end).unwrap();
+            scanned.scan(&ends).unwrap();
+            scanned.scan(&content).unwrap();
+            scanned.scan(end.as_slice()).unwrap();
+            prop_assert_eq!(counted, scanned);
         });
     }
 
