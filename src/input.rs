@@ -423,7 +423,7 @@ impl LineCounter {
     /// line with no quote and no line end, `content`, and its end `end` (if any, and only
     /// after content): what the fast path of [`CsvInput`] reads, counted without looking
     /// at each byte again.
-    #[inline]
+    #[inline(always)]
     fn count_line(&mut self, line_ends: &[u8], content: &[u8], end: Option<u8>) -> Result<(), TooLong> {
         if self.quote == Quote::Quoted {
             self.scan(line_ends)?;
@@ -1155,6 +1155,58 @@ pub fn parse_finite(field: &[u8]) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
+/// The number eight bytes less '0' each write, most significant first, if they are all
+/// digits (0 to 9): pairs, fours, then all eight combined at once (the SWAR method of
+/// simdjson and fast_float).
+#[inline]
+fn eight_digits(v: u64) -> Option<u64> {
+    // A byte over 9 has its high bit set, or gets it with 0x76 added.
+    if (v.wrapping_add(0x7676_7676_7676_7676) | v) & 0x8080_8080_8080_8080 != 0 {
+        return None;
+    }
+    let v = v.wrapping_mul(10).wrapping_add(v >> 8);
+    let lo = (v & 0x0000_00ff_0000_00ff).wrapping_mul(100 + (1_000_000 << 32));
+    let hi = ((v >> 16) & 0x0000_00ff_0000_00ff).wrapping_mul(1 + (10_000 << 32));
+    Some(lo.wrapping_add(hi) >> 32)
+}
+
+/// The digits of `digits` (8 to 17 bytes: up to 8 digits, a point and up to 8 more, or 8
+/// digits) as one integer and how many follow the point, a word at a time: those before
+/// the point from the first eight bytes, those after it from the last eight. `None` for
+/// any other shape.
+#[inline]
+fn decimal_words(digits: &[u8]) -> Option<(u64, usize)> {
+    const ZEROS: u64 = 0x3030_3030_3030_3030;
+    let first = u64::from_le_bytes(*digits.first_chunk::<8>()?);
+    // 0x80 in the first byte that is a point (exact up to it).
+    let x = first ^ 0x2e2e_2e2e_2e2e_2e2e;
+    let points = x.wrapping_sub(0x0101_0101_0101_0101) & !x & 0x8080_8080_8080_8080;
+    let point = match points {
+        0 if digits.len() == 8 => return eight_digits(first.wrapping_sub(ZEROS)).map(|m| (m, 0)),
+        0 if digits.get(8) == Some(&b'.') => 8,
+        0 => return None,
+        _ => points.trailing_zeros() as usize / 8,
+    };
+    let decimals = digits.len() - point - 1;
+    if decimals > 8 {
+        return None;
+    }
+    // The digits before the point moved up, zeros below them (a byte that is not a digit
+    // borrows only from those after it, which are shifted out); both shifts are by
+    // 32 - 4 k bits, so that none (an empty part) gives zero.
+    let half = |k: usize| 32u32.wrapping_sub(k as u32 * 4);
+    let int = first
+        .wrapping_sub(ZEROS)
+        .wrapping_shl(half(point))
+        .wrapping_shl(half(point));
+    // Those after it are the last bytes; the ones below them become '0' first.
+    let last = u64::from_le_bytes(*digits.last_chunk::<8>()?);
+    let keep = u64::MAX.wrapping_shl(half(decimals)).wrapping_shl(half(decimals));
+    let frac = ((last & keep) | (ZEROS & !keep)).wrapping_sub(ZEROS);
+    const SCALE: [u64; 9] = [1, 10, 100, 1000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
+    Some((eight_digits(int)? * SCALE[decimals] + eight_digits(frac)?, decimals))
+}
+
 /// 10^k, exact in an f64 for k ≤ 22.
 const EXACT_POW10: [f64; 23] = [
     1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
@@ -1174,6 +1226,10 @@ fn parse_short_decimal(field: &[u8]) -> Option<f64> {
     };
     if digits.is_empty() || digits.len() > 19 {
         return None;
+    }
+    if let Some((m, decimals)) = decimal_words(digits).filter(|&(m, _)| m <= 1 << 53) {
+        let x = m as f64 / *EXACT_POW10.get(decimals)?;
+        return Some(if negative { -x } else { x });
     }
     let mut m: u64 = 0;
     let mut point = None;
