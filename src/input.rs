@@ -990,8 +990,19 @@ impl<R: Read> CsvInput<R> {
 
     /// The record last read has from `min` to `max` fields (`names`: the header's, for
     /// the message); else an error naming its line and the first missing or extra column.
+    #[inline]
     pub fn check_width(&self, names: &[String], min: usize, max: usize) -> Result<(), InputError> {
-        let (n, line) = (self.starts.fields(), self.line);
+        let n = self.starts.fields();
+        if (min..=max).contains(&n) {
+            return Ok(());
+        }
+        self.width_error(names, n, min, max)
+    }
+
+    /// The error of a record whose `n` fields are not from `min` to `max`.
+    #[cold]
+    fn width_error(&self, names: &[String], n: usize, min: usize, max: usize) -> Result<(), InputError> {
+        let line = self.line;
         if n < min {
             return Err(InputError::ShortRow {
                 file: self.file.clone(),
