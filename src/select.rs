@@ -597,21 +597,26 @@ fn fit_joint(theta: f64, limits: [f64; 2], tolerance_rad: impl FnOnce() -> f64) 
         // down is farther below both limits: its excess is larger), and the first turn up
         // that is inside is the nearest one (each is a whole turn farther); above them,
         // likewise down.
+        // `theta`'s own excess is needed only when no turn is inside: a third of θ4's
+        // candidates come back inside at the first turn (θ4 + 180° past a limit).
+        // A turn not inside lies past one limit, so its excess is at most the tolerance
+        // exactly when its distances past both limits are (the max with 0 adds nothing).
+        let within_at = |t: f64| lo - t <= tolerance_rad && t - hi <= tolerance_rad;
         let step = if theta < lo { 1 } else { -1 };
-        let mut within = excess(theta + 0.0) <= tolerance_rad;
+        let mut within = false;
         for k in 1..=3 {
             let t = theta + f64::from(step * k) * TAU;
             if inside(t) {
                 return (t, true, true);
             }
-            within |= excess(t) <= tolerance_rad;
+            within |= within_at(t);
             // Past the limits: every further turn is farther past them (not inside, its
             // excess no smaller).
             if if step > 0 { t > hi } else { t < lo } {
                 break;
             }
         }
-        return (theta, false, within);
+        return (theta, false, within || within_at(theta + 0.0));
     }
     // The nearest turn inside (nearest_turn's rule, the first of equals, in the same
     // order; with `theta` as the target, trying k = −1…1 first finds the same turn), and
@@ -648,23 +653,25 @@ fn push_candidates(
     const THETA6: u8 = 0b100_000;
     let limits = &robot.limits_rad;
     let encoder = theta6_encoder_rad.map(|t| fit_joint(t, limits[5], || LIMIT_TOLERANCE_RAD));
-    // What index_candidates makes of the candidate pushed next, whose labels are
-    // `labels` (both wrists for one without a wrist): the later of equal labels wins.
-    let push = |obs: &mut Observation, c: Candidate, labels: [usize; 2]| {
-        let k = obs.candidates.len();
-        if k == obs.candidates.items.len() {
-            return;
-        }
+    let Observation {
+        candidates,
+        by_label,
+        beyond_tolerance,
+        arm_theta_rad,
+        s5_abs_min,
+        ..
+    } = obs;
+    // Each candidate is written straight into its slot (a struct built aside and pushed
+    // is copied there), the slots taken in order.
+    let mut slots = candidates.items.iter_mut();
+    let mut k = 0;
+    // What index_candidates makes of the candidate just written to slot `k`, whose labels
+    // are `labels` (both wrists for one without a wrist): the later of equal labels wins.
+    let mut index = |k: usize, labels: [usize; 2], within_tolerance: bool| {
         for l in labels {
-            obs.by_label[l] = k as u8;
-            if !c.within_tolerance {
-                obs.beyond_tolerance |= 1 << l;
-            }
+            by_label[l] = k as u8;
+            *beyond_tolerance |= u8::from(!within_tolerance) << l;
         }
-        if labels[0] & 1 == 0 {
-            obs.arm_theta_rad[labels[0] / 2] = [c.theta_rad[0], c.theta_rad[1], c.theta_rad[2]];
-        }
-        obs.candidates.push(c);
     };
     for (arm, wrists) in arms.candidates.iter().zip(wrist_solutions) {
         let mut theta_rad = [0.0; 6];
@@ -675,33 +682,37 @@ fn push_candidates(
             arm_feasible &= ok;
             arm_within &= within;
         }
-        let mut candidate = Candidate {
-            shoulder: arm.shoulder,
-            elbow: arm.elbow,
-            wrist: None,
-            theta_rad,
-            known: ARM,
-            feasible: arm_feasible,
-            within_tolerance: arm_within,
-            s5: 0.0,
-            wrist_singular: false,
-            theta4_held: false,
-            theta6_assumed: false,
-            notes: Notes::default(),
-        };
-        if let Some((v6, ok6, within6)) = encoder {
-            candidate.theta_rad[5] = v6;
-            candidate.known |= THETA6;
-            candidate.feasible &= ok6;
-            candidate.within_tolerance &= within6;
-        }
         let arm_label = label_index(arm.shoulder, arm.elbow, Wrist::NoFlip);
         let Some(wrists) = wrists else {
-            push(obs, candidate, [arm_label, arm_label | 1]);
+            let Some(slot) = slots.next() else { break };
+            let (mut known, mut feasible, mut within_tolerance) = (ARM, arm_feasible, arm_within);
+            if let Some((v6, ok6, within6)) = encoder {
+                theta_rad[5] = v6;
+                known |= THETA6;
+                feasible &= ok6;
+                within_tolerance &= within6;
+            }
+            *slot = Candidate {
+                shoulder: arm.shoulder,
+                elbow: arm.elbow,
+                wrist: None,
+                theta_rad,
+                known,
+                feasible,
+                within_tolerance,
+                s5: 0.0,
+                wrist_singular: false,
+                theta4_held: false,
+                theta6_assumed: false,
+                notes: Notes::default(),
+            };
+            index(k, [arm_label, arm_label | 1], within_tolerance);
+            arm_theta_rad[arm_label / 2] = [theta_rad[0], theta_rad[1], theta_rad[2]];
+            k += 1;
             continue;
         };
         for w in wrists {
-            let mut c = candidate;
+            let Some(slot) = slots.next() else { break };
             let s5 = w.s5;
             let theta4_tolerance = || LIMIT_TOLERANCE_RAD + LIMIT_TOLERANCE_THETA4_RAD / s5.abs().max(1e-3);
             let (v4, ok4, within4) = fit_joint(w.theta_rad[0], limits[3], theta4_tolerance);
@@ -710,21 +721,34 @@ fn push_candidates(
                 Some(fitted) => fitted,
                 None => fit_joint(w.theta_rad[2], limits[5], || LIMIT_TOLERANCE_RAD),
             };
-            c.theta_rad[3] = v4;
-            c.theta_rad[4] = v5;
-            c.theta_rad[5] = v6;
-            c.known = ARM | WRIST;
-            c.wrist = Some(w.wrist);
-            c.feasible = arm_feasible && ok4 && ok5 && ok6;
-            c.within_tolerance = arm_within && within4 && within5 && within6;
-            c.s5 = s5;
-            c.wrist_singular = s5.abs() < wrist_sin;
-            c.theta6_assumed = encoder.is_none();
-            obs.s5_abs_min = obs.s5_abs_min.min(s5.abs());
+            theta_rad[3] = v4;
+            theta_rad[4] = v5;
+            theta_rad[5] = v6;
+            let within_tolerance = arm_within & within4 & within5 & within6;
+            *slot = Candidate {
+                shoulder: arm.shoulder,
+                elbow: arm.elbow,
+                wrist: Some(w.wrist),
+                theta_rad,
+                known: ARM | WRIST,
+                feasible: arm_feasible & ok4 & ok5 & ok6,
+                within_tolerance,
+                s5,
+                wrist_singular: s5.abs() < wrist_sin,
+                theta4_held: false,
+                theta6_assumed: encoder.is_none(),
+                notes: Notes::default(),
+            };
+            *s5_abs_min = s5_abs_min.min(s5.abs());
             let l = arm_label | usize::from(w.wrist == Wrist::Flip);
-            push(obs, c, [l, l]);
+            index(k, [l, l], within_tolerance);
+            if l & 1 == 0 {
+                arm_theta_rad[l / 2] = [theta_rad[0], theta_rad[1], theta_rad[2]];
+            }
+            k += 1;
         }
     }
+    candidates.len = k as u8;
 }
 
 /// Which tracker `run` uses.
