@@ -57,18 +57,19 @@ impl SolvedBlock {
 pub fn solve_block(rig: &Rig, samples: &[Sample], exec: Exec) -> SolvedBlock {
     match exec {
         Exec::Sequential => {
-            // Each result pushed where it is kept (unzipping moves each through a pair).
+            // Each result made or pushed where it is kept (unzipping moves each through a
+            // pair; an observation returned is copied on the way).
             let mut block = SolvedBlock {
-                observations: Vec::with_capacity(samples.len()),
+                observations: Vec::new(),
                 measured: Vec::with_capacity(samples.len()),
             };
+            block.observations.resize_with(samples.len(), Observation::default);
             // One sample's stages solved in place, the same place each time.
             let mut solved = stages::Solved::default();
-            for s in samples {
+            for (s, obs) in samples.iter().zip(&mut block.observations) {
                 stages::solve_into(rig, s, &mut solved);
-                let obs = select::observe(rig, s, &solved);
+                select::observe_into(rig, s, &solved, obs);
                 block.measured.push(Measured::new(rig, s, &solved, &obs.reliability));
-                block.observations.push(obs);
             }
             block
         }

@@ -468,35 +468,64 @@ impl Default for Observation {
 
 /// The observation of one sample from its stage outputs (pure).
 pub fn observe(rig: &Rig, sample: &Sample, solved: &Solved) -> Observation {
-    let mut obs = Observation {
-        time_s: sample.time_s,
-        reliability: reliability(rig, solved),
-        encoder: sample.theta6_rad.is_some(),
-        spread_m: [solved.averaged.wrist.fix, solved.averaged.tool.fix]
-            .iter()
-            .flatten()
-            .map(|f| f.spread_m)
-            .fold(0.0, f64::max),
-        ..Observation::default()
-    };
-    match &solved.arm {
-        None => {}
-        Some(Err(u)) => obs.kind = Kind::Unreachable(*u),
-        Some(Ok(arms)) => {
-            obs.kind = Kind::Solved;
-            obs.k2_abs_m = arms.k2_abs_m;
-            obs.k6_abs_m = arms.k6_abs_m;
-            push_candidates(
-                &mut obs,
-                &rig.robot,
-                rig.thresholds.wrist_sin,
-                sample.theta6_rad,
-                arms,
-                &solved.wrists,
-            );
-        }
-    }
+    let mut obs = Observation::default();
+    observe_into(rig, sample, solved, &mut obs);
     obs
+}
+
+/// [`observe`], written over `obs` whatever it held: a block's observations are made
+/// where they are kept (one returned is copied on the way, some 740 bytes). The
+/// candidate slots past the new candidates keep what they held (never read).
+pub fn observe_into(rig: &Rig, sample: &Sample, solved: &Solved, obs: &mut Observation) {
+    let arms = match &solved.arm {
+        Some(Ok(arms)) => Some(arms),
+        _ => None,
+    };
+    // Every field, by name: one added to Observation must be written here too.
+    let Observation {
+        time_s,
+        kind,
+        candidates,
+        reliability: row_reliability,
+        k2_abs_m,
+        k6_abs_m,
+        s5_abs_min,
+        encoder,
+        spread_m,
+        by_label,
+        beyond_tolerance,
+        arm_theta_rad,
+    } = obs;
+    *time_s = sample.time_s;
+    *kind = match &solved.arm {
+        None => Kind::NoWristFix,
+        Some(Err(u)) => Kind::Unreachable(*u),
+        Some(Ok(_)) => Kind::Solved,
+    };
+    candidates.clear();
+    *row_reliability = reliability(rig, solved);
+    *k2_abs_m = arms.map_or(0.0, |a| a.k2_abs_m);
+    *k6_abs_m = arms.map_or(0.0, |a| a.k6_abs_m);
+    *s5_abs_min = 1.0;
+    *encoder = sample.theta6_rad.is_some();
+    *spread_m = [solved.averaged.wrist.fix, solved.averaged.tool.fix]
+        .iter()
+        .flatten()
+        .map(|f| f.spread_m)
+        .fold(0.0, f64::max);
+    *by_label = [u8::MAX; 8];
+    *beyond_tolerance = 0;
+    *arm_theta_rad = [[f64::NAN; 3]; 4];
+    if let Some(arms) = arms {
+        push_candidates(
+            obs,
+            &rig.robot,
+            rig.thresholds.wrist_sin,
+            sample.theta6_rad,
+            arms,
+            &solved.wrists,
+        );
+    }
 }
 
 /// Moves `theta` by a multiple of 360° into `[lo, hi]`, nearest `reference` (or the value
@@ -597,8 +626,8 @@ fn fit_joint(theta: f64, limits: [f64; 2], tolerance_rad: impl FnOnce() -> f64) 
         // down is farther below both limits: its excess is larger), and the first turn up
         // that is inside is the nearest one (each is a whole turn farther); above them,
         // likewise down.
-        // `theta`'s own excess is needed only when no turn is inside: a third of θ4's
-        // candidates come back inside at the first turn (θ4 + 180° past a limit).
+        // `theta`'s own excess is needed only when no turn is inside (θ2 below −135°
+        // and θ3 above 135° come inside at the first turn).
         // A turn not inside lies past one limit, so its excess is at most the tolerance
         // exactly when its distances past both limits are (the max with 0 adds nothing).
         let within_at = |t: f64| lo - t <= tolerance_rad && t - hi <= tolerance_rad;
