@@ -63,7 +63,9 @@ pub fn solve_block(rig: &Rig, samples: &[Sample], exec: Exec) -> SolvedBlock {
                 observations: Vec::new(),
                 measured: Vec::with_capacity(samples.len()),
             };
-            block.observations.resize_with(samples.len(), Observation::default);
+            // One default copied into every slot (a default built per slot is also
+            // cleared first); observe_into writes each over.
+            block.observations.resize(samples.len(), Observation::default());
             // One sample's stages solved in place, the same place each time.
             let mut solved = stages::Solved::default();
             for (s, obs) in samples.iter().zip(&mut block.observations) {
