@@ -122,9 +122,7 @@ impl Selection {
         if !measured.is_empty() {
             self.waiting.push_back(measured);
         }
-        for obs in &observations {
-            self.tracker.push(obs, &mut self.outcomes);
-        }
+        self.tracker.push_block(observations, &mut self.outcomes);
         self.rows(rig, exec)
     }
 

@@ -831,6 +831,15 @@ impl Tracker {
         }
     }
 
+    /// [`Tracker::push`] of each of a block's observations, the block kept as it is by a
+    /// tracker that keeps them (not copied row by row).
+    pub fn push_block(&mut self, observations: Vec<Observation>, out: &mut Vec<Outcome>) {
+        match self {
+            Tracker::Smooth(s) => s.push_block(observations, out),
+            Tracker::Nearest(n) => out.extend(observations.iter().map(|obs| n.select(obs))),
+        }
+    }
+
     /// Decides every sample still pending.
     pub fn finish(&mut self, out: &mut Vec<Outcome>) {
         match self {

@@ -258,9 +258,9 @@ pub struct Smoother {
     lag_s: f64,
     start: Start,
     rows: VecDeque<PendingRow>,
-    /// The rows' observations, `observations[k]` that of `rows[k]`: apart, so that each
-    /// is copied once, straight into its place.
-    observations: VecDeque<Observation>,
+    /// The rows' observations, `observations.get(k)` that of `rows[k]`: apart, and in
+    /// the blocks they came in, so that a block handed over is not copied.
+    observations: Observations,
     /// Absolute index of `rows[0]`.
     base: u64,
     /// Absolute index of the next row pushed.
@@ -309,6 +309,63 @@ pub struct Smoother {
     gap_blind: bool,
 }
 
+/// The observations of the rows waiting for their decision, in the blocks they came in
+/// (one is some 740 bytes: a block handed over is kept, not copied row by row into one
+/// queue); the first `retired` of the front block are no longer waiting.
+#[derive(Debug, Clone, Default)]
+struct Observations {
+    /// A few blocks at most (the lag's worth): a vector, read faster than a `VecDeque`.
+    blocks: Vec<Vec<Observation>>,
+    retired: usize,
+}
+
+impl Observations {
+    /// Observations pushed one at a time are kept in blocks of this many.
+    const BLOCK_ROWS: usize = 1024;
+
+    /// The observation of the `k`-th waiting row (as `VecDeque`'s index, a row that is
+    /// not waiting is a bug).
+    fn get(&self, k: usize) -> &Observation {
+        let mut k = k + self.retired;
+        for block in &self.blocks {
+            if let Some(obs) = block.get(k) {
+                return obs;
+            }
+            k -= block.len();
+        }
+        panic!("the observation of a row that is not waiting")
+    }
+
+    /// One more, copied (into the back block while it has room: a block handed over is
+    /// not grown).
+    fn push(&mut self, obs: &Observation) {
+        match self.blocks.last_mut() {
+            Some(block) if block.len() < block.capacity() => block.push(*obs),
+            _ => {
+                let mut block = Vec::with_capacity(Self::BLOCK_ROWS);
+                block.push(*obs);
+                self.blocks.push(block);
+            }
+        }
+    }
+
+    /// A block more, kept as it is.
+    fn push_block(&mut self, block: Vec<Observation>) {
+        if !block.is_empty() {
+            self.blocks.push(block);
+        }
+    }
+
+    /// The front row no longer waits; its block is dropped with its last row.
+    fn pop_front(&mut self) {
+        self.retired += 1;
+        if self.blocks.first().is_some_and(|b| self.retired >= b.len()) {
+            self.blocks.remove(0);
+            self.retired = 0;
+        }
+    }
+}
+
 /// A decided row of the path: its time, joints and S5².
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Decided {
@@ -337,7 +394,7 @@ impl Smoother {
             lag_s: if lag_s.is_finite() { lag_s.max(0.0) } else { 0.0 },
             start,
             rows: VecDeque::new(),
-            observations: VecDeque::new(),
+            observations: Observations::default(),
             base: 0,
             next: 0,
             emitted: 0,
@@ -367,23 +424,40 @@ impl Smoother {
 
     /// Takes the next sample; appends the outcomes now decided, in order.
     pub fn push(&mut self, obs: &Observation, out: &mut Vec<Outcome>) {
-        if obs.time_s < self.newest_time_s {
+        self.observations.push(obs);
+        self.take_next(out);
+    }
+
+    /// Takes the next samples, a block of them kept as it is; appends the outcomes now
+    /// decided, in order.
+    pub fn push_block(&mut self, observations: Vec<Observation>, out: &mut Vec<Outcome>) {
+        let n = observations.len();
+        self.observations.push_block(observations);
+        for _ in 0..n {
+            self.take_next(out);
+        }
+    }
+
+    /// Makes the row of the next sample, whose observation is stored (after the
+    /// waiting rows').
+    fn take_next(&mut self, out: &mut Vec<Outcome>) {
+        let time_s = self.obs(self.next).time_s;
+        if time_s < self.newest_time_s {
             // Time ran backwards (logs joined end to end): decide everything so far and
             // start afresh.
             self.flush(out);
             self.prev_k = None;
         }
-        let increasing = obs.time_s > self.newest_time_s;
-        self.newest_time_s = self.newest_time_s.max(obs.time_s);
-        // The row's tests are made from `obs`, and the row is built once they are known.
-        let (mut near_shoulder, mut near_elbow, mut near_wrist) = (false, false, false);
-        let mut arm_zones = 0;
+        let increasing = time_s > self.newest_time_s;
+        self.newest_time_s = self.newest_time_s.max(time_s);
+        // What the row's tests take from the observation.
+        let obs = self.obs(self.next);
         let solved = obs.kind == Kind::Solved;
-        if solved {
-            // The wrist zone of the arm configuration being tracked: another arm
-            // configuration's wrist singularity is no reason to stop steering. After a
-            // shoulder or elbow zone, until a segment beyond it is scored, the arm is
-            // not known: every arm configuration's wrist zone counts.
+        // The wrist zone of the arm configuration being tracked: another arm
+        // configuration's wrist singularity is no reason to stop steering. After a
+        // shoulder or elbow zone, until a segment beyond it is scored, the arm is not
+        // known: every arm configuration's wrist zone counts.
+        let zone_k = solved.then(|| {
             let s5 = if self.arm_uncertain_since.is_some() {
                 obs.s5_abs_min
             } else {
@@ -391,7 +465,18 @@ impl Smoother {
                 obs.candidate(arm)
                     .map_or(1.0, |c| if c.wrist.is_some() { c.s5.abs() } else { 1.0 })
             };
-            let k = [obs.k2_abs_m, obs.k6_abs_m, s5];
+            [obs.k2_abs_m, obs.k6_abs_m, s5]
+        });
+        let spread_outlier = obs.reliability.steers && spread_outlier(obs.spread_m, self.typical_spread_m);
+        // A row steers with every candidate (a fix and an orientation for each arm
+        // configuration) and when `steers` says so.
+        let has_all = solved && obs.candidates.len() == LABELS;
+        let steering = has_all && steers(obs, self.typical_spread_m);
+        let spread_m = obs.spread_m;
+        // The row's tests are made, and the row is built once they are known.
+        let (mut near_shoulder, mut near_elbow, mut near_wrist) = (false, false, false);
+        let mut arm_zones = 0;
+        if let Some(k) = zone_k {
             let (prev, prev_rate) = self.prev_k.unwrap_or((k, [0.0; 3]));
             let mut rate = [0.0; 3];
             for j in 0..3 {
@@ -413,17 +498,11 @@ impl Smoother {
                 arm_zones = self.arm_zones;
             }
         }
-        let spread_outlier = obs.reliability.steers && spread_outlier(obs.spread_m, self.typical_spread_m);
-        // A row steers with every candidate (a fix and an orientation for each arm
-        // configuration) and when `steers` says so.
-        let has_all = solved && obs.candidates.len() == LABELS;
-        let steering = has_all && steers(obs, self.typical_spread_m);
         if steering {
-            self.typical_spread_m = Some(update_typical_spread(self.typical_spread_m, obs.spread_m));
+            self.typical_spread_m = Some(update_typical_spread(self.typical_spread_m, spread_m));
         }
-        self.observations.push_back(*obs);
         self.rows.push_back(PendingRow {
-            time_s: obs.time_s,
+            time_s,
             class: Class::Pending,
             near_shoulder,
             near_elbow,
@@ -501,7 +580,7 @@ impl Smoother {
 
     /// Row `r`'s observation.
     fn obs(&self, r: u64) -> &Observation {
-        &self.observations[(r - self.base) as usize]
+        self.observations.get((r - self.base) as usize)
     }
 
     /// Row `r`'s candidate of label `label`, if any.
@@ -787,7 +866,7 @@ impl Smoother {
     /// The greedy rule's choice for row `r`, which has candidates (its first if none is
     /// feasible).
     fn greedy(&mut self, r: u64) -> Candidate {
-        let obs = &self.observations[(r - self.base) as usize];
+        let obs = self.observations.get((r - self.base) as usize);
         match self.fallback.select(obs) {
             Outcome::Solved(c) => c,
             _ => obs.candidates[0],

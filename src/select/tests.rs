@@ -435,3 +435,38 @@ fn a_row_that_does_not_steer_leaves_its_neighbours_decisions_unchanged() {
         }
     }
 }
+
+#[test]
+fn blocks_of_observations_are_decided_as_the_same_rows_pushed_one_at_a_time() {
+    let rig = Rig::default();
+    // A pass through the elbow zone, then time running backwards into a clean path.
+    let mut log = elbow_pass_log();
+    log.extend((0..60).map(|k| {
+        let x = 0.5 + k as f64 / 50.0;
+        obs(x, separated(smooth_path(x)), 0.3, 0.3, None)
+    }));
+    for kind in [TrackerKind::Smooth, TrackerKind::Nearest] {
+        for lag_s in [0.0, 0.1, 1.0] {
+            let tracker = || Tracker::with(&rig, start_label(2), kind, lag_s);
+            let reference = run(&mut tracker(), log.clone());
+            assert_eq!(reference.len(), log.len());
+            // Blocks of every size from 1 to past the log's length, and single pushes
+            // between them (a block after a single push, and a single push after a block).
+            for size in [1, 2, 7, 33, 64, 500] {
+                let mut t = tracker();
+                let mut out = Vec::new();
+                for (k, chunk) in log.chunks(size).enumerate() {
+                    if k % 3 == 2 {
+                        for o in chunk {
+                            t.push(o, &mut out);
+                        }
+                    } else {
+                        t.push_block(chunk.to_vec(), &mut out);
+                    }
+                }
+                t.finish(&mut out);
+                assert_eq!(out, reference, "{kind:?}, lag {lag_s} s, blocks of {size}");
+            }
+        }
+    }
+}
