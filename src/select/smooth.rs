@@ -70,6 +70,7 @@
 //! that segment's flags, and every gap row those of the segment after it.
 
 use std::collections::VecDeque;
+use std::ops::{Deref, DerefMut};
 
 use crate::rig::Rig;
 use crate::select::nearest::Nearest;
@@ -276,7 +277,7 @@ pub struct Smoother {
     run: Option<(u64, usize)>,
     /// The last row that steers in the open segment or the run (holes come after it).
     last_steering: Option<u64>,
-    segments: VecDeque<Segment>,
+    segments: Queue<Segment>,
     next_segment: u64,
     newest_time_s: f64,
     /// The previous solved row's (|k2|, |k6|, min |S5|) and their last changes.
@@ -307,6 +308,70 @@ pub struct Smoother {
     gap_zones: usize,
     /// … and whether one of them does not steer.
     gap_blind: bool,
+}
+
+/// A short queue read by index far more often than it is pushed or popped (the
+/// segments): a vector whose popped front is dropped in batches, once it is as long as
+/// what is left (a `VecDeque` works out where an index wraps on every read; the rows
+/// and the decided path stay in theirs, as a batch of those would be a long copy).
+/// Reads as the slice of what is in it.
+#[derive(Debug, Clone)]
+struct Queue<T> {
+    items: Vec<T>,
+    /// The items before this one are popped.
+    head: usize,
+}
+
+impl<T> Queue<T> {
+    /// Popped items are dropped once there are at least this many.
+    const DROP_MIN: usize = 64;
+
+    fn new() -> Queue<T> {
+        Queue {
+            items: Vec::new(),
+            head: 0,
+        }
+    }
+
+    fn push_back(&mut self, item: T) {
+        self.items.push(item);
+    }
+
+    fn front(&self) -> Option<&T> {
+        self.first()
+    }
+
+    fn back(&self) -> Option<&T> {
+        self.last()
+    }
+
+    fn pop_front(&mut self) {
+        if self.head < self.items.len() {
+            self.head += 1;
+            if self.head >= Self::DROP_MIN && 2 * self.head >= self.items.len() {
+                self.items.drain(..self.head);
+                self.head = 0;
+            }
+        }
+    }
+
+    fn clear(&mut self) {
+        self.items.clear();
+        self.head = 0;
+    }
+}
+
+impl<T> Deref for Queue<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.items[self.head..]
+    }
+}
+
+impl<T> DerefMut for Queue<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        &mut self.items[self.head..]
+    }
 }
 
 /// The observations of the rows waiting for their decision, in the blocks they came in
@@ -403,7 +468,7 @@ impl Smoother {
             widened: 0,
             run: None,
             last_steering: None,
-            segments: VecDeque::new(),
+            segments: Queue::new(),
             next_segment: 0,
             newest_time_s: f64::NEG_INFINITY,
             prev_k: None,
