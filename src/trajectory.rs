@@ -317,71 +317,66 @@ impl Measured {
     /// The whole row, with what selection chose.
     #[inline]
     pub fn select(&self, _rig: &Rig, outcome: &Outcome) -> Row {
-        let mut row = Row {
+        // The row is written once, at the end (built up and returned early, it was
+        // built aside and copied into place).
+        let mut flags = self.flags;
+        let solved = match (outcome, self.located) {
+            (Outcome::Solved(c), Some(q)) => Some((c, q)),
+            (Outcome::Unreachable(_), _) => {
+                flags.set(Flags::UNREACHABLE, true);
+                None
+            }
+            // No wrist fix: nothing was solved.
+            _ => None,
+        };
+        let mut euler_rad = None;
+        let mut status = Status::NoFix;
+        if let Some((chosen, q)) = solved {
+            if let [Some(t1), Some(t2), Some(t3), Some(t4), Some(t5), Some(t6)] = chosen.joints() {
+                let rotation = kinematics::rotation06(&[t1, t2, t3, t4, t5, t6]);
+                euler_rad = Some(kinematics::euler_zxz(&rotation));
+            }
+            let notes = chosen.notes;
+            flags.set(
+                Flags::SHOULDER_SINGULAR,
+                q.shoulder_singular || notes.shoulder_ambiguous,
+            );
+            flags.set(Flags::ELBOW_SINGULAR, q.elbow_singular || notes.elbow_ambiguous);
+            flags.set(Flags::WRIST_SINGULAR, chosen.wrist_singular || notes.wrist_ambiguous);
+            flags.set(Flags::JOINT_LIMIT, !chosen.feasible);
+            flags.set(Flags::TOOL_NO_FIX, chosen.wrist.is_none());
+            flags.set(Flags::THETA6_ASSUMED, chosen.theta6_assumed);
+            flags.set(Flags::REACQUIRED, notes.reacquired);
+            flags.set(Flags::INCONSISTENT_RANGES, notes.spread_outlier);
+            status = if flags.warrant_attention() {
+                Status::Flagged
+            } else {
+                Status::Ok
+            };
+        }
+        let tool = solved.and(self.tool);
+        Row {
             time_s: self.time_s,
-            wrist_m: None,
-            tool_m: None,
-            euler_rad: None,
-            theta_rad: [None; 6],
-            shoulder: None,
-            elbow: None,
-            wrist: None,
+            wrist_m: solved.map(|(_, q)| q.wrist_m),
+            tool_m: tool.map(|(p1, _)| p1),
+            euler_rad,
+            theta_rad: solved.map_or([None; 6], |(c, _)| c.joints()),
+            shoulder: solved.map(|(c, _)| c.shoulder),
+            elbow: solved.map(|(c, _)| c.elbow),
+            wrist: solved.and_then(|(c, _)| c.wrist),
             wrist_triples: self.wrist_triples,
             tool_triples: self.tool_triples,
-            wrist_spread_m: None,
-            tool_spread_m: None,
-            status: Status::NoFix,
-            flags: self.flags,
+            wrist_spread_m: solved.map(|(_, q)| q.spread_m),
+            tool_spread_m: tool.map(|(_, spread)| spread),
+            status,
+            flags,
             wrist_residual_m: self.wrist_residual_m,
             tool_residual_m: self.tool_residual_m,
             wrist_rejected: self.wrist_rejected,
             tool_rejected: self.tool_rejected,
             sound_speed_mps: self.sound_speed_mps,
             temp_est_c: self.temp_est_c,
-        };
-        let (chosen, q) = match (outcome, self.located) {
-            (Outcome::Solved(c), Some(q)) => (c, q),
-            (Outcome::Unreachable(_), _) => {
-                row.flags.set(Flags::UNREACHABLE, true);
-                return row;
-            }
-            // No wrist fix: nothing was solved.
-            _ => return row,
-        };
-        row.wrist_m = Some(q.wrist_m);
-        row.wrist_spread_m = Some(q.spread_m);
-        if let Some((p1, spread)) = self.tool {
-            row.tool_m = Some(p1);
-            row.tool_spread_m = Some(spread);
         }
-        row.theta_rad = chosen.joints();
-        row.shoulder = Some(chosen.shoulder);
-        row.elbow = Some(chosen.elbow);
-        row.wrist = chosen.wrist;
-        if let [Some(t1), Some(t2), Some(t3), Some(t4), Some(t5), Some(t6)] = chosen.joints() {
-            let rotation = kinematics::rotation06(&[t1, t2, t3, t4, t5, t6]);
-            row.euler_rad = Some(kinematics::euler_zxz(&rotation));
-        }
-        let notes = chosen.notes;
-        row.flags.set(
-            Flags::SHOULDER_SINGULAR,
-            q.shoulder_singular || notes.shoulder_ambiguous,
-        );
-        row.flags
-            .set(Flags::ELBOW_SINGULAR, q.elbow_singular || notes.elbow_ambiguous);
-        row.flags
-            .set(Flags::WRIST_SINGULAR, chosen.wrist_singular || notes.wrist_ambiguous);
-        row.flags.set(Flags::JOINT_LIMIT, !chosen.feasible);
-        row.flags.set(Flags::TOOL_NO_FIX, chosen.wrist.is_none());
-        row.flags.set(Flags::THETA6_ASSUMED, chosen.theta6_assumed);
-        row.flags.set(Flags::REACQUIRED, notes.reacquired);
-        row.flags.set(Flags::INCONSISTENT_RANGES, notes.spread_outlier);
-        row.status = if row.flags.warrant_attention() {
-            Status::Flagged
-        } else {
-            Status::Ok
-        };
-        row
     }
 }
 
