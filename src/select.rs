@@ -530,6 +530,8 @@ pub fn observe_into(rig: &Rig, sample: &Sample, solved: &Solved, obs: &mut Obser
 
 /// Moves `theta` by a multiple of 360° into `[lo, hi]`, nearest `reference` (or the value
 /// itself). Returns the value and whether it is inside the limits.
+// Inlined: the greedy tracker refits every joint of every candidate with it.
+#[inline]
 pub fn fit_to_limits(theta: f64, limits: [f64; 2], reference: Option<f64>) -> (f64, bool) {
     let [lo, hi] = limits;
     let target = reference.unwrap_or(theta);

@@ -124,22 +124,30 @@ impl Nearest {
                     0.0
                 }
         };
-        let nearest = |pool: &mut dyn Iterator<Item = &Candidate>| {
-            let mut best: Option<(&Candidate, f64)> = None;
-            for c in pool {
-                let d = dist(c);
+        // Each candidate's distance once (the two passes below and the branch test read
+        // them again).
+        let dists: [f64; 8] = std::array::from_fn(|k| cands.get(k).map_or(f64::NAN, dist));
+        // The index of the nearest candidate of `pool` (indices into `cands`).
+        let nearest = |pool: &mut dyn Iterator<Item = usize>| {
+            let mut best: Option<(usize, f64)> = None;
+            for k in pool {
+                let d = dists[k];
                 let better = match best {
                     None => true,
                     Some((b, bd)) => {
                         let tie = (d - bd).abs() <= TIE_RAD2 * (1.0 + bd);
-                        if tie { same_labels(c) && !same_labels(b) } else { d < bd }
+                        if tie {
+                            same_labels(&cands[k]) && !same_labels(&cands[b])
+                        } else {
+                            d < bd
+                        }
                     }
                 };
                 if better {
-                    best = Some((c, d));
+                    best = Some((k, d));
                 }
             }
-            best.map(|(c, _)| *c)
+            best.map(|(k, _)| k)
         };
         let arm_tracked = self.last[0].is_some();
         let wrist_tracked = self.last[3].is_some();
@@ -152,16 +160,16 @@ impl Nearest {
             }
             Start::Joints(_) => true,
         };
-        let pool = || cands.iter().filter(in_pool);
+        let pool = || (0..cands.len()).filter(|&k| in_pool(&&cands[k]));
         let chosen = if arm_tracked {
             // The feasible candidate nearest the previous; none feasible, the nearest
             // anyway (flagged). A feasible candidate much farther than the nearest one is
             // another branch: a measurement just past a limit stays on its branch.
             let any = nearest(&mut pool());
-            let feasible = nearest(&mut pool().filter(|c| c.feasible));
+            let feasible = nearest(&mut pool().filter(|&k| cands[k].feasible));
             match (any, feasible) {
                 (Some(a), Some(f)) => {
-                    if dist(&f) <= dist(&a) + BRANCH_JUMP_RAD.powi(2) {
+                    if dists[f] <= dists[a] + BRANCH_JUMP_RAD.powi(2) {
                         Some(f)
                     } else {
                         Some(a)
@@ -174,7 +182,7 @@ impl Nearest {
             // limit (flagged).
             nearest(&mut pool())
         };
-        let Some(c) = chosen else {
+        let Some(c) = chosen.map(|k| cands[k]) else {
             return Outcome::NoWristFix;
         };
         self.follow(&c);
