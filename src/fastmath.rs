@@ -146,10 +146,20 @@ pub(crate) mod avx {
 
     use super::{AT, BASE_HI_LO, CENTRES, PLACEMENT_SIGN};
 
-    /// Whether this CPU has AVX (the macro caches its answer).
+    /// Whether this CPU has AVX (the macro caches its answer): the test before every AVX
+    /// path of the stages.
     #[inline]
-    pub(super) fn available() -> bool {
+    pub(crate) fn available() -> bool {
         is_x86_feature_detected!("avx")
+    }
+
+    /// The lanes of `v`, lowest first.
+    #[inline(always)]
+    pub(crate) fn lanes(v: __m256d) -> [f64; 4] {
+        let mut out = [0.0; 4];
+        // SAFETY: `out` is 32 writable bytes; the unaligned store asks no alignment.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
+        out
     }
 
     /// [`super::atan2_lane`] of four `(y, x)` pairs, into `out`; whether one is NaN.

@@ -215,7 +215,7 @@ fn configuration(plane: &ArmPlane, elbow: &ElbowAngles, t3: f64) -> ([f64; 3], A
 #[inline(always)]
 fn four_configurations(elbow: &ElbowTriangle, right: &ArmPlane, left: &ArmPlane) -> ([[f64; 3]; 4], [ArmTrig; 4]) {
     #[cfg(target_arch = "x86_64")]
-    if avx::available() {
+    if crate::fastmath::avx::available() {
         // SAFETY: the CPU has AVX (just tested).
         if let Some(four) = unsafe { avx::configurations(elbow, right, left) } {
             return four;
@@ -374,13 +374,7 @@ pub(crate) mod avx {
     use std::arch::x86_64::*;
 
     use super::{ArmPlane, ArmTrig, ElbowTriangle};
-    use crate::fastmath::avx::atan2_lanes;
-
-    /// Whether this CPU has AVX (the macro caches its answer).
-    #[inline]
-    pub(super) fn available() -> bool {
-        is_x86_feature_detected!("avx")
-    }
+    use crate::fastmath::avx::{atan2_lanes, lanes};
 
     /// [`super::wrap_pi`] of each lane: its formula, and the lane itself where |a| < 3.
     #[target_feature(enable = "avx")]
@@ -400,15 +394,6 @@ pub(crate) mod avx {
         );
         let inside = _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(c(-0.0), a), c(3.0));
         _mm256_blendv_pd(wrapped, a, inside)
-    }
-
-    /// The lanes of `v`.
-    #[inline(always)]
-    fn lanes(v: __m256d) -> [f64; 4] {
-        let mut out = [0.0; 4];
-        // SAFETY: `out` is 32 writable bytes; the unaligned store asks no alignment.
-        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
-        out
     }
 
     /// The four configurations in candidate order (lanes: right +k4, right −k4, left −k4,
@@ -518,7 +503,7 @@ mod tests {
                 bits(scalar_configurations(&elbow, &right, &left))
             );
             #[cfg(target_arch = "x86_64")]
-            if avx::available() {
+            if crate::fastmath::avx::available() {
                 // SAFETY: the CPU has AVX (just tested).
                 let lanes = unsafe { avx::configurations(&elbow, &right, &left) };
                 prop_assert_eq!(lanes.is_none(), degenerate);

@@ -581,7 +581,7 @@ fn fit_points_native(
     fit: &mut Fitted,
 ) -> PointFits {
     #[cfg(target_arch = "x86_64")]
-    if is_x86_feature_detected!("avx") {
+    if crate::fastmath::avx::available() {
         // SAFETY: the CPU has AVX, just tested.
         return unsafe { fit_points_avx(positions, obs, lanes, sigma_m, fit) };
     }

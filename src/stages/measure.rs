@@ -362,11 +362,6 @@ mod avx {
     use super::{Both, CornerMeasurement, Pair, corner_checked, corner_out, triple_sums, within_tolerance};
     use crate::rig::{LanePair, RECEIVERS, TRIPLES, TripleLanes};
 
-    /// Whether this CPU has AVX (the macro caches its answer).
-    pub(super) fn available() -> bool {
-        is_x86_feature_detected!("avx")
-    }
-
     /// Triples `k` and `k + 1` of a corner for both arrays, added to the corner's sums in
     /// that order: [`triple_sums`] (without the test of each point) for two triples at once.
     /// Returns the lanes (bits: lane l of triple k + t at bit 2t + l) that heard the triples
@@ -771,7 +766,7 @@ fn both_into(
     out: &mut [CornerMeasurement; RECEIVERS],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if allow_avx && avx::available() {
+    if allow_avx && crate::fastmath::avx::available() {
         // SAFETY: the CPU has AVX, just tested.
         unsafe { avx::measure_into(&geometry.lanes, both, &geometry.centroid_m, tolerance_m, out) };
         return;

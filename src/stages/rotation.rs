@@ -107,7 +107,7 @@ pub fn orient_each(
     out: &mut [Option<Orientation>; 4],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if avx::available() {
+    if crate::fastmath::avx::available() {
         // SAFETY: the CPU has AVX (just tested).
         let alone = unsafe { avx::orient_x4(trig, tool_length_m, q_m, p1_m, out) };
         for k in (0..4).filter(|k| alone & 1 << k != 0) {
@@ -129,22 +129,8 @@ mod avx {
     use nalgebra::{Matrix3, Vector3};
 
     use super::{MIN_TOOL_OFFSET_M, Orientation};
+    use crate::fastmath::avx::lanes;
     use crate::stages::arm::ArmTrig;
-
-    /// Whether this CPU has AVX (the macro caches its answer).
-    #[inline]
-    pub(super) fn available() -> bool {
-        is_x86_feature_detected!("avx")
-    }
-
-    /// The lanes of `v`.
-    #[inline(always)]
-    fn lanes(v: __m256d) -> [f64; 4] {
-        let mut out = [0.0; 4];
-        // SAFETY: `out` is 32 writable bytes; the unaligned store asks no alignment.
-        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
-        out
-    }
 
     /// The configurations whose rotation has an axis into `out`; returns the lanes (bit k:
     /// configuration k) left for [`super::orient_with`].

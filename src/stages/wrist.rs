@@ -97,7 +97,7 @@ pub fn solve_wrists_with(
     out: &mut [Option<[WristSolution; 2]>; 4],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if avx::available() {
+    if crate::fastmath::avx::available() {
         // SAFETY: the CPU has AVX (just tested).
         let alone = unsafe { avx::wrists_x4(trig, rotations, out) };
         for k in (0..4).filter(|k| alone & 1 << k != 0) {
@@ -180,25 +180,10 @@ mod avx {
     use nalgebra::Matrix3;
 
     use super::WristSolution;
-    use crate::fastmath::avx::atan2_lanes;
+    use crate::fastmath::avx::{atan2_lanes, lanes};
     use crate::kinematics::Wrist;
     use crate::stages::arm::ArmTrig;
     use crate::stages::arm::avx::wrap_pi_lanes;
-
-    /// Whether this CPU has AVX (the macro caches its answer).
-    #[inline]
-    pub(super) fn available() -> bool {
-        is_x86_feature_detected!("avx")
-    }
-
-    /// The lanes of `v`.
-    #[inline(always)]
-    fn lanes(v: __m256d) -> [f64; 4] {
-        let mut out = [0.0; 4];
-        // SAFETY: `out` is 32 writable bytes; the unaligned store asks no alignment.
-        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
-        out
-    }
 
     /// The configurations with a rotation into `out` (`None` for those without); returns
     /// the lanes (bit k: configuration k) left for [`super::solve_wrist_with`].
