@@ -151,7 +151,12 @@ fn mutated_logs_read_and_solve_or_fail_with_a_position() {
     runner
         .run(&prop::collection::vec(mutation(), 1..4), |ms| {
             let text = ms.iter().fold(base.clone(), |t, m| apply(&t, m, b','));
-            let records = text.split(|&b| b == b'\n').filter(|l| !l.is_empty()).count();
+            // A line ends at \n, \r or \r\n (a flipped byte can make a bare CR, which ends a
+            // record as the csv crate reads it).
+            let records = text
+                .split(|&b| b == b'\n' || b == b'\r')
+                .filter(|l| !l.is_empty())
+                .count();
             let result = (|| {
                 let mut r = LogReader::new(&text[..], "t.csv".into(), &rig, false)?;
                 let mut samples = Vec::new();
