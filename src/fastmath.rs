@@ -83,17 +83,24 @@ pub fn atan2(y: f64, x: f64) -> f64 {
 #[inline]
 pub fn atan2_each<const N: usize>(pairs: [(f64, f64); N]) -> [f64; N] {
     let mut angles = [0.0; N];
-    let mut done = 0;
     // Whether a lane is NaN (a special case).
     let mut special = false;
-    #[cfg(target_arch = "x86_64")]
-    if N >= 4 && avx::available() {
-        while let (Some(four), Some(out)) = (pairs[done..].first_chunk(), angles[done..].first_chunk_mut()) {
-            // SAFETY: the CPU has AVX (just tested).
-            special |= unsafe { avx::atan2_x4(four, out) };
-            done += 4;
+    // The lanes done four at a time.
+    let done = {
+        #[cfg(target_arch = "x86_64")]
+        let mut done = 0;
+        #[cfg(not(target_arch = "x86_64"))]
+        let done = 0;
+        #[cfg(target_arch = "x86_64")]
+        if N >= 4 && avx::available() {
+            while let (Some(four), Some(out)) = (pairs[done..].first_chunk(), angles[done..].first_chunk_mut()) {
+                // SAFETY: the CPU has AVX (just tested).
+                special |= unsafe { avx::atan2_x4(four, out) };
+                done += 4;
+            }
         }
-    }
+        done
+    };
     for k in done..N {
         let (y, x) = pairs[k];
         angles[k] = atan2_lane(y, x);
