@@ -55,40 +55,33 @@ impl SolvedBlock {
 /// MU → AU → IJU → RU → FJU and the candidates for every sample of a block (pure: any
 /// order, any thread).
 pub fn solve_block(rig: &Rig, samples: &[Sample], exec: Exec) -> SolvedBlock {
-    match exec {
+    // Each observation is written where it is kept, on both paths (one returned and
+    // unzipped is copied twice on the way, some 740 bytes): one default copied into every
+    // slot (a default built per slot is also cleared first), then written over.
+    let mut observations = vec![Observation::default(); samples.len()];
+    // One sample's stages solved in place, the same place for a thread's samples.
+    let one = |solved: &mut stages::Solved, (s, obs): (&Sample, &mut Observation)| {
+        stages::solve_into(rig, s, solved);
+        select::observe_into(rig, s, solved, obs);
+        Measured::new(rig, s, solved, &obs.reliability)
+    };
+    let measured = match exec {
         Exec::Sequential => {
-            // Each result made or pushed where it is kept (unzipping moves each through a
-            // pair; an observation returned is copied on the way).
-            let mut block = SolvedBlock {
-                observations: Vec::new(),
-                measured: Vec::with_capacity(samples.len()),
-            };
-            // One default copied into every slot (a default built per slot is also
-            // cleared first); observe_into writes each over.
-            block.observations.resize(samples.len(), Observation::default());
-            // One sample's stages solved in place, the same place each time.
             let mut solved = stages::Solved::default();
-            for (s, obs) in samples.iter().zip(&mut block.observations) {
-                stages::solve_into(rig, s, &mut solved);
-                select::observe_into(rig, s, &solved, obs);
-                block.measured.push(Measured::new(rig, s, &solved, &obs.reliability));
-            }
-            block
+            samples
+                .iter()
+                .zip(&mut observations)
+                .map(|pair| one(&mut solved, pair))
+                .collect()
         }
-        Exec::Parallel => {
-            let (observations, measured) = samples
-                .par_iter()
-                .with_min_len(64)
-                .map_init(stages::Solved::default, |solved, s| {
-                    stages::solve_into(rig, s, solved);
-                    let obs = select::observe(rig, s, solved);
-                    let measured = Measured::new(rig, s, solved, &obs.reliability);
-                    (obs, measured)
-                })
-                .unzip();
-            SolvedBlock { observations, measured }
-        }
-    }
+        Exec::Parallel => samples
+            .par_iter()
+            .zip(observations.par_iter_mut())
+            .with_min_len(64)
+            .map_init(stages::Solved::default, one)
+            .collect(),
+    };
+    SolvedBlock { observations, measured }
 }
 
 /// Selection over one log: solved blocks in, decided rows out, in sample order. The
