@@ -126,14 +126,20 @@ pub fn solve_wrists_with(
 #[inline(always)]
 fn angle_pairs(trig: &ArmTrig, rotation: &Matrix3<f64>) -> ([(f64, f64); 3], f64) {
     let f = frame3(trig, rotation);
-    // θ4's sine and cosine are (k7, k9) normalised (eqn 59): no sincos of the angle, so
-    // the three atan2 are independent and go side by side.
-    let r = (f.k7 * f.k7 + f.k9 * f.k9).sqrt();
-    let (s4, c4) = if r > 0.0 {
-        (f.k7 / r, f.k9 / r)
-    } else {
-        atan2(f.k7, f.k9).sin_cos()
-    };
+    let r2 = f.k7 * f.k7 + f.k9 * f.k9;
+    if r2 > 0.0 {
+        // θ4's sine and cosine are (k7, k9)/r, r = |(k7, k9)| (eqn 59). An atan2 takes its
+        // pair at any positive scale, so θ6's pair is eqns 68, 69 and 74 times r, which
+        // needs neither r nor a division: the three atan2 depend on nothing but the frame
+        // and go side by side. k10 = −(C4·k9 + S4·k7) = −r (eqn 65).
+        let k10 = -r2.sqrt();
+        let k18_r = f.k9 * f.k17 - f.k7 * f.k15; // eqn 74 · r
+        let k12_r = -f.k11 * k18_r + r2 * f.k16; // eqn 68 · r (k10·r = −r²)
+        let k13_r = -f.k7 * f.k17 - f.k9 * f.k15; // eqn 69 · r
+        return ([(f.k7, f.k9), (k10, f.k11), (k12_r, k13_r)], k10);
+    }
+    // θ4 undefined (k7 = k9 = 0, or NaN): atan2's own answer for it.
+    let (s4, c4) = atan2(f.k7, f.k9).sin_cos();
     let [theta5_of, theta6_of] = eqns_64_to_74(&f, s4, c4);
     ([(f.k7, f.k9), theta5_of, theta6_of], theta5_of.0)
 }
@@ -194,7 +200,7 @@ mod avx {
         out: &mut [Option<[WristSolution; 2]>; 4],
     ) -> u8 {
         use std::f64::consts::PI;
-        let (add, sub, mul, div) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_div_pd);
+        let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
         let c = |v: f64| _mm256_set1_pd(v);
         let neg = |v: __m256d| _mm256_xor_pd(v, c(-0.0));
         let identity = Matrix3::identity();
@@ -218,16 +224,14 @@ mod avx {
         let k15 = sub(mul(s1, sx), mul(c1, sy));
         let k16 = add(mul(neg(s23), k14), mul(c23, sz));
         let k17 = add(mul(c23, k14), mul(s23, sz));
-        // θ4's sine and cosine, (k7, k9) normalised; a lane where both are 0 (or NaN)
-        // goes alone.
-        let norm = _mm256_sqrt_pd(add(mul(k7, k7), mul(k9, k9)));
-        let defined = _mm256_cmp_pd::<_CMP_GT_OQ>(norm, c(0.0));
-        let (s4, c4) = (div(k7, norm), div(k9, norm));
-        // Eqns 64–74 (`eqns_64_to_74`).
-        let k10 = sub(mul(neg(c4), k9), mul(s4, k7));
-        let k18 = sub(mul(c4, k17), mul(s4, k15));
-        let k12 = sub(mul(neg(k11), k18), mul(k10, k16));
-        let k13 = sub(mul(neg(s4), k17), mul(c4, k15));
+        // θ6's pair times r = |(k7, k9)|, and k10 = −r (as `angle_pairs`); a lane where
+        // k7 = k9 = 0 (or NaN) goes alone.
+        let r2 = add(mul(k7, k7), mul(k9, k9));
+        let defined = _mm256_cmp_pd::<_CMP_GT_OQ>(r2, c(0.0));
+        let k10 = neg(_mm256_sqrt_pd(r2));
+        let k18 = sub(mul(k9, k17), mul(k7, k15));
+        let k12 = add(mul(neg(k11), k18), mul(r2, k16));
+        let k13 = sub(mul(neg(k7), k17), mul(k9, k15));
         let (t4, t5, t6) = (atan2_lanes(k7, k9), atan2_lanes(k10, k11), atan2_lanes(k12, k13));
         // A special case of atan2 (NaN here) goes alone.
         let nan = _mm256_or_pd(
