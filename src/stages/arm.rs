@@ -57,8 +57,29 @@ pub fn wrap_pi(a: f64) -> f64 {
         return a;
     }
     // floor rather than rem_euclid: this runs dozens of times per sample in selection.
-    let w = a - 2.0 * PI * floor((a + PI) / (2.0 * PI));
+    let x = a + PI;
+    let turns = if a.abs() <= WRAP_BY_COMPARISON_MAX {
+        turns_of(x)
+    } else {
+        floor(x / (2.0 * PI))
+    };
+    let w = a - 2.0 * PI * turns;
     if w <= -PI { w + 2.0 * PI } else { w.min(PI) }
+}
+
+/// Up to this |a|, [`wrap_pi`] counts the turns of a + π by comparisons ([`turns_of`]):
+/// a + π then lies in (−2π, 4π).
+const WRAP_BY_COMPARISON_MAX: f64 = 9.0;
+
+/// ⌊x / 2π⌋ for x in (−2π, 4π), the quotient rounded as `/` rounds it, without the
+/// division: −1, 0 or 1, by whether x ≥ 0 and x ≥ 2π (the double). The same integers:
+/// x/2π ≥ 0 exactly when x ≥ 0; and x/2π rounds to 1 or more exactly when x ≥ 2π, since
+/// below it x/2π ≤ 1 − ulp(2π)/2π, more than half a spacing (2^-54) under 1, as 2π is
+/// not a power of two. Never −0, as ⌊x / 2π⌋ is not: a sum rounds to −0 only when both
+/// its terms are −0, and π is not.
+#[inline(always)]
+fn turns_of(x: f64) -> f64 {
+    (f64::from(u8::from(x >= 0.0)) - 1.0) + f64::from(u8::from(x >= 2.0 * PI))
 }
 
 /// `x.floor()` without the libm call it is on the baseline target: below 2⁵² in
@@ -373,7 +394,7 @@ pub fn solve_arm_trig(
 pub(crate) mod avx {
     use std::arch::x86_64::*;
 
-    use super::{ArmPlane, ArmTrig, ElbowTriangle};
+    use super::{ArmPlane, ArmTrig, ElbowTriangle, WRAP_BY_COMPARISON_MAX};
     use crate::fastmath::avx::{atan2_lanes, lanes};
 
     /// [`super::wrap_pi`] of each lane: its formula, and the lane itself where |a| < 3.
@@ -382,9 +403,22 @@ pub(crate) mod avx {
     pub(crate) fn wrap_pi_lanes(a: __m256d) -> __m256d {
         use std::f64::consts::PI;
         let c = |v: f64| _mm256_set1_pd(v);
-        // floor as `super::floor` gives it: the two differ only at −0, and (a + π)/2π is
-        // never −0.
-        let turns = _mm256_floor_pd(_mm256_div_pd(_mm256_add_pd(a, c(PI)), c(2.0 * PI)));
+        let x = _mm256_add_pd(a, c(PI));
+        let near = _mm256_cmp_pd::<_CMP_LE_OQ>(_mm256_andnot_pd(c(-0.0), a), c(WRAP_BY_COMPARISON_MAX));
+        let turns = if _mm256_movemask_pd(near) == 0b1111 {
+            // `super::turns_of` in every lane: no division.
+            let one = c(1.0);
+            let at_least = |m: __m256d| _mm256_cmp_pd::<_CMP_GE_OQ>(x, m);
+            _mm256_add_pd(
+                _mm256_sub_pd(_mm256_and_pd(at_least(c(0.0)), one), one),
+                _mm256_and_pd(at_least(c(2.0 * PI)), one),
+            )
+        } else {
+            // floor as `super::floor` gives it: the two differ only at −0, and (a + π)/2π
+            // is never −0. A lane within the bound, by the division, gives what
+            // `turns_of` gives (its comment says why).
+            _mm256_floor_pd(_mm256_div_pd(x, c(2.0 * PI)))
+        };
         let w = _mm256_sub_pd(a, _mm256_mul_pd(c(2.0 * PI), turns));
         // `w.min(π)` and minpd agree: minpd gives its second operand when w is NaN.
         let wrapped = _mm256_blendv_pd(

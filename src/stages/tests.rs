@@ -229,6 +229,18 @@ fn wrap_pi_is_the_formula_bit_for_bit() {
             }
         }
     }
+    // Where a + π is a few ulps from a whole turn (the comparisons' edges: a ≈ −π and π,
+    // each double there), and at the edge of the comparisons' range, ±9.
+    for centre in [-PI, PI, 9.0, -9.0] {
+        let mut a = centre;
+        for _ in 0..64 {
+            a = a.next_down();
+        }
+        for _ in 0..128 {
+            assert_eq!(wrap_pi(a).to_bits(), formula(a).to_bits(), "{a}");
+            a = a.next_up();
+        }
+    }
     for a in [
         1e15,
         -1e15,
