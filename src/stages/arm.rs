@@ -290,8 +290,8 @@ pub fn solve_arm_trig(
 ) -> Result<(ArmSolutions, [ArmTrig; 4]), Unreachable> {
     let (px, py, pz) = (q_m.x, q_m.y, q_m.z);
     let (a2, a3, d3, d4) = (robot.a2_m, robot.a3_m, robot.d3_m, robot.d4_m);
-    // Eqn 49.
-    let k1 = px.hypot(py);
+    // Eqn 49 (metres: no overflow to guard against, so no libm `hypot`).
+    let k1 = (px * px + py * py).sqrt();
     if d3.abs() - k1 > thresholds.shoulder_m {
         return Err(Unreachable::InsideShoulderCylinder {
             radial_m: k1,
@@ -322,7 +322,7 @@ pub fn solve_arm_trig(
     ];
 
     // Reach of the elbow: |a2 − ρ| ≤ √k3 ≤ a2 + ρ, ρ = √(a3² + d4²) (eqn 54's |acos arg| ≤ 1).
-    let rho = a3.hypot(d4);
+    let rho = (a3 * a3 + d4 * d4).sqrt();
     let k2_abs = (k1 * k1 - d3 * d3).max(0.0).sqrt();
     let k3 = k2_abs * k2_abs + pz * pz; // eqn 53, the same for both shoulders
     let sqrt_k3 = k3.sqrt();
