@@ -178,17 +178,26 @@ pub struct Geometry {
 #[repr(C, align(16))]
 pub struct LanePair(pub [f64; 2]);
 
+/// The slot in [`TripleLanes`] of corner `corner`'s triple `t` (`triples[corner][t]`):
+/// corners in pairs, triple t of corners 2p and 2p + 1 side by side, so that one 32-byte
+/// load takes a constant of one triple of two corners for both arrays.
+pub const fn slot(corner: usize, t: usize) -> usize {
+    6 * (corner / 2) + 2 * t + corner % 2
+}
+
 /// The constants of the 24 triples as the MUs read them per sample, computed once from
-/// [`Triple`]. Structure of arrays: one array per quantity, `[k]` for triple k, corner by
-/// corner (`triples[k / 3][k % 3]`); each value twice, for the two lanes (wrist array,
+/// [`Triple`]. Structure of arrays: one array per quantity, `[slot(corner, t)]` for
+/// `triples[corner][t]` (see [`slot`]); each value twice, for the two lanes (wrist array,
 /// tool array) that run side by side, so a triple's constant is one load for both.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TripleLanes {
-    /// The triple's receivers (0-based, each below [`RECEIVERS`]): the corner, then the
-    /// two neighbours.
+    /// The triple's receivers (0-based, each below [`RECEIVERS`]): the corner (so
+    /// `receivers[slot(corner, t)][0] == corner`), then the two neighbours.
     pub receivers: [[usize; 3]; TRIPLES],
-    /// A bit per receiver of the triple.
-    pub mask: [u8; TRIPLES],
+    /// For each set of valid receivers (bit r for receiver r), the triples heard: bit 2k
+    /// set where all three receivers of slot k are valid (bit 2k + 1 is left for the
+    /// second array's, the table shifted by one).
+    pub heard: [u64; 256],
     /// d², 1 / (2d), i² + j², 2i, 1 / (2j) (see [`Triple`]).
     pub d2_m2: [LanePair; TRIPLES],
     pub inv_2d_per_m: [LanePair; TRIPLES],
@@ -204,14 +213,21 @@ pub struct TripleLanes {
 
 impl TripleLanes {
     fn of(triples: &[[Triple; 3]; RECEIVERS]) -> TripleLanes {
-        let t = |k: usize| &triples[k / 3][k % 3];
+        let t = |k: usize| &triples[2 * (k / 6) + k % 2][k % 6 / 2];
         let f = |g: &dyn Fn(&Triple) -> f64| std::array::from_fn(|k| LanePair([g(t(k)); 2]));
         let v = |g: &dyn Fn(&Triple) -> Vector3<f64>| {
             std::array::from_fn(|c| std::array::from_fn(|k| LanePair([g(t(k))[c]; 2])))
         };
+        // A bit per receiver of the triple.
+        let mask: [u8; TRIPLES] =
+            std::array::from_fn(|k| t(k).receivers.iter().fold(0, |m, &r| m | 1 << (r % RECEIVERS)));
         TripleLanes {
             receivers: std::array::from_fn(|k| t(k).receivers.map(|r| r % RECEIVERS)),
-            mask: std::array::from_fn(|k| t(k).receivers.iter().fold(0, |m, &r| m | 1 << (r % RECEIVERS))),
+            heard: std::array::from_fn(|valid| {
+                (0..TRIPLES)
+                    .filter(|&k| valid as u8 & mask[k] == mask[k])
+                    .fold(0, |bits, k| bits | 1 << (2 * k))
+            }),
             d2_m2: f(&|t| t.d2_m2),
             inv_2d_per_m: f(&|t| t.inv_2d_per_m),
             ij2_m2: f(&|t| t.ij2_m2),

@@ -4,7 +4,7 @@
 
 use nalgebra::Vector3;
 
-use crate::rig::{Geometry, LanePair, RECEIVERS, Triple, TripleLanes};
+use crate::rig::{Geometry, LanePair, RECEIVERS, Triple, TripleLanes, slot};
 use crate::sensor::Ranges;
 
 /// Local sums of one corner for one array: what an MU sends to the AU.
@@ -77,43 +77,38 @@ pub fn trilaterate(t: &Triple, r: [f64; 3], tolerance_m: f64) -> Trilateration {
     Trilateration::Point(p)
 }
 
-/// One array's ranges as the MUs read them: the value of each valid receiver (0 where
-/// blocked) and a bit per valid receiver, so that a triple's test is one mask.
-#[derive(Clone, Copy)]
-struct Heard {
-    range_m: [f64; RECEIVERS],
-    valid: u8,
-}
-
-impl Heard {
-    fn of(ranges: &Ranges) -> Heard {
-        let mut h = Heard {
-            range_m: [0.0; RECEIVERS],
-            valid: 0,
-        };
-        for (k, r) in ranges.0.iter().enumerate() {
-            if let Some(r) = r {
-                h.range_m[k] = *r;
-                h.valid |= 1 << k;
-            }
-        }
-        h
-    }
-}
-
 /// Both arrays' ranges as the MUs read them: per receiver the squared ranges of the wrist
-/// and the tool array side by side (one load for a triple's receiver, both arrays), and
-/// the ranges and valid bits of each.
+/// and the tool array side by side (one load for a triple's receiver, both arrays), each
+/// array's ranges, and which triples each heard.
 struct Both {
+    /// (wrist, tool) squared ranges per receiver, m², 0 where blocked.
     sq_m2: [LanePair; RECEIVERS],
-    heard: [Heard; 2],
+    /// Each array's ranges, m, 0 where blocked.
+    range_m: [[f64; RECEIVERS]; 2],
+    /// Bit 2k + a set where array a heard all three receivers of slot k (see
+    /// [`TripleLanes::heard`]).
+    heard: u64,
 }
 
 impl Both {
-    fn of(wrist: &Ranges, tool: &Ranges) -> Both {
-        let heard = [Heard::of(wrist), Heard::of(tool)];
-        let sq_m2 = std::array::from_fn(|k| LanePair([0, 1].map(|a| heard[a].range_m[k] * heard[a].range_m[k])));
-        Both { sq_m2, heard }
+    fn of(lanes: &TripleLanes, wrist: &Ranges, tool: &Ranges) -> Both {
+        let mut both = Both {
+            sq_m2: [LanePair([0.0; 2]); RECEIVERS],
+            range_m: [[0.0; RECEIVERS]; 2],
+            heard: 0,
+        };
+        let mut valid = [0u8; 2];
+        for (a, ranges) in [wrist, tool].into_iter().enumerate() {
+            for (k, r) in ranges.0.iter().enumerate() {
+                if let Some(r) = r {
+                    both.range_m[a][k] = *r;
+                    both.sq_m2[k].0[a] = r * r;
+                    valid[a] |= 1 << k;
+                }
+            }
+        }
+        both.heard = lanes.heard[usize::from(valid[0])] | lanes.heard[usize::from(valid[1])] << 1;
+        both
     }
 }
 
@@ -348,9 +343,10 @@ mod sse2 {
     }
 }
 
-/// AVX's four f64 lanes, on CPUs that have it (tested at run time): the MUs run a corner's
-/// first two triples side by side, lanes (triple 0 wrist, triple 0 tool, triple 1 wrist,
-/// triple 1 tool), and the third on SSE2. Plain per-lane IEEE operations, no FMA, in
+/// AVX's four f64 lanes, on CPUs that have it (tested at run time): the MUs run in pairs
+/// of corners (2p, 2p + 1), one triple of both corners for both arrays at a time, lanes
+/// (corner 2p wrist, 2p tool, 2p + 1 wrist, 2p + 1 tool), so that each lane's sums are
+/// added in triple order with no lane crossing. Plain per-lane IEEE operations, no FMA, in
 /// [`trilaterate`]'s order: each lane's result is the scalar computation's to the bit.
 #[cfg(target_arch = "x86_64")]
 mod avx {
@@ -359,30 +355,57 @@ mod avx {
     use nalgebra::Vector3;
 
     use super::sse2::Sse2;
-    use super::{Both, CornerMeasurement, Pair, corner_checked, corner_out, triple_sums, within_tolerance};
+    use super::{Both, CornerMeasurement, PointSums, corner_checked};
     use crate::rig::{LanePair, RECEIVERS, TRIPLES, TripleLanes};
 
-    /// Triples `k` and `k + 1` of a corner for both arrays, added to the corner's sums in
-    /// that order: [`triple_sums`] (without the test of each point) for two triples at once.
-    /// Returns the lanes (bits: lane l of triple k + t at bit 2t + l) that heard the triples
-    /// and those whose point was added.
+    /// Lane l all ones where bit l of the index is set.
+    #[repr(C, align(32))]
+    struct Masks([[u64; 4]; 16]);
+    static MASKS: Masks = Masks({
+        let mut t = [[0; 4]; 16];
+        let mut i = 0;
+        while i < 16 {
+            let mut l = 0;
+            while l < 4 {
+                t[i][l] = if i >> l & 1 != 0 { u64::MAX } else { 0 };
+                l += 1;
+            }
+            i += 1;
+        }
+        t
+    });
+
+    /// Bit l of the index moved to bit 2l: added up, each lane's count of triples (at most
+    /// three) in a 2-bit field of its own.
+    const SPREAD: [u8; 16] = {
+        let mut t = [0; 16];
+        let mut i = 0;
+        while i < 16 {
+            t[i] = (i & 1 | (i & 2) << 1 | (i & 4) << 2 | (i & 8) << 3) as u8;
+            i += 1;
+        }
+        t
+    };
+
+    /// Triple t of corners 2p and 2p + 1 (slots k and k + 1, k = slot(2p, t)) for both
+    /// arrays, added to the pair's sums (Σx, Σy, Σz, Σ|d|²) where the lane heard the triple
+    /// and its spheres meet: [`super::triple_sums`] (without the test of each point) four
+    /// lanes at once. `hears`: the lanes (bits) that heard the triple; `r1`: the squared
+    /// ranges of the corner receivers. Returns the lanes that heard the triple but whose
+    /// spheres miss (h² < 0, or NaN): their corner is taken again by
+    /// [`corner_checked`], which tests the miss against the tolerance.
     #[target_feature(enable = "avx")]
-    fn two_triples(
+    #[inline]
+    fn triple_pair(
         lanes: &TripleLanes,
         k: usize,
+        hears: u8,
         both: &Both,
+        r1: __m256d,
         centre: &[__m256d; 3],
-        tolerance_m: f64,
-        sum: &mut [Sse2; 3],
-        sum_sq: &mut Sse2,
-    ) -> (u8, u8) {
-        let valid = [both.heard[0].valid, both.heard[1].valid];
-        let hears_of = |m: u8| u8::from(valid[0] & m == m) | u8::from(valid[1] & m == m) << 1;
-        let hears = hears_of(lanes.mask[k]) | hears_of(lanes.mask[k + 1]) << 2;
-        if hears == 0 {
-            return (0, 0);
-        }
-        // Triples k and k + 1 side by side: 32 contiguous bytes (`LanePair` is 16 bytes,
+        sum: &mut [__m256d; 4],
+    ) -> u8 {
+        // Slots k and k + 1 side by side: 32 contiguous bytes (`LanePair` is 16 bytes,
         // without padding, and the slice checks k + 1 < TRIPLES).
         let two = |v: &[LanePair; TRIPLES]| {
             let two = &v[k..k + 2];
@@ -391,17 +414,13 @@ mod avx {
         };
         // No array `map` here or below: into an AVX function it was not inlined (a call each).
         let (a, b) = (lanes.receivers[k], lanes.receivers[k + 1]);
-        let (a, b) = (
-            [a[0] % RECEIVERS, a[1] % RECEIVERS, a[2] % RECEIVERS],
-            [b[0] % RECEIVERS, b[1] % RECEIVERS, b[2] % RECEIVERS],
-        );
-        // Receiver `t` of each triple: the two arrays' squared ranges, triple k low.
+        // Receiver `t` of each triple: the two arrays' squared ranges, corner 2p low.
         let sq = |t: usize| {
-            let (lo, hi) = (&both.sq_m2[a[t]], &both.sq_m2[b[t]]);
+            let (lo, hi) = (&both.sq_m2[a[t] % RECEIVERS], &both.sq_m2[b[t] % RECEIVERS]);
             // SAFETY: each `LanePair` is 16 readable bytes, 16-byte aligned.
             unsafe { _mm256_set_m128d(_mm_load_pd(hi.0.as_ptr()), _mm_load_pd(lo.0.as_ptr())) }
         };
-        let (r1, r2, r3) = (sq(0), sq(1), sq(2));
+        let (r2, r3) = (sq(1), sq(2));
         // Eqns 3–5 as in `trilaterate` and `triple_sums`.
         let x = _mm256_mul_pd(
             _mm256_add_pd(_mm256_sub_pd(r1, r2), two(&lanes.d2_m2)),
@@ -419,34 +438,7 @@ mod avx {
         let meets = _mm256_cmp_pd::<_CMP_GE_OQ>(h2, _mm256_setzero_pd());
         let h = _mm256_and_pd(_mm256_sqrt_pd(h2), meets);
         let meets_bits = _mm256_movemask_pd(meets) as u8;
-        let mut ok_bits = hears & meets_bits;
-        if ok_bits != hears {
-            let (mut xs, mut ys) = ([0.0; 4], [0.0; 4]);
-            // SAFETY: `xs` and `ys` are 32 writable bytes; the unaligned stores ask no alignment.
-            unsafe {
-                _mm256_storeu_pd(xs.as_mut_ptr(), x);
-                _mm256_storeu_pd(ys.as_mut_ptr(), y);
-            }
-            let r1_m = |i: usize| [both.heard[0].range_m[i], both.heard[1].range_m[i]];
-            let within = within_tolerance([xs[0], xs[1]], [ys[0], ys[1]], r1_m(a[0]), tolerance_m)
-                | within_tolerance([xs[2], xs[3]], [ys[2], ys[3]], r1_m(b[0]), tolerance_m) << 2;
-            ok_bits = hears & (meets_bits | within);
-        }
-        #[repr(C, align(32))]
-        struct Masks([[u64; 4]; 16]);
-        static MASKS: Masks = Masks({
-            let mut t = [[0; 4]; 16];
-            let mut i = 0;
-            while i < 16 {
-                let mut l = 0;
-                while l < 4 {
-                    t[i][l] = if i >> l & 1 != 0 { u64::MAX } else { 0 };
-                    l += 1;
-                }
-                i += 1;
-            }
-            t
-        });
+        let ok_bits = hears & meets_bits;
         // SAFETY: `MASKS.0[_]` is 32 readable bytes, 32-byte aligned.
         let ok = unsafe { _mm256_load_pd(MASKS.0[usize::from(ok_bits & 15)].as_ptr().cast()) };
         let point = |c: usize| {
@@ -464,67 +456,92 @@ mod avx {
             _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
             _mm256_mul_pd(d[2], d[2]),
         );
-        // Triple k's lanes are added first, then triple k + 1's, as one at a time would.
-        let add = |s: Sse2, v: __m256d| {
-            let v = _mm256_and_pd(v, ok);
-            s.add(Sse2(_mm256_castpd256_pd128(v)))
-                .add(Sse2(_mm256_extractf128_pd::<1>(v)))
-        };
-        for c in 0..3 {
-            sum[c] = add(sum[c], p[c]);
-        }
-        *sum_sq = add(*sum_sq, d2);
-        (hears, ok_bits)
+        sum[0] = _mm256_add_pd(sum[0], _mm256_and_pd(p[0], ok));
+        sum[1] = _mm256_add_pd(sum[1], _mm256_and_pd(p[1], ok));
+        sum[2] = _mm256_add_pd(sum[2], _mm256_and_pd(p[2], ok));
+        sum[3] = _mm256_add_pd(sum[3], _mm256_and_pd(d2, ok));
+        hears & !meets_bits
     }
 
-    /// One MU into `out`: the corner's first two triples by [`two_triples`], the third by
-    /// [`triple_sums`] on SSE2, and all three again with the test of each point where the
-    /// sums are not finite (as [`super::corner_into`] does).
+    /// Corners 2p and 2p + 1 into `out`: their three triples by [`triple_pair`], and a
+    /// corner again by [`corner_checked`] (the tolerance test of each miss, and the test of
+    /// each point) where a triple's spheres miss or its sums are not finite.
     #[target_feature(enable = "avx")]
     #[inline]
-    fn corner_into(
+    fn corner_pair_into(
         lanes: &TripleLanes,
-        corner: usize,
+        p: usize,
         both: &Both,
+        centre: &[__m256d; 3],
         centre_m: &Vector3<f64>,
         tolerance_m: f64,
-        out: &mut CornerMeasurement,
+        out: &mut [CornerMeasurement; RECEIVERS],
     ) {
-        let zero = Sse2::splat(0.0);
-        let mut sum = [zero; 3];
-        let mut sum_sq = zero;
-        let (h01, u01) = two_triples(
-            lanes,
-            3 * corner,
-            both,
-            &[
-                _mm256_set1_pd(centre_m.x),
-                _mm256_set1_pd(centre_m.y),
-                _mm256_set1_pd(centre_m.z),
-            ],
-            tolerance_m,
-            &mut sum,
-            &mut sum_sq,
-        );
-        let (h2, u2) = triple_sums::<Sse2, false>(
-            lanes,
-            3 * corner + 2,
-            both,
-            &[
-                Sse2::splat(centre_m.x),
-                Sse2::splat(centre_m.y),
-                Sse2::splat(centre_m.z),
-            ],
-            tolerance_m,
-            &mut sum,
-            &mut sum_sq,
-        );
-        if !corner_out(&sum, &sum_sq, h01 | h2 << 4, u01 | u2 << 4, out) {
-            corner_checked::<Sse2>(lanes, corner, both, centre_m, tolerance_m, out);
+        // Bit 4t + l: lane l heard triple t.
+        let heard = (both.heard >> (12 * p)) as u16;
+        // The triples' first receiver is their corner: receivers 2p and 2p + 1, adjacent.
+        let corners = &both.sq_m2[2 * p..2 * p + 2];
+        // SAFETY: `corners` is 32 readable bytes; the unaligned load asks no alignment.
+        let r1 = unsafe { _mm256_loadu_pd(corners.as_ptr().cast()) };
+        let mut sum = [_mm256_setzero_pd(); 4];
+        // Each lane's count of heard triples in a 2-bit field, lane l at bits 2l (see
+        // `SPREAD`): where no sphere misses, each is used (a corner with a miss is taken
+        // again).
+        let mut used = 0u8;
+        let mut misses = 0u8;
+        for t in 0..3 {
+            let hears = (heard >> (4 * t)) as u8 & 15;
+            if hears != 0 {
+                misses |= triple_pair(lanes, 6 * p + 2 * t, hears, both, r1, centre, &mut sum);
+                used += SPREAD[usize::from(hears)];
+            }
+        }
+        let abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX));
+        let finite =
+            |v: __m256d| _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_and_pd(v, abs_mask), _mm256_set1_pd(f64::INFINITY));
+        let finite = _mm256_movemask_pd(_mm256_and_pd(
+            _mm256_and_pd(finite(sum[0]), finite(sum[1])),
+            finite(sum[2]),
+        ));
+        // Transposed: each lane's (Σx, Σy, Σz, Σ|d|²) together.
+        let (xy_lo, xy_hi) = (_mm256_unpacklo_pd(sum[0], sum[1]), _mm256_unpackhi_pd(sum[0], sum[1]));
+        let (zs_lo, zs_hi) = (_mm256_unpacklo_pd(sum[2], sum[3]), _mm256_unpackhi_pd(sum[2], sum[3]));
+        let by_lane = [
+            _mm256_permute2f128_pd::<0x20>(xy_lo, zs_lo),
+            _mm256_permute2f128_pd::<0x20>(xy_hi, zs_hi),
+            _mm256_permute2f128_pd::<0x31>(xy_lo, zs_lo),
+            _mm256_permute2f128_pd::<0x31>(xy_hi, zs_hi),
+        ];
+        let sums = |l: usize| {
+            let mut v = [0.0; 4];
+            // SAFETY: `v` is 32 writable bytes; the unaligned store asks no alignment.
+            unsafe { _mm256_storeu_pd(v.as_mut_ptr(), by_lane[l]) };
+            PointSums {
+                sum_m: Vector3::new(v[0], v[1], v[2]),
+                sum_sq_m2: v[3],
+                used: used >> (2 * l) & 3,
+                rejected: 0,
+            }
+        };
+        let [c0, c1] = [2 * p, 2 * p + 1];
+        out[c0] = CornerMeasurement {
+            wrist: sums(0),
+            tool: sums(1),
+        };
+        out[c1] = CornerMeasurement {
+            wrist: sums(2),
+            tool: sums(3),
+        };
+        let again = misses | !finite as u8;
+        if again & 0b0011 != 0 {
+            corner_checked::<Sse2>(lanes, c0, both, centre_m, tolerance_m, &mut out[c0]);
+        }
+        if again & 0b1100 != 0 {
+            corner_checked::<Sse2>(lanes, c1, both, centre_m, tolerance_m, &mut out[c1]);
         }
     }
 
-    /// All eight MUs into `out`, by [`corner_into`].
+    /// All eight MUs into `out`, by [`corner_pair_into`].
     #[target_feature(enable = "avx")]
     pub(super) fn measure_into(
         lanes: &TripleLanes,
@@ -533,8 +550,13 @@ mod avx {
         tolerance_m: f64,
         out: &mut [CornerMeasurement; RECEIVERS],
     ) {
-        for (corner, c) in out.iter_mut().enumerate() {
-            corner_into(lanes, corner, both, centre_m, tolerance_m, c);
+        let centre = [
+            _mm256_set1_pd(centre_m.x),
+            _mm256_set1_pd(centre_m.y),
+            _mm256_set1_pd(centre_m.z),
+        ];
+        for p in 0..RECEIVERS / 2 {
+            corner_pair_into(lanes, p, both, &centre, centre_m, tolerance_m, out);
         }
     }
 }
@@ -580,8 +602,7 @@ fn triple_sums<P: Pair, const CHECK_FINITE: bool>(
     sum: &mut [P; 3],
     sum_sq: &mut P,
 ) -> (u8, u8) {
-    let (m, valid) = (lanes.mask[k], [both.heard[0].valid, both.heard[1].valid]);
-    let hears = u8::from(valid[0] & m == m) | u8::from(valid[1] & m == m) << 1;
+    let hears = (both.heard >> (2 * k)) as u8 & 0b11;
     if hears == 0 {
         return (0, 0);
     }
@@ -607,7 +628,7 @@ fn triple_sums<P: Pair, const CHECK_FINITE: bool>(
     let meets_bits = P::bits(meets);
     let mut ok_bits = hears & meets_bits;
     if ok_bits != hears {
-        let r1_m = [both.heard[0].range_m[i], both.heard[1].range_m[i]];
+        let r1_m = [both.range_m[0][i], both.range_m[1][i]];
         ok_bits = hears & (meets_bits | within_tolerance(x.lanes(), y.lanes(), r1_m, tolerance_m));
     }
     let p = [
@@ -654,7 +675,15 @@ fn corner_sums<P: Pair, const CHECK_FINITE: bool>(
     // The three triples written out, not looped over: each at constant offsets, its bits
     // at constant shifts. Lane l of triple t at bit 2t + l; counted once the corner is done.
     let mut triple = |t: usize| {
-        triple_sums::<P, CHECK_FINITE>(lanes, 3 * corner + t, both, &centre, tolerance_m, &mut sum, &mut sum_sq)
+        triple_sums::<P, CHECK_FINITE>(
+            lanes,
+            slot(corner, t),
+            both,
+            &centre,
+            tolerance_m,
+            &mut sum,
+            &mut sum_sq,
+        )
     };
     let (h0, u0) = triple(0);
     let (h1, u1) = triple(1);
@@ -712,7 +741,8 @@ fn corner_into<P: Pair>(
     }
 }
 
-/// [`corner_sums`] testing each point: only for absurd ranges, so out of line.
+/// [`corner_sums`] testing each point: only for absurd ranges (and, on AVX, for a corner
+/// where a triple's spheres miss), so out of line.
 #[cold]
 #[inline(never)]
 fn corner_checked<P: Pair>(
@@ -738,7 +768,7 @@ pub fn measure_corner(
     corner_into::<Native>(
         &geometry.lanes,
         corner % RECEIVERS,
-        &Both::of(wrist, tool),
+        &Both::of(&geometry.lanes, wrist, tool),
         &geometry.centroid_m,
         tolerance_m,
         &mut out,
@@ -754,7 +784,13 @@ pub fn measure_into(
     tolerance_m: f64,
     out: &mut [CornerMeasurement; RECEIVERS],
 ) {
-    both_into(geometry, &Both::of(wrist, tool), tolerance_m, true, out);
+    both_into(
+        geometry,
+        &Both::of(&geometry.lanes, wrist, tool),
+        tolerance_m,
+        true,
+        out,
+    );
 }
 
 /// All eight MUs into `out`: on AVX where `allow_avx` and the CPU has it, else on [`Native`].
@@ -902,7 +938,7 @@ mod tests {
                 // On AVX where the CPU has it.
                 assert_eq!(bits(&measure(g, &w, &t, 0.005)), bits(&want), "{w:?} {t:?}");
                 // Without AVX too (the lanes of CPUs that lack it).
-                let both = Both::of(&w, &t);
+                let both = Both::of(&g.lanes, &w, &t);
                 let mut without_avx = [CornerMeasurement::default(); RECEIVERS];
                 both_into(g, &both, 0.005, false, &mut without_avx);
                 assert_eq!(bits(&without_avx), bits(&want), "{w:?} {t:?}");
