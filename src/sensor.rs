@@ -143,27 +143,116 @@ fn is_echo(sensor: &Sensor, count: u32) -> bool {
     (count != 0) & (count < sensor.max_count) & (f64::from(count) > sensor.latency_counts)
 }
 
-/// Distance for one count (eqn 1: l = c · t, t = (count − latency) / clock), or `None`
-/// for a blocked receiver.
+/// Distance for a count, m (eqn 1: l = c · t, t = (count − latency) / clock), whether or
+/// not the count is an echo.
 #[inline(always)]
-fn range_m(sensor: &Sensor, speed_m_per_s: f64, count: u32) -> Option<f64> {
-    // Computed for every count (it cannot trap) and kept for an echo: no branch a count.
-    let range_m = speed_m_per_s * (f64::from(count) - sensor.latency_counts) / sensor.clock_hz;
-    is_echo(sensor, count).then_some(range_m)
+fn distance_m(sensor: &Sensor, speed_m_per_s: f64, count: u32) -> f64 {
+    speed_m_per_s * (f64::from(count) - sensor.latency_counts) / sensor.clock_hz
+}
+
+/// One array's ranges as the MUs read them: each receiver's distance (0 where blocked)
+/// and a bit per receiver that heard an echo (bit k for receiver k), so that a triple's
+/// test is one mask.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Heard {
+    /// Metres, 0 where blocked.
+    pub range_m: [f64; RECEIVERS],
+    pub valid: u8,
+}
+
+impl Heard {
+    /// The ranges' values and which receivers have one.
+    pub fn of(ranges: &Ranges) -> Heard {
+        let mut h = Heard::default();
+        for (k, r) in ranges.0.iter().enumerate() {
+            if let Some(r) = r {
+                h.range_m[k] = *r;
+                h.valid |= 1 << k;
+            }
+        }
+        h
+    }
+
+    /// As [`Ranges`], into `out` (an array built aside was copied).
+    pub fn ranges_into(&self, out: &mut Ranges) {
+        for (k, r) in out.0.iter_mut().enumerate() {
+            *r = (self.valid >> k & 1 != 0).then_some(self.range_m[k]);
+        }
+    }
+}
+
+/// Distances of one array at a speed of sound, as the MUs read them.
+pub fn heard(sensor: &Sensor, speed_mps: f64, counts: &Counts) -> Heard {
+    #[cfg(target_arch = "x86_64")]
+    return sse2::heard(sensor, speed_mps, counts);
+    #[cfg(not(target_arch = "x86_64"))]
+    heard_each(sensor, speed_mps, counts)
+}
+
+/// [`heard`] count by count: the portable path, and what the SSE2 one is held to.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn heard_each(sensor: &Sensor, speed_mps: f64, counts: &Counts) -> Heard {
+    let mut h = Heard::default();
+    for (k, &n) in counts.0.iter().enumerate() {
+        if is_echo(sensor, n) {
+            h.range_m[k] = distance_m(sensor, speed_mps, n);
+            h.valid |= 1 << k;
+        }
+    }
+    h
+}
+
+/// [`heard`] two counts at a time on SSE2 (part of every x86-64 CPU, so no target flag is
+/// needed): each lane [`distance_m`]'s operations in its order and [`is_echo`]'s tests,
+/// so the result is [`heard_each`]'s to the bit, with four divisions for eight counts
+/// and no branch.
+#[cfg(target_arch = "x86_64")]
+mod sse2 {
+    use std::arch::x86_64::*;
+
+    use super::{Counts, Heard};
+    use crate::rig::{RECEIVERS, Sensor};
+
+    pub(super) fn heard(sensor: &Sensor, speed_mps: f64, counts: &Counts) -> Heard {
+        let mut h = Heard::default();
+        // SAFETY: the intrinsics need SSE2, which every x86-64 CPU has (it is in the
+        // baseline target); the loads take 16 bytes from within `counts` (32 bytes) and the
+        // stores write 16 bytes within `h.range_m` (64 bytes), unaligned.
+        unsafe {
+            // A u32 below 2^52 as the low bits of 2^52's mantissa: that double less 2^52 is
+            // the count, exactly (SSE2 converts only signed 32-bit integers).
+            let two_52 = _mm_set1_pd(4_503_599_627_370_496.0);
+            let (zero, zero_i) = (_mm_setzero_pd(), _mm_setzero_si128());
+            let latency = _mm_set1_pd(sensor.latency_counts);
+            let max = _mm_set1_pd(f64::from(sensor.max_count));
+            let (speed, clock) = (_mm_set1_pd(speed_mps), _mm_set1_pd(sensor.clock_hz));
+            for q in 0..RECEIVERS / 4 {
+                let four = _mm_loadu_si128(counts.0[4 * q..4 * q + 4].as_ptr().cast());
+                let halves = [_mm_unpacklo_epi32(four, zero_i), _mm_unpackhi_epi32(four, zero_i)];
+                for (i, half) in halves.into_iter().enumerate() {
+                    let k = 4 * q + 2 * i;
+                    let count = _mm_sub_pd(_mm_or_pd(_mm_castsi128_pd(half), two_52), two_52);
+                    // Exact, as the scalar comparisons of the integers are: both sides are
+                    // integers a double holds exactly.
+                    let echo = _mm_and_pd(
+                        _mm_and_pd(_mm_cmpneq_pd(count, zero), _mm_cmplt_pd(count, max)),
+                        _mm_cmpgt_pd(count, latency),
+                    );
+                    let range = _mm_div_pd(_mm_mul_pd(speed, _mm_sub_pd(count, latency)), clock);
+                    _mm_storeu_pd(h.range_m[k..k + 2].as_mut_ptr(), _mm_and_pd(range, echo));
+                    h.valid |= (_mm_movemask_pd(echo) as u8) << k;
+                }
+            }
+        }
+        h
+    }
 }
 
 /// Distances of one array at a speed of sound.
 pub fn ranges_at(sensor: &Sensor, speed_mps: f64, counts: &Counts) -> Ranges {
     let mut out = Ranges([None; RECEIVERS]);
-    ranges_into(sensor, speed_mps, counts, &mut out);
+    heard(sensor, speed_mps, counts).ranges_into(&mut out);
     out
-}
-
-/// [`ranges_at`] into `out` (an array map is built aside and copied).
-pub fn ranges_into(sensor: &Sensor, speed_mps: f64, counts: &Counts, out: &mut Ranges) {
-    for (r, &n) in out.0.iter_mut().zip(&counts.0) {
-        *r = range_m(sensor, speed_mps, n);
-    }
 }
 
 /// Distances of one array at one temperature (the rig's humidity).
@@ -260,6 +349,49 @@ mod tests {
             temperature_for_speed_c(SoundSpeed::Cramer, f64::NAN, &air(20.0, 0.0)),
             None
         );
+    }
+
+    /// The range of receiver 1 for `count`.
+    fn range_m(sensor: &Sensor, speed_mps: f64, count: u32) -> Option<f64> {
+        let mut counts = Counts([1000; RECEIVERS]);
+        counts.0[0] = count;
+        ranges_at(sensor, speed_mps, &counts).0[0]
+    }
+
+    #[test]
+    fn the_lanes_give_each_count_as_one_at_a_time_does_to_the_bit() {
+        let mut seed = 3u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 33) as u32
+        };
+        let mut sensor = Rig::default().sensor;
+        let (mut echoes, mut blocked) = (0, 0);
+        for n in 0..20_000 {
+            sensor.latency_counts = f64::from(next() % 200) + if n % 3 == 0 { 0.5 } else { 0.0 };
+            sensor.max_count = [65_535, u32::MAX, 3000][n % 3];
+            let speed_mps = 300.0 + f64::from(next() % 100_000) / 1000.0;
+            // Around the limits and anywhere, up to u32::MAX (beyond i32's range).
+            let counts = Counts(std::array::from_fn(|_| match next() % 6 {
+                0 => 0,
+                1 => sensor.latency_counts as u32 + next() % 3,
+                2 => sensor.max_count - next() % 2,
+                3 => u32::MAX - next() % 2,
+                4 => next() << (next() % 8),
+                _ => next() % 20_000,
+            }));
+            let h = heard(&sensor, speed_mps, &counts);
+            let each = heard_each(&sensor, speed_mps, &counts);
+            assert_eq!(h.valid, each.valid, "{counts:?}");
+            assert_eq!(
+                h.range_m.map(f64::to_bits),
+                each.range_m.map(f64::to_bits),
+                "{counts:?}"
+            );
+            echoes += h.valid.count_ones();
+            blocked += h.valid.count_zeros();
+        }
+        assert!(echoes > 50_000 && blocked > 50_000, "{echoes} {blocked}");
     }
 
     #[test]

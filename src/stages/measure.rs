@@ -5,7 +5,7 @@
 use nalgebra::Vector3;
 
 use crate::rig::{Geometry, LanePair, RECEIVERS, Triple, TripleLanes, slot};
-use crate::sensor::Ranges;
+use crate::sensor::{Heard, Ranges};
 
 /// Local sums of one corner for one array: what an MU sends to the AU.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -80,35 +80,24 @@ pub fn trilaterate(t: &Triple, r: [f64; 3], tolerance_m: f64) -> Trilateration {
 /// Both arrays' ranges as the MUs read them: per receiver the squared ranges of the wrist
 /// and the tool array side by side (one load for a triple's receiver, both arrays), each
 /// array's ranges, and which triples each heard.
-struct Both {
+struct Both<'a> {
     /// (wrist, tool) squared ranges per receiver, m², 0 where blocked.
     sq_m2: [LanePair; RECEIVERS],
-    /// Each array's ranges, m, 0 where blocked.
-    range_m: [[f64; RECEIVERS]; 2],
+    /// (wrist, tool).
+    arrays: [&'a Heard; 2],
     /// Bit 2k + a set where array a heard all three receivers of slot k (see
     /// [`TripleLanes::heard`]).
     heard: u64,
 }
 
-impl Both {
-    fn of(lanes: &TripleLanes, wrist: &Ranges, tool: &Ranges) -> Both {
-        let mut both = Both {
-            sq_m2: [LanePair([0.0; 2]); RECEIVERS],
-            range_m: [[0.0; RECEIVERS]; 2],
-            heard: 0,
-        };
-        let mut valid = [0u8; 2];
-        for (a, ranges) in [wrist, tool].into_iter().enumerate() {
-            for (k, r) in ranges.0.iter().enumerate() {
-                if let Some(r) = r {
-                    both.range_m[a][k] = *r;
-                    both.sq_m2[k].0[a] = r * r;
-                    valid[a] |= 1 << k;
-                }
-            }
+impl Both<'_> {
+    fn of<'a>(lanes: &TripleLanes, wrist: &'a Heard, tool: &'a Heard) -> Both<'a> {
+        let (w, t) = (&wrist.range_m, &tool.range_m);
+        Both {
+            sq_m2: std::array::from_fn(|k| LanePair([w[k] * w[k], t[k] * t[k]])),
+            arrays: [wrist, tool],
+            heard: lanes.heard[usize::from(wrist.valid)] | lanes.heard[usize::from(tool.valid)] << 1,
         }
-        both.heard = lanes.heard[usize::from(valid[0])] | lanes.heard[usize::from(valid[1])] << 1;
-        both
     }
 }
 
@@ -628,7 +617,7 @@ fn triple_sums<P: Pair, const CHECK_FINITE: bool>(
     let meets_bits = P::bits(meets);
     let mut ok_bits = hears & meets_bits;
     if ok_bits != hears {
-        let r1_m = [both.range_m[0][i], both.range_m[1][i]];
+        let r1_m = [both.arrays[0].range_m[i], both.arrays[1].range_m[i]];
         ok_bits = hears & (meets_bits | within_tolerance(x.lanes(), y.lanes(), r1_m, tolerance_m));
     }
     let p = [
@@ -768,7 +757,7 @@ pub fn measure_corner(
     corner_into::<Native>(
         &geometry.lanes,
         corner % RECEIVERS,
-        &Both::of(&geometry.lanes, wrist, tool),
+        &Both::of(&geometry.lanes, &Heard::of(wrist), &Heard::of(tool)),
         &geometry.centroid_m,
         tolerance_m,
         &mut out,
@@ -776,11 +765,11 @@ pub fn measure_corner(
     out
 }
 
-/// All eight MUs, into `out`.
+/// All eight MUs, into `out`, from the wrist and tool arrays' ranges.
 pub fn measure_into(
     geometry: &Geometry,
-    wrist: &Ranges,
-    tool: &Ranges,
+    wrist: &Heard,
+    tool: &Heard,
     tolerance_m: f64,
     out: &mut [CornerMeasurement; RECEIVERS],
 ) {
@@ -817,7 +806,7 @@ fn both_into(
 /// All eight MUs.
 pub fn measure(geometry: &Geometry, wrist: &Ranges, tool: &Ranges, tolerance_m: f64) -> [CornerMeasurement; RECEIVERS] {
     let mut out = [CornerMeasurement::default(); RECEIVERS];
-    measure_into(geometry, wrist, tool, tolerance_m, &mut out);
+    measure_into(geometry, &Heard::of(wrist), &Heard::of(tool), tolerance_m, &mut out);
     out
 }
 
@@ -938,7 +927,8 @@ mod tests {
                 // On AVX where the CPU has it.
                 assert_eq!(bits(&measure(g, &w, &t, 0.005)), bits(&want), "{w:?} {t:?}");
                 // Without AVX too (the lanes of CPUs that lack it).
-                let both = Both::of(&g.lanes, &w, &t);
+                let (w_heard, t_heard) = (Heard::of(&w), Heard::of(&t));
+                let both = Both::of(&g.lanes, &w_heard, &t_heard);
                 let mut without_avx = [CornerMeasurement::default(); RECEIVERS];
                 both_into(g, &both, 0.005, false, &mut without_avx);
                 assert_eq!(bits(&without_avx), bits(&want), "{w:?} {t:?}");

@@ -110,15 +110,11 @@ fn mu_into(
     corners: &mut [measure::CornerMeasurement; RECEIVERS],
 ) {
     *sound_speed_mps = rig.sensor.speed_mps(sample.temp_c, sample.rh_pct);
-    sensor::ranges_into(&rig.sensor, *sound_speed_mps, &sample.wrist, wrist_ranges);
-    sensor::ranges_into(&rig.sensor, *sound_speed_mps, &sample.tool, tool_ranges);
-    measure::measure_into(
-        &rig.geometry,
-        wrist_ranges,
-        tool_ranges,
-        rig.thresholds.range_tolerance_m,
-        corners,
-    );
+    let wrist = sensor::heard(&rig.sensor, *sound_speed_mps, &sample.wrist);
+    let tool = sensor::heard(&rig.sensor, *sound_speed_mps, &sample.tool);
+    wrist.ranges_into(wrist_ranges);
+    tool.ranges_into(tool_ranges);
+    measure::measure_into(&rig.geometry, &wrist, &tool, rig.thresholds.range_tolerance_m, corners);
 }
 
 /// AU: the corners' sums → Q and P1 (eqn 7), refined by the rig's solver, in the base
