@@ -164,7 +164,8 @@ pub struct Geometry {
     pub positions_m: [Vector3<f64>; RECEIVERS],
     /// Edge neighbours of each receiver, ordered by axis (x, y, z).
     pub neighbours: [[usize; 3]; RECEIVERS],
-    /// The triples of each corner: `triples[corner]`, three each, 24 in all.
+    /// The triples of each corner: `triples[corner]`, three each, 24 in all: with the
+    /// corner's `neighbours` [nx, ny, nz], (corner, nx, ny), (corner, nx, nz), (corner, ny, nz).
     pub triples: [[Triple; 3]; RECEIVERS],
     /// Centre of the box, environment frame.
     pub centroid_m: Vector3<f64>,

@@ -376,80 +376,104 @@ mod avx {
         t
     };
 
+    /// Slots k and k + 1 of `v` side by side.
+    ///
+    /// # Safety
+    ///
+    /// The CPU must have AVX (see [`triple_pair`]).
+    #[inline(always)]
+    unsafe fn two(v: &[LanePair; TRIPLES], k: usize) -> __m256d {
+        // 32 contiguous bytes (`LanePair` is 16 bytes, without padding, and the slice
+        // checks k + 1 < TRIPLES).
+        let two = &v[k..k + 2];
+        // SAFETY: the CPU has AVX; `two` is 32 readable bytes, and the unaligned load asks
+        // no alignment.
+        unsafe { _mm256_loadu_pd(two.as_ptr().cast()) }
+    }
+
+    /// Component `c` of slots k and k + 1's points: origin + ex·x + ey·y + ez·h, in that
+    /// order (as [`super::point_component`]).
+    ///
+    /// # Safety
+    ///
+    /// The CPU must have AVX (see [`triple_pair`]).
+    #[inline(always)]
+    unsafe fn point(lanes: &TripleLanes, c: usize, k: usize, x: __m256d, y: __m256d, h: __m256d) -> __m256d {
+        // SAFETY: the CPU has AVX.
+        unsafe {
+            let p = _mm256_add_pd(two(&lanes.origin_m[c], k), _mm256_mul_pd(two(&lanes.ex[c], k), x));
+            let p = _mm256_add_pd(p, _mm256_mul_pd(two(&lanes.ey[c], k), y));
+            _mm256_add_pd(p, _mm256_mul_pd(two(&lanes.ez[c], k), h))
+        }
+    }
+
     /// Triple t of corners 2p and 2p + 1 (slots k and k + 1, k = slot(2p, t)) for both
     /// arrays, added to the pair's sums (Σx, Σy, Σz, Σ|d|²) where the lane heard the triple
     /// and its spheres meet: [`super::triple_sums`] (without the test of each point) four
-    /// lanes at once. `hears`: the lanes (bits) that heard the triple; `r1`: the squared
-    /// ranges of the corner receivers. Returns the lanes that heard the triple but whose
+    /// lanes at once. `hears`: the lanes (bits) that heard the triple; `r`: the squared
+    /// ranges of its three receivers, corner 2p's low. Returns the lanes that heard the triple but whose
     /// spheres miss (h² < 0, or NaN): their corner is taken again by
     /// [`corner_checked`], which tests the miss against the tolerance.
-    #[target_feature(enable = "avx")]
-    #[inline]
-    fn triple_pair(
+    ///
+    /// # Safety
+    ///
+    /// The CPU must have AVX. Not an AVX function itself, so that it can be inlined
+    /// always, as it must be (one call a triple was dearer than its work): called only
+    /// from AVX functions, into which it is inlined.
+    #[inline(always)]
+    unsafe fn triple_pair(
         lanes: &TripleLanes,
         k: usize,
         hears: u8,
-        both: &Both,
-        r1: __m256d,
+        r: [__m256d; 3],
         centre: &[__m256d; 3],
         sum: &mut [__m256d; 4],
     ) -> u8 {
-        // Slots k and k + 1 side by side: 32 contiguous bytes (`LanePair` is 16 bytes,
-        // without padding, and the slice checks k + 1 < TRIPLES).
-        let two = |v: &[LanePair; TRIPLES]| {
-            let two = &v[k..k + 2];
-            // SAFETY: `two` is 32 readable bytes; the unaligned load asks no alignment.
-            unsafe { _mm256_loadu_pd(two.as_ptr().cast()) }
-        };
-        // No array `map` here or below: into an AVX function it was not inlined (a call each).
-        let (a, b) = (lanes.receivers[k], lanes.receivers[k + 1]);
-        // Receiver `t` of each triple: the two arrays' squared ranges, corner 2p low.
-        let sq = |t: usize| {
-            let (lo, hi) = (&both.sq_m2[a[t] % RECEIVERS], &both.sq_m2[b[t] % RECEIVERS]);
-            // SAFETY: each `LanePair` is 16 readable bytes, 16-byte aligned.
-            unsafe { _mm256_set_m128d(_mm_load_pd(hi.0.as_ptr()), _mm_load_pd(lo.0.as_ptr())) }
-        };
-        let (r2, r3) = (sq(1), sq(2));
-        // Eqns 3–5 as in `trilaterate` and `triple_sums`.
-        let x = _mm256_mul_pd(
-            _mm256_add_pd(_mm256_sub_pd(r1, r2), two(&lanes.d2_m2)),
-            two(&lanes.inv_2d_per_m),
-        );
-        let y = _mm256_mul_pd(
-            _mm256_sub_pd(
-                _mm256_add_pd(_mm256_sub_pd(r1, r3), two(&lanes.ij2_m2)),
-                _mm256_mul_pd(two(&lanes.two_i_m), x),
-            ),
-            two(&lanes.inv_2j_per_m),
-        );
-        let h2 = _mm256_sub_pd(_mm256_sub_pd(r1, _mm256_mul_pd(x, x)), _mm256_mul_pd(y, y));
-        // Ordered: false for NaN, as `h2 >= 0.0` is.
-        let meets = _mm256_cmp_pd::<_CMP_GE_OQ>(h2, _mm256_setzero_pd());
-        let h = _mm256_and_pd(_mm256_sqrt_pd(h2), meets);
-        let meets_bits = _mm256_movemask_pd(meets) as u8;
-        let ok_bits = hears & meets_bits;
-        // SAFETY: `MASKS.0[_]` is 32 readable bytes, 32-byte aligned.
-        let ok = unsafe { _mm256_load_pd(MASKS.0[usize::from(ok_bits & 15)].as_ptr().cast()) };
-        let point = |c: usize| {
-            let p = _mm256_add_pd(two(&lanes.origin_m[c]), _mm256_mul_pd(two(&lanes.ex[c]), x));
-            let p = _mm256_add_pd(p, _mm256_mul_pd(two(&lanes.ey[c]), y));
-            _mm256_add_pd(p, _mm256_mul_pd(two(&lanes.ez[c]), h))
-        };
-        let p = [point(0), point(1), point(2)];
-        let d = [
-            _mm256_sub_pd(p[0], centre[0]),
-            _mm256_sub_pd(p[1], centre[1]),
-            _mm256_sub_pd(p[2], centre[2]),
-        ];
-        let d2 = _mm256_add_pd(
-            _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
-            _mm256_mul_pd(d[2], d[2]),
-        );
-        sum[0] = _mm256_add_pd(sum[0], _mm256_and_pd(p[0], ok));
-        sum[1] = _mm256_add_pd(sum[1], _mm256_and_pd(p[1], ok));
-        sum[2] = _mm256_add_pd(sum[2], _mm256_and_pd(p[2], ok));
-        sum[3] = _mm256_add_pd(sum[3], _mm256_and_pd(d2, ok));
-        hears & !meets_bits
+        // SAFETY: the CPU has AVX (this function's contract); the load is commented below.
+        unsafe {
+            // No closure or array `map` here or below: in a function that is not an AVX
+            // one they were not inlined (a call each).
+            let [r1, r2, r3] = r;
+            // Eqns 3–5 as in `trilaterate` and `triple_sums`.
+            let x = _mm256_mul_pd(
+                _mm256_add_pd(_mm256_sub_pd(r1, r2), two(&lanes.d2_m2, k)),
+                two(&lanes.inv_2d_per_m, k),
+            );
+            let y = _mm256_mul_pd(
+                _mm256_sub_pd(
+                    _mm256_add_pd(_mm256_sub_pd(r1, r3), two(&lanes.ij2_m2, k)),
+                    _mm256_mul_pd(two(&lanes.two_i_m, k), x),
+                ),
+                two(&lanes.inv_2j_per_m, k),
+            );
+            let h2 = _mm256_sub_pd(_mm256_sub_pd(r1, _mm256_mul_pd(x, x)), _mm256_mul_pd(y, y));
+            // Ordered: false for NaN, as `h2 >= 0.0` is.
+            let meets = _mm256_cmp_pd::<_CMP_GE_OQ>(h2, _mm256_setzero_pd());
+            let h = _mm256_and_pd(_mm256_sqrt_pd(h2), meets);
+            let meets_bits = _mm256_movemask_pd(meets) as u8;
+            let ok_bits = hears & meets_bits;
+            // `MASKS.0[_]` is 32 readable bytes, 32-byte aligned.
+            let ok = _mm256_load_pd(MASKS.0[usize::from(ok_bits & 15)].as_ptr().cast());
+            let p = [
+                point(lanes, 0, k, x, y, h),
+                point(lanes, 1, k, x, y, h),
+                point(lanes, 2, k, x, y, h),
+            ];
+            let d = [
+                _mm256_sub_pd(p[0], centre[0]),
+                _mm256_sub_pd(p[1], centre[1]),
+                _mm256_sub_pd(p[2], centre[2]),
+            ];
+            let d2 = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
+                _mm256_mul_pd(d[2], d[2]),
+            );
+            sum[0] = _mm256_add_pd(sum[0], _mm256_and_pd(p[0], ok));
+            sum[1] = _mm256_add_pd(sum[1], _mm256_and_pd(p[1], ok));
+            sum[2] = _mm256_add_pd(sum[2], _mm256_and_pd(p[2], ok));
+            sum[3] = _mm256_add_pd(sum[3], _mm256_and_pd(d2, ok));
+            hears & !meets_bits
+        }
     }
 
     /// Corners 2p and 2p + 1 into `out`: their three triples by [`triple_pair`], and a
@@ -472,19 +496,40 @@ mod avx {
         let corners = &both.sq_m2[2 * p..2 * p + 2];
         // SAFETY: `corners` is 32 readable bytes; the unaligned load asks no alignment.
         let r1 = unsafe { _mm256_loadu_pd(corners.as_ptr().cast()) };
+        // A corner's triples are (corner, nx, ny), (corner, nx, nz) and (corner, ny, nz),
+        // its neighbours by axis (`Geometry::triples`): three loads of each corner's
+        // neighbours' squared ranges serve its three triples.
+        let (t0, t1) = (
+            &lanes.receivers[6 * p..6 * p + 2],
+            &lanes.receivers[6 * p + 2..6 * p + 4],
+        );
+        let neighbours = |lo: usize, hi: usize| {
+            let (lo, hi) = (&both.sq_m2[lo % RECEIVERS], &both.sq_m2[hi % RECEIVERS]);
+            // SAFETY: each `LanePair` is 16 readable bytes, 16-byte aligned.
+            unsafe { _mm256_set_m128d(_mm_load_pd(hi.0.as_ptr()), _mm_load_pd(lo.0.as_ptr())) }
+        };
+        let nx = neighbours(t0[0][1], t0[1][1]);
+        let ny = neighbours(t0[0][2], t0[1][2]);
+        let nz = neighbours(t1[0][2], t1[1][2]);
         let mut sum = [_mm256_setzero_pd(); 4];
+        let mut misses = 0u8;
+        // The three triples written out, not looped over (nor a closure, which was not
+        // inlined): each at constant offsets, with its receivers in registers.
+        let hears = [heard as u8 & 15, (heard >> 4) as u8 & 15, (heard >> 8) as u8 & 15];
+        // SAFETY (each `triple_pair`): this function runs only on CPUs with AVX.
+        if hears[0] != 0 {
+            misses |= unsafe { triple_pair(lanes, 6 * p, hears[0], [r1, nx, ny], centre, &mut sum) };
+        }
+        if hears[1] != 0 {
+            misses |= unsafe { triple_pair(lanes, 6 * p + 2, hears[1], [r1, nx, nz], centre, &mut sum) };
+        }
+        if hears[2] != 0 {
+            misses |= unsafe { triple_pair(lanes, 6 * p + 4, hears[2], [r1, ny, nz], centre, &mut sum) };
+        }
         // Each lane's count of heard triples in a 2-bit field, lane l at bits 2l (see
         // `SPREAD`): where no sphere misses, each is used (a corner with a miss is taken
         // again).
-        let mut used = 0u8;
-        let mut misses = 0u8;
-        for t in 0..3 {
-            let hears = (heard >> (4 * t)) as u8 & 15;
-            if hears != 0 {
-                misses |= triple_pair(lanes, 6 * p + 2 * t, hears, both, r1, centre, &mut sum);
-                used += SPREAD[usize::from(hears)];
-            }
-        }
+        let used = SPREAD[usize::from(hears[0])] + SPREAD[usize::from(hears[1])] + SPREAD[usize::from(hears[2])];
         let abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX));
         let finite =
             |v: __m256d| _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_and_pd(v, abs_mask), _mm256_set1_pd(f64::INFINITY));
