@@ -83,7 +83,7 @@ pub fn trilaterate(t: &Triple, r: [f64; 3], tolerance_m: f64) -> Trilateration {
 struct Both<'a> {
     /// (wrist, tool) squared ranges per receiver, m², 0 where blocked.
     sq_m2: [LanePair; RECEIVERS],
-    /// (wrist, tool).
+    /// Each array's ranges and valid receivers: (wrist, tool).
     arrays: [&'a Heard; 2],
     /// Bit 2k + a set where array a heard all three receivers of slot k (see
     /// [`TripleLanes::heard`]).
@@ -411,8 +411,8 @@ mod avx {
     /// arrays, added to the pair's sums (Σx, Σy, Σz, Σ|d|²) where the lane heard the triple
     /// and its spheres meet: [`super::triple_sums`] (without the test of each point) four
     /// lanes at once. `hears`: the lanes (bits) that heard the triple; `r`: the squared
-    /// ranges of its three receivers, corner 2p's low. Returns the lanes that heard the triple but whose
-    /// spheres miss (h² < 0, or NaN): their corner is taken again by
+    /// ranges of its three receivers, corner 2p's low. Returns the lanes that heard the
+    /// triple but whose spheres miss (h² < 0, or NaN): their corner is taken again by
     /// [`corner_checked`], which tests the miss against the tolerance.
     ///
     /// # Safety
