@@ -496,26 +496,41 @@ fn name(field: Field, units: Units) -> String {
 
 /// How a table is written: its columns, units and format, with every constant piece of a
 /// row (separators, JSON keys, labels, the empty value) laid out once, here.
+///
+/// A row is written in two passes: first each column's value becomes a [`Text`] (the
+/// numbers four at a time in AVX2 lanes where the CPU has them), then the texts are
+/// stored one after another, two words each, into a window of the row's room taken with
+/// one bounds check. A row with a value that takes no text (a number past eight digits
+/// but the time, several flags, rejected receivers) is written field by field instead.
 #[derive(Debug, Clone)]
 pub struct Layout {
-    /// The columns as they are written: numbers two by two where they can, the others
-    /// one by one.
-    ops: Vec<Op>,
+    columns: Vec<Column>,
     writer: crate::table::Writer,
-    /// Each text a row may hold as the format writes it (JSON quotes it).
-    shoulder: [Piece; 2],
-    elbow: [Piece; 2],
-    wrist: [Piece; 2],
-    status: [Piece; 3],
-    /// No value: nothing, or JSON's null.
-    empty: Piece,
-    /// Around the flags and receivers: nothing, or JSON's quote.
-    quote: Piece,
+    /// How the numbers become texts, lane by lane.
+    lanes: Lanes,
+    /// Each label a row may hold as its column's text: `[first, second, none]` (status:
+    /// ok, flagged, no_fix).
+    shoulder: [Text; 3],
+    elbow: [Text; 3],
+    wrist: [Text; 3],
+    status: [Text; 3],
+    /// No value, as a column's text.
+    empty: Text,
+    /// The flags column without a flag, and with each flag alone (`None`: too long for
+    /// a text).
+    no_flags: Text,
+    one_flag: [Option<Text>; FLAG_NAMES.len()],
+    /// The separator a column's text starts with in CSV and TSV (JSON's is in the
+    /// column's prefix, with its key): `(byte, 1)`, or `(0, 0)` for none.
+    separator: (u64, u64),
+    /// Around text: nothing, or JSON's quote (the field by field writer).
+    quote: &'static [u8],
     /// The end of a row: the newline (and JSON's closing brace).
     end: Piece,
-    /// Room for a row whose numbers all take the fast path, bytes.
-    row_bytes: usize,
-    /// Whether every column's prefix is a byte or none (CSV and TSV; JSON's keys are not).
+    /// The slots ([`slot`]) the table's columns read, a bit each.
+    used: u64,
+    /// Whether every column's prefix is its separator or nothing (CSV, TSV: the texts
+    /// hold it; JSON's keys are stored before them).
     short: bool,
 }
 
@@ -526,34 +541,149 @@ struct Column {
     /// What comes before the value: the separator and, for JSON, the key (the first
     /// column's opens the object).
     prefix: Piece,
+    /// Where its text is among a row's ([`slot`]).
+    slot: u8,
 }
 
-/// Two number columns to write together: the buffer and the position in it, the columns'
-/// prefixes, their numbers (SI), and the scale to their unit with their decimals.
-type TwoNumbers<'a> = (&'a mut [u8], usize, &'a [Piece; 2], [f64; 2], (f64, usize));
+/// A column's value as it is written, up to sixteen bytes: the first eight (`head`),
+/// and the eight from `split` (at most 8) on (`tail`), each a word, little-endian; `len`
+/// bytes in all. A number's head is its sign and integer digits (with digits after them
+/// that its tail overwrites), its tail the point and the decimals. In CSV and TSV a text
+/// starts with its column's separator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct Text {
+    head: u64,
+    tail: u64,
+    split: u64,
+    len: u64,
+}
 
-/// A step of writing a row, laid out once so that a row's columns are not matched on
-/// their fields one by one.
+impl Text {
+    /// `bytes` as a text; `None` past sixteen bytes.
+    fn of(bytes: &[u8]) -> Option<Text> {
+        let mut b = [0; 16];
+        b.get_mut(..bytes.len())?.copy_from_slice(bytes);
+        let (head, tail) = b.split_at(8);
+        Some(Text {
+            head: u64::from_le_bytes(head.try_into().ok()?),
+            tail: u64::from_le_bytes(tail.try_into().ok()?),
+            split: 8,
+            len: bytes.len() as u64,
+        })
+    }
+
+    /// The bytes of the text.
+    fn bytes(&self) -> ([u8; 24], usize) {
+        let mut b = [0; 24];
+        let split = (self.split & 15) as usize;
+        b[..8].copy_from_slice(&self.head.to_le_bytes());
+        b[split..split + 8].copy_from_slice(&self.tail.to_le_bytes());
+        (b, (self.len as usize).min(16))
+    }
+}
+
+/// The texts of a row's columns, slot by slot ([`slot`]), and the slots whose value takes
+/// no text (bit k: slot k), which the field by field writer writes.
 #[derive(Debug, Clone)]
-enum Op {
-    /// Two number columns in a row whose numbers follow one another in [`numbers`] (from
-    /// `number` on), with one scale (SI → the output unit) and one number of decimals:
-    /// written together ([`Pair`]), the decimals matched once for both.
-    Pair {
-        prefixes: [Piece; 2],
-        number: usize,
-        scale: f64,
-        decimals: usize,
-    },
-    /// A number column that no other pairs with.
-    Number {
-        prefix: Piece,
-        number: usize,
-        scale: f64,
-        decimals: usize,
-    },
-    /// Any other column.
-    Field(Column),
+struct Texts {
+    head: [u64; SLOTS],
+    tail: [u64; SLOTS],
+    split: [u64; SLOTS],
+    len: [u64; SLOTS],
+    slow: u64,
+}
+
+impl Texts {
+    fn new() -> Texts {
+        Texts {
+            head: [0; SLOTS],
+            tail: [0; SLOTS],
+            split: [0; SLOTS],
+            len: [0; SLOTS],
+            slow: 0,
+        }
+    }
+
+    #[inline(always)]
+    fn set(&mut self, slot: usize, text: &Text) {
+        let k = slot % SLOTS;
+        (self.head[k], self.tail[k], self.split[k], self.len[k]) = (text.head, text.tail, text.split, text.len);
+    }
+
+    fn get(&self, slot: u8) -> Text {
+        let k = usize::from(slot);
+        Text {
+            head: self.head[k],
+            tail: self.tail[k],
+            split: self.split[k],
+            len: self.len[k],
+        }
+    }
+}
+
+/// Room for a row's texts: the numbers' lanes first (slot = [`number_index`]), then the
+/// other columns'; as many as a byte counts, so that a column's slot needs no bounds check.
+const SLOTS: usize = 256;
+
+/// The numbers a row holds ([`numbers`]), up to a multiple of four.
+const LANES: usize = 24;
+
+/// Where a field's text is among a row's.
+fn slot(field: Field) -> usize {
+    number_index(field).unwrap_or(match field {
+        Field::Shoulder => LANES,
+        Field::Elbow => LANES + 1,
+        Field::WristLabel => LANES + 2,
+        Field::WristTriples => LANES + 3,
+        Field::ToolTriples => LANES + 4,
+        Field::Status => LANES + 5,
+        Field::Flags => LANES + 6,
+        Field::WristRejected => LANES + 7,
+        _ => LANES + 8,
+    })
+}
+
+/// A row's room past the positions a row of texts reaches (a power of two: a test checks
+/// every layout), so that a position taken modulo that power needs no bounds check: a
+/// prefix's window, or a text's two words (its tail at most 15 bytes in).
+const ROOM_PAST: usize = WINDOW;
+/// A row's room in CSV and TSV (at most 16 bytes a column), and in JSON (keys too).
+const SHORT_ROOM: usize = 1024 + ROOM_PAST;
+const LONG_ROOM: usize = 2048 + ROOM_PAST;
+/// Zeroed bytes made ahead of the rows at a time, beyond a row's room: a few rows',
+/// below the 2 KiB from which glibc's memset turns to `rep stosb`, which callgrind counts
+/// a byte at a time.
+const AHEAD_BYTES: usize = 1024;
+
+/// How each lane of a row's numbers ([`numbers`]) becomes a text, a value a lane: SI →
+/// the column's unit and 10^decimals (the two factors [`fixed_into`] multiplies by, in its
+/// order), and what the decimals and the separator make of the digits. The time's lane
+/// has no separator (it is the first column).
+#[derive(Debug, Clone, PartialEq)]
+struct Lanes {
+    scale: [f64; LANES],
+    pow10: [f64; LANES],
+    decimals: [u64; LANES],
+    /// Decimals + 1, the fewest digits written (0.0012).
+    min_digits: [i32; LANES],
+    /// The separator's byte (or 0), and its length in bits (8 or 0).
+    separator: [u64; LANES],
+    separator_bits: [u64; LANES],
+    /// No value (nothing, or JSON's null) in a word, and its length.
+    none: (u64, u64),
+}
+
+impl Lanes {
+    /// Lane `k`'s text of no value: its separator, then nothing or null.
+    fn empty(&self, k: usize) -> Text {
+        let k = k % LANES;
+        Text {
+            head: self.none.0 << self.separator_bits[k] | self.separator[k],
+            tail: 0,
+            split: 8,
+            len: self.separator_bits[k] / 8 + self.none.1,
+        }
+    }
 }
 
 impl Layout {
@@ -567,23 +697,38 @@ impl Layout {
             crate::table::Format::Tsv => b"\t",
             _ => b",",
         };
-        let mut columns = Vec::new();
-        let mut ops: Vec<Op> = Vec::new();
-        for (k, (&field, name)) in fields.iter().zip(&names).enumerate() {
-            let lead: &[u8] = match (k, json) {
-                (0, true) => b"{",
-                (0, false) => b"",
-                (_, _) => separator,
-            };
-            let key = if json { format!("\"{name}\":") } else { String::new() };
-            columns.push(Column {
-                field,
-                prefix: Piece::of(&[lead, key.as_bytes()]),
-            });
-            let Some(number) = number_index(field) else {
-                ops.push(Op::Field(columns[k].clone()));
-                continue;
-            };
+        let columns: Vec<Column> = (fields.iter().zip(&names).enumerate())
+            .map(|(k, (&field, name))| {
+                let lead: &[u8] = match (k, json) {
+                    (0, true) => b"{",
+                    (0, false) => b"",
+                    (_, _) => separator,
+                };
+                let key = if json { format!("\"{name}\":") } else { String::new() };
+                Column {
+                    field,
+                    prefix: Piece::of(&[lead, key.as_bytes()]),
+                    slot: slot(field) as u8,
+                }
+            })
+            .collect();
+        // The lanes past the numbers (NaN, no value) as the sound speed's.
+        let mut lanes = Lanes {
+            scale: [1.0; LANES],
+            pow10: [POW10[3]; LANES],
+            decimals: [3; LANES],
+            min_digits: [4; LANES],
+            separator: [0; LANES],
+            separator_bits: [0; LANES],
+            none: if json {
+                (u64::from_le_bytes(*b"null\0\0\0\0"), 4)
+            } else {
+                (0, 0)
+            },
+        };
+        let separator = if json { (0, 0) } else { (u64::from(separator[0]), 1) };
+        for field in COLUMNS.map(|(f, _)| f) {
+            let Some(k) = number_index(field) else { continue };
             let (scale, decimals) = match field {
                 Field::Time => (1.0, 6),
                 Field::Wrist(_)
@@ -595,55 +740,41 @@ impl Layout {
                 Field::Euler(_) | Field::Theta(_) => units.angle_scale(),
                 _ => (1.0, 3),
             };
-            // The number before pairs with this one when it is alone, in the column
-            // before, and has the next number before this one's, the same scale and decimals.
-            let prefix = columns[k].prefix;
-            match ops.last_mut() {
-                Some(
-                    last @ &mut Op::Number {
-                        prefix: first,
-                        number: n,
-                        scale: s,
-                        decimals: d,
-                    },
-                ) if n + 1 == number && (s, d) == (scale, decimals) => {
-                    *last = Op::Pair {
-                        prefixes: [first, prefix],
-                        number: n,
-                        scale,
-                        decimals,
-                    }
-                }
-                _ => ops.push(Op::Number {
-                    prefix,
-                    number,
-                    scale,
-                    decimals,
-                }),
+            // A number's head holds its separator, sign and integer digits, at most
+            // eight bytes: at least two decimals of eight digits. (A test checks them.)
+            lanes.scale[k] = scale;
+            lanes.pow10[k] = POW10[decimals];
+            lanes.decimals[k] = decimals as u64;
+            lanes.min_digits[k] = decimals as i32 + 1;
+            if field != Field::Time {
+                (lanes.separator[k], lanes.separator_bits[k]) = (separator.0, 8 * separator.1);
             }
         }
-        let quote: &[u8] = if json { b"\"" } else { b"" };
-        let text = |s: &str| Piece::of(&[quote, s.as_bytes(), quote]);
-        let end = Piece::of(&[if json { b"}\n" } else { b"\n" }]);
-        // And a pair's four windows past the last byte written.
-        let row_bytes = columns
-            .iter()
-            .map(|c| c.prefix.len + value_bytes(c.field))
-            .sum::<usize>()
-            + end.len
-            + 4 * WINDOW;
+        let quote: &'static [u8] = if json { b"\"" } else { b"" };
+        let none: &'static [u8] = if json { b"null" } else { b"" };
+        // A column's text: its separator, and `parts` (every one fits: a test checks them).
+        let sep = [separator.0 as u8];
+        let sep = &sep[..separator.1 as usize];
+        let text_of = |parts: &[&[u8]]| Text::of(&[&[sep], parts].concat().concat());
+        let text = |parts: &[&[u8]]| text_of(parts).unwrap_or_default();
+        let label = |s: &str| text(&[quote, s.as_bytes(), quote]);
+        let labels = |l: [&str; 2]| [label(l[0]), label(l[1]), text(&[none])];
         Layout {
-            short: columns.iter().all(|c| c.prefix.len <= 1),
-            ops,
+            short: !json,
+            used: columns.iter().fold(0, |m, c| m | 1 << c.slot),
+            columns,
             writer: crate::table::Writer::new(format, names),
-            shoulder: [Shoulder::Right, Shoulder::Left].map(|s| text(s.as_str())),
-            elbow: [Elbow::Above, Elbow::Below].map(|e| text(e.as_str())),
-            wrist: [Wrist::NoFlip, Wrist::Flip].map(|w| text(w.as_str())),
-            status: [Status::Ok, Status::Flagged, Status::NoFix].map(|s| text(s.as_str())),
-            empty: Piece::of(&[if json { b"null" } else { b"" }]),
-            quote: Piece::of(&[quote]),
-            end,
-            row_bytes,
+            lanes,
+            shoulder: labels([Shoulder::Right, Shoulder::Left].map(Shoulder::as_str)),
+            elbow: labels([Elbow::Above, Elbow::Below].map(Elbow::as_str)),
+            wrist: labels([Wrist::NoFlip, Wrist::Flip].map(Wrist::as_str)),
+            status: [Status::Ok, Status::Flagged, Status::NoFix].map(|s| label(s.as_str())),
+            empty: text(&[none]),
+            no_flags: label(""),
+            one_flag: FLAG_NAMES.map(|s| text_of(&[quote, s.as_bytes(), quote])),
+            separator,
+            quote,
+            end: Piece::of(&[if json { b"}\n" } else { b"\n" }]),
         }
     }
 
@@ -664,204 +795,155 @@ impl Layout {
 
     /// Appends rows (each with its newline).
     pub fn rows(&self, out: &mut Vec<u8>, rows: &[Row]) {
-        // Bytes zeroed at a time ahead of the rows, a few rows' room: glibc's memset turns
-        // to `rep stosb` from 2 KiB on, which callgrind counts a byte at a time.
-        const AHEAD_BYTES: usize = 2048;
+        let mut texts = Texts::new();
         let mut end = out.len();
-        for (k, row) in rows.iter().enumerate() {
-            let mut room = self.row_bytes;
-            let ahead = AHEAD_BYTES.min((rows.len() - k) * self.row_bytes);
-            loop {
-                // Zeroed room first, so that the row is written in place: one capacity
-                // check a row, not one a byte; each byte is zeroed once, not once a row.
-                if out.len() - end < room {
-                    out.resize(end + room.max(ahead), 0);
+        for row in rows {
+            self.texts(row, &mut texts);
+            let stored = (texts.slow & self.used == 0)
+                .then(|| match self.short {
+                    true => self.store::<true, SHORT_ROOM>(out, end, &texts),
+                    false => self.store::<false, LONG_ROOM>(out, end, &texts),
+                })
+                .flatten();
+            match stored {
+                Some(len) => end += len,
+                None => {
+                    out.truncate(end);
+                    self.fields(out, row, &texts);
+                    end = out.len();
                 }
-                // Text between the values of a byte at most (CSV, TSV) is stored as that byte.
-                let written = match self.short {
-                    true => self.write::<true>(&mut out[end..], row),
-                    false => self.write::<false>(&mut out[end..], row),
-                };
-                if let Ok(len) = written {
-                    end += len;
-                    break;
-                }
-                // A number beyond the fast path took more than its share: again, with more.
-                room *= 2;
             }
         }
         out.truncate(end);
     }
 
-    /// Writes the row at the start of `buf`; returns its length. Each field's prefix and
-    /// value are stored as whole windows (a few vector moves, no call to memcpy; a prefix
-    /// of a byte at most as that byte when `SHORT`), one bounds check for both (for a
-    /// pair's two); what a window leaves past its piece is overwritten by the next or cut
-    /// off. Inlined in `rows`: a call a row costs more than the row's setup.
+    /// The texts of a row's values, into `texts`.
     #[inline(always)]
-    fn write<const SHORT: bool>(&self, buf: &mut [u8], row: &Row) -> Result<usize, Full> {
-        let numbers = numbers(row);
+    fn texts(&self, row: &Row, texts: &mut Texts) {
+        texts.slow = number_texts(&numbers(row), &self.lanes, texts);
+        // The time past 100 s has more than eight digits: its own text, up to 10^8 s.
+        if texts.slow & 1 != 0
+            && let Some(t) = time_text(row.time_s)
+        {
+            texts.set(0, &t);
+            texts.slow &= !1;
+        }
+        let label = |texts: &mut Texts, field, table: &[Text; 3], k: Option<usize>| {
+            texts.set(slot(field), &table[k.unwrap_or(2) % 3]);
+        };
+        label(texts, Field::Shoulder, &self.shoulder, row.shoulder.map(|s| s as usize));
+        label(texts, Field::Elbow, &self.elbow, row.elbow.map(|e| e as usize));
+        label(texts, Field::WristLabel, &self.wrist, row.wrist.map(|w| w as usize));
+        label(texts, Field::Status, &self.status, Some(row.status as usize));
+        texts.set(slot(Field::WristTriples), &byte_text(row.wrist_triples, self.separator));
+        texts.set(slot(Field::ToolTriples), &byte_text(row.tool_triples, self.separator));
+        // One flag or none (nearly every row: theta6_assumed); several, field by field.
+        let bits = row.flags.0 & ((1 << FLAG_NAMES.len()) - 1);
+        let flags = match bits {
+            0 => Some(&self.no_flags),
+            _ if bits & (bits - 1) == 0 => self.one_flag[bits.trailing_zeros() as usize % FLAG_NAMES.len()].as_ref(),
+            _ => None,
+        };
+        texts.set(slot(Field::Flags), flags.unwrap_or(&self.empty));
+        texts.slow |= u64::from(flags.is_none()) << slot(Field::Flags);
+        for (field, set) in [
+            (Field::WristRejected, row.wrist_rejected),
+            (Field::ToolRejected, row.tool_rejected),
+        ] {
+            texts.set(slot(field), &self.empty);
+            texts.slow |= u64::from(!set.is_empty()) << slot(field);
+        }
+    }
+
+    /// Stores the texts of a row's columns one after another at `end` of `out`, each as
+    /// two words (after its prefix's window unless `SHORT`, where the texts hold it), and
+    /// the row's end, in zeroed room of `ROOM` bytes taken with one bounds check (one
+    /// capacity check a row, not one a byte; each byte is zeroed once, not once a row);
+    /// returns the row's length. Positions are taken modulo the room's power of two, which
+    /// changes none: a row of texts fits it.
+    #[inline(always)]
+    fn store<const SHORT: bool, const ROOM: usize>(
+        &self,
+        out: &mut Vec<u8>,
+        end: usize,
+        texts: &Texts,
+    ) -> Option<usize> {
+        let mask = ROOM - ROOM_PAST - 1;
+        if out.len() - end < ROOM {
+            out.resize(end + ROOM + AHEAD_BYTES, 0);
+        }
+        let room = out.get_mut(end..)?.first_chunk_mut::<ROOM>()?;
         let mut pos = 0;
-        for op in &self.ops {
-            pos = match op {
-                Op::Pair {
-                    prefixes,
-                    number,
-                    scale,
-                    decimals,
-                } => {
-                    let values = numbers.get(*number..).and_then(|v| v.first_chunk()).copied();
-                    let two = (
-                        &mut *buf,
-                        pos,
-                        prefixes,
-                        values.unwrap_or([f64::NAN; 2]),
-                        (*scale, *decimals),
-                    );
-                    // The decimals the units give, each as a constant; any other by value.
-                    match *decimals {
-                        3 => self.pair_into::<3, SHORT>(two)?,
-                        4 => self.pair_into::<4, SHORT>(two)?,
-                        6 => self.pair_into::<6, SHORT>(two)?,
-                        _ => self.one_by_one::<SHORT>(two)?,
-                    }
-                }
-                Op::Number {
-                    prefix,
-                    number,
-                    scale,
-                    decimals,
-                } => {
-                    let (at, _) = prefix_at::<SHORT>(buf, pos, prefix)?;
-                    let v = numbers.get(*number).copied().unwrap_or(f64::NAN);
-                    self.number_at(buf, at, (v, *scale, *decimals), |w, v| fixed_into_dyn(w, v, *decimals))?
-                }
-                Op::Field(col) => self.field::<SHORT>(buf, pos, col, row)?,
-            };
-        }
-        piece_at(buf, pos, &self.end)
-    }
-
-    /// Two number columns at `pos`, each with its prefix: `values` in the columns' unit
-    /// (times `scale`) with `D` decimals; returns the position after them. Each by [`Pair`]
-    /// where it takes its path (eight digits or fewer), else by [`fixed_into`] and beyond.
-    #[inline(always)]
-    fn pair_into<const D: usize, const SHORT: bool>(
-        &self,
-        (buf, mut pos, prefixes, values, (scale, decimals)): TwoNumbers,
-    ) -> Result<usize, Full> {
-        let pair = Pair::of::<D>(values, scale);
-        if pair.fast == 3 {
-            // Both on the pair's path: a prefix and at most ten bytes each, so that both
-            // fit four windows, taken with one bounds check.
-            let both = (buf.get_mut(pos..))
-                .and_then(|rest| rest.first_chunk_mut::<{ 4 * WINDOW }>())
-                .ok_or(Full)?;
-            let (at, w) = prefix_in::<SHORT>(both.first_chunk_mut().ok_or(Full)?, &prefixes[0])?;
-            // (The mask changes nothing: at + len ≤ 31 + 10.)
-            let next = (at + pair.put::<D>(w, 0)) & (2 * WINDOW - 1);
-            let (at, w) = prefix_in::<SHORT>(both[next..].first_chunk_mut().ok_or(Full)?, &prefixes[1])?;
-            return Ok(pos + next + at + pair.put::<D>(w, 1));
-        }
-        for (k, (prefix, v)) in prefixes.iter().zip(values).enumerate() {
-            let (at, w) = prefix_at::<SHORT>(buf, pos, prefix)?;
-            pos = if pair.fast & (1 << k) != 0 {
-                at + pair.put::<D>(w, k)
-            } else {
-                self.number_at(buf, at, (v, scale, decimals), fixed_into::<D>)?
-            };
-        }
-        Ok(pos)
-    }
-
-    /// [`Self::pair_into`] for other decimals: a number at a time.
-    fn one_by_one<const SHORT: bool>(
-        &self,
-        (buf, mut pos, prefixes, values, (scale, decimals)): TwoNumbers,
-    ) -> Result<usize, Full> {
-        for (prefix, v) in prefixes.iter().zip(values) {
-            let (at, _) = prefix_at::<SHORT>(buf, pos, prefix)?;
-            pos = self.number_at(buf, at, (v, scale, decimals), |w, v| fixed_into_dyn(w, v, decimals))?;
-        }
-        Ok(pos)
-    }
-
-    /// The number `v` times `scale` (SI → its column's unit) with `decimals`, written by
-    /// `fixed` (those decimals) at `pos`, or beyond its fast path; no value when `v` is not
-    /// finite (NaN for none). Returns the position after it.
-    #[inline(always)]
-    fn number_at(
-        &self,
-        buf: &mut [u8],
-        pos: usize,
-        (v, scale, decimals): (f64, f64, usize),
-        fixed: impl Fn(&mut [u8; WINDOW], f64) -> Option<usize>,
-    ) -> Result<usize, Full> {
-        let w = window(buf, pos)?;
-        // (v·scale·10^d below 10^15 says it is finite.)
-        Ok(match fixed(w, v * scale) {
-            Some(len) => pos + len,
-            None if v.is_finite() => fixed_slow(buf, pos, v * scale, decimals)?,
-            None => pos + put(w, &self.empty),
-        })
-    }
-
-    /// A column that is not a number at `pos`, with its prefix; returns the position
-    /// after it.
-    #[inline]
-    fn field<const SHORT: bool>(&self, buf: &mut [u8], pos: usize, col: &Column, row: &Row) -> Result<usize, Full> {
-        let (pos, w) = prefix_at::<SHORT>(buf, pos, &col.prefix)?;
-        Ok(match col.field {
-            Field::Shoulder => pos + put(w, row.shoulder.map_or(&self.empty, |s| &self.shoulder[s as usize])),
-            Field::Elbow => pos + put(w, row.elbow.map_or(&self.empty, |e| &self.elbow[e as usize])),
-            Field::WristLabel => pos + put(w, row.wrist.map_or(&self.empty, |l| &self.wrist[l as usize])),
-            Field::WristTriples => pos + byte_into(w, row.wrist_triples),
-            Field::ToolTriples => pos + byte_into(w, row.tool_triples),
-            Field::Status => pos + put(w, &self.status[row.status as usize]),
-            Field::Flags => self.flags(buf, pos, row.flags)?,
-            Field::WristRejected => self.receivers(buf, pos, row.wrist_rejected)?,
-            Field::ToolRejected => self.receivers(buf, pos, row.tool_rejected)?,
-            // The numbers are written by Op::Pair and Op::Number.
-            _ => pos,
-        })
-    }
-
-    /// The flags' names, `;`-separated, in [`FLAG_NAMES`] order (quoted in JSON), at
-    /// `pos`; returns the position after them.
-    #[inline]
-    fn flags(&self, buf: &mut [u8], pos: usize, flags: Flags) -> Result<usize, Full> {
-        let mut pos = piece_at(buf, pos, &self.quote)?;
-        // The set bits lowest first, which is FLAG_NAMES order.
-        let mut bits = flags.0 & ((1 << FLAG_NAMES.len()) - 1);
-        if bits != 0 {
-            while bits != 0 {
-                pos = piece_at(buf, pos, &FLAG_PIECES[bits.trailing_zeros() as usize])?;
-                bits &= bits - 1;
+        for col in &self.columns {
+            if !SHORT {
+                let at = pos & mask;
+                room[at..at + WINDOW].copy_from_slice(&col.prefix.bytes);
+                pos = at + col.prefix.len;
             }
-            // Not after the last one.
-            pos -= 1;
+            let (k, at) = (usize::from(col.slot), pos & mask);
+            room[at..at + 8].copy_from_slice(&texts.head[k].to_le_bytes());
+            let tail = at + (texts.split[k] & 15) as usize;
+            room[tail..tail + 8].copy_from_slice(&texts.tail[k].to_le_bytes());
+            pos = at + (texts.len[k] & 31) as usize;
         }
-        piece_at(buf, pos, &self.quote)
+        let at = pos & mask;
+        room[at..at + WINDOW].copy_from_slice(&self.end.bytes);
+        Some(at + self.end.len)
     }
 
-    /// The receivers of a set, 1-based and `;`-separated (quoted in JSON), at `pos`; an
-    /// empty set is no value. Returns the position after them.
-    fn receivers(&self, buf: &mut [u8], pos: usize, set: ReceiverSet) -> Result<usize, Full> {
-        if set.is_empty() {
-            return piece_at(buf, pos, &self.empty);
+    /// Appends a row field by field: each value's text where it has one, else the value
+    /// itself (the numbers by [`push_fixed`]).
+    #[cold]
+    fn fields(&self, out: &mut Vec<u8>, row: &Row, texts: &Texts) {
+        let numbers = numbers(row);
+        for col in &self.columns {
+            let slow = texts.slow >> col.slot & 1 != 0;
+            // CSV's and TSV's texts start with their separator, the prefix.
+            if slow || !self.short {
+                out.extend_from_slice(&col.prefix.bytes[..col.prefix.len]);
+            }
+            if !slow {
+                let (bytes, len) = texts.get(col.slot).bytes();
+                out.extend_from_slice(&bytes[..len]);
+                continue;
+            }
+            match col.field {
+                Field::Flags => {
+                    out.extend_from_slice(self.quote);
+                    for (n, k) in row.flags.indices().enumerate() {
+                        if n > 0 {
+                            out.push(b';');
+                        }
+                        out.extend_from_slice(FLAG_NAMES[k].as_bytes());
+                    }
+                    out.extend_from_slice(self.quote);
+                }
+                Field::WristRejected | Field::ToolRejected => {
+                    let set = if col.field == Field::WristRejected {
+                        row.wrist_rejected
+                    } else {
+                        row.tool_rejected
+                    };
+                    out.extend_from_slice(self.quote);
+                    for (k, r) in set.iter().enumerate() {
+                        if k > 0 {
+                            out.push(b';');
+                        }
+                        push_uint(out, r as u64 + 1);
+                    }
+                    out.extend_from_slice(self.quote);
+                }
+                // A number past its text's eight digits (slow only when finite).
+                _ => {
+                    let k = usize::from(col.slot) % LANES;
+                    let v = numbers.get(k).copied().unwrap_or(f64::NAN) * self.lanes.scale[k];
+                    push_fixed(out, v, self.lanes.decimals[k] as usize);
+                }
+            }
         }
-        let mut pos = piece_at(buf, pos, &self.quote)?;
-        for r in set.iter() {
-            pos += byte_into(window(buf, pos)?, r as u8 + 1);
-            pos = piece_at(buf, pos, &Piece::of(&[b";"]))?;
-        }
-        // Not after the last one.
-        piece_at(buf, pos - 1, &self.quote)
+        out.extend_from_slice(&self.end.bytes[..self.end.len]);
     }
 }
-
-/// How many numbers a row holds: see [`numbers`].
-const NUMBERS: usize = 22;
 
 /// Where [`numbers`] puts a field's number; `None` for a field that is not a number.
 fn number_index(field: Field) -> Option<usize> {
@@ -882,10 +964,11 @@ fn number_index(field: Field) -> Option<usize> {
 }
 
 /// The numbers of a row, SI units, in [`number_index`] order; NaN where there is none,
-/// written as no value like any number that is not finite. Taken out of the row once,
-/// so that each column's number is one load, not a match on its field and an `Option`.
+/// written as no value like any number that is not finite (and in the lanes past the
+/// numbers). Taken out of the row once, so that each column's number is one load, not a
+/// match on its field and an `Option`.
 #[inline]
-fn numbers(row: &Row) -> [f64; NUMBERS] {
+fn numbers(row: &Row) -> [f64; LANES] {
     let none = f64::NAN;
     let [wx, wy, wz] = row.wrist_m.map_or([none; 3], |p| [p.x, p.y, p.z]);
     let [tx, ty, tz] = row.tool_m.map_or([none; 3], |p| [p.x, p.y, p.z]);
@@ -914,18 +997,9 @@ fn numbers(row: &Row) -> [f64; NUMBERS] {
         row.tool_residual_m.unwrap_or(none),
         row.sound_speed_mps,
         row.temp_est_c.unwrap_or(none),
+        none,
+        none,
     ]
-}
-
-/// The most bytes a field's value takes on the fast path (quotes included).
-fn value_bytes(field: Field) -> usize {
-    match field {
-        Field::Shoulder | Field::Elbow | Field::WristLabel | Field::Status => 2 + 7,
-        Field::WristTriples | Field::ToolTriples => 3,
-        Field::Flags => 2 + FLAG_NAMES.iter().map(|n| n.len() + 1).sum::<usize>(),
-        Field::WristRejected | Field::ToolRejected => 2 + 2 * crate::rig::RECEIVERS,
-        _ => FIXED_BYTES,
-    }
 }
 
 /// The bytes a piece or a number is copied in: a fixed size, so each copy is a few vector
@@ -959,85 +1033,6 @@ impl Piece {
         }
         Piece { bytes, len }
     }
-}
-
-/// Each flag's name with the `;` that follows it when another does.
-static FLAG_PIECES: [Piece; FLAG_NAMES.len()] = {
-    let mut t = [Piece::of(&[]); FLAG_NAMES.len()];
-    let mut k = 0;
-    while k < t.len() {
-        t[k] = Piece::of(&[FLAG_NAMES[k].as_bytes(), b";"]);
-        k += 1;
-    }
-    t
-};
-
-/// The row did not fit the room made for it.
-#[derive(Debug)]
-struct Full;
-
-/// The window of `buf` at `pos`.
-#[inline]
-fn window(buf: &mut [u8], pos: usize) -> Result<&mut [u8; WINDOW], Full> {
-    buf.get_mut(pos..).and_then(|rest| rest.first_chunk_mut()).ok_or(Full)
-}
-
-/// Stores `piece` in the window `w`; returns its length.
-#[inline]
-fn put(w: &mut [u8; WINDOW], piece: &Piece) -> usize {
-    *w = piece.bytes;
-    piece.len
-}
-
-/// Stores a column's `prefix` at `pos` with a window after it for the value, both in one
-/// bounds check; returns the position after the prefix and that window.
-#[inline(always)]
-fn prefix_at<'a, const SHORT: bool>(
-    buf: &'a mut [u8],
-    pos: usize,
-    prefix: &Piece,
-) -> Result<(usize, &'a mut [u8; WINDOW]), Full> {
-    let w = buf
-        .get_mut(pos..)
-        .and_then(|rest| rest.first_chunk_mut::<{ 2 * WINDOW }>())
-        .ok_or(Full)?;
-    let (at, w) = prefix_in::<SHORT>(w, prefix)?;
-    Ok((pos + at, w))
-}
-
-/// Stores `prefix` at the start of `w`; returns its length and the window after it (there
-/// is always one: the prefix is below a window). `SHORT`: the prefix is a byte or none
-/// (CSV, TSV), stored as its byte, not as a whole window.
-#[inline(always)]
-fn prefix_in<'a, const SHORT: bool>(
-    w: &'a mut [u8; 2 * WINDOW],
-    prefix: &Piece,
-) -> Result<(usize, &'a mut [u8; WINDOW]), Full> {
-    let at = if SHORT {
-        w[0] = prefix.bytes[0];
-        prefix.len & 1
-    } else {
-        let (head, _) = w.split_at_mut(WINDOW);
-        head.copy_from_slice(&prefix.bytes);
-        prefix.len % WINDOW
-    };
-    Ok((at, w[at..].first_chunk_mut().ok_or(Full)?))
-}
-
-/// Stores `piece` at `pos`; returns the position after it.
-#[inline]
-fn piece_at(buf: &mut [u8], pos: usize, piece: &Piece) -> Result<usize, Full> {
-    Ok(pos + put(window(buf, pos)?, piece))
-}
-
-/// [`push_fixed`] beyond its fast path, at `pos`; returns the position after it.
-#[cold]
-fn fixed_slow(buf: &mut [u8], pos: usize, v: f64, decimals: usize) -> Result<usize, Full> {
-    let mut text = Vec::new();
-    push_fixed_slow(&mut text, v, decimals);
-    let end = pos + text.len();
-    buf.get_mut(pos..end).ok_or(Full)?.copy_from_slice(&text);
-    Ok(end)
 }
 
 /// Appends a whole number.
@@ -1106,21 +1101,6 @@ fn uint_into(w: &mut [u8; WINDOW], n: u64) -> usize {
     k + 16
 }
 
-/// Writes `n` at the start of `w`; returns its length (at most 3): [`uint_into`] for a
-/// byte (triple counts, receivers), its three digits by multiplying with reciprocals
-/// and stored as one word. Inline: a call costs more than itself, as the constants the
-/// pairs keep in vector registers are loaded again after it.
-#[inline]
-fn byte_into(w: &mut [u8; WINDOW], n: u8) -> usize {
-    let n = u32::from(n);
-    let len = 1 + usize::from(n >= 10) + usize::from(n >= 100);
-    // The digits most significant first, in the bytes of a word from the lowest.
-    let digits = (n / 100) | ((n / 10 % 10) << 8) | ((n % 10) << 16);
-    let ascii = (digits + 0x30_3030) >> (8 * (3 - len));
-    w[..4].copy_from_slice(&ascii.to_le_bytes());
-    len
-}
-
 /// 10^k for the decimals the fast path of [`push_fixed`] takes.
 const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
 
@@ -1129,9 +1109,6 @@ const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
 /// an integer exactly where it matters. (It is a double: 10^15 is below 2^50, where the
 /// spacing is 1/8.)
 const FAST_LIMIT: f64 = 999_999_999_999_999.5;
-
-/// The most bytes [`fixed_into`] writes: a sign, fifteen digits and the point.
-const FIXED_BYTES: usize = 17;
 
 /// Rounds half away from zero, like `f64::round` (a libm call on the baseline x86-64),
 /// for `|x| < 2^52`: x plus the largest double below ½ (with x's sign), truncated. With
@@ -1192,140 +1169,221 @@ fn fixed_into<const D: usize>(w: &mut [u8; WINDOW], v: f64) -> Option<usize> {
     Some(sign + digits + 1)
 }
 
-/// `|v·10^D|` must stay below this for [`Pair`]'s path: exactly the numbers that round
+/// `|v·10^d|` must stay below this for a number's [`Text`]: exactly the numbers that round
 /// (half away from zero) below 10^8, to eight digits (as [`FAST_LIMIT`] for 10^15; the
 /// spacing is 2^-26 there).
 const PAIR_LIMIT: f64 = 99_999_999.5;
 
-/// Two numbers to write with `D` decimals ([`fixed_into`] for `D < 8`, for numbers whose
-/// rounded units in the last place have eight digits or fewer, as all a row holds but the
-/// time past 100 s): their digits computed together, two at once in the lanes of SSE2
-/// registers on x86-64.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Pair {
-    /// Which numbers take this path, a bit each; the others' digits mean nothing.
-    fast: u8,
-    /// Each number's eight digits in ASCII, leading zeros included, the most significant
-    /// in the lowest byte (so in order, stored little-endian).
-    ascii: [u64; 2],
-    /// Each number's digits that are not zero, a bit each, the most significant digit's
-    /// lowest.
-    nonzero: [u32; 2],
-    /// Which numbers are written with a minus, a bit each: below zero and not rounded to
-    /// zero (never "-0.000").
-    minus: u8,
+/// The texts of a row's numbers, lane by lane into `texts` ([`number_text`] of each), four
+/// at a time in AVX2 lanes where the CPU has them; returns the lanes whose number is
+/// finite but takes no text (bit k: lane k).
+#[inline(always)]
+fn number_texts(numbers: &[f64; LANES], lanes: &Lanes, texts: &mut Texts) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    if avx2::available() {
+        // SAFETY: the CPU has AVX2 (just tested).
+        return unsafe { avx2::number_texts(numbers, lanes, texts) };
+    }
+    scalar_number_texts(numbers, lanes, texts)
 }
 
-impl Pair {
-    /// `values` times `scale`, to be written with `D` decimals. The same float operations
-    /// as [`fixed_into`] (v·scale, then ·10^D, then [`round_half_away`]).
-    #[inline(always)]
-    fn of<const D: usize>(values: [f64; 2], scale: f64) -> Pair {
-        const { assert!(D < 8) };
-        #[cfg(target_arch = "x86_64")]
-        return sse2::pair(values, scale, POW10[D]);
-        #[cfg(not(target_arch = "x86_64"))]
-        return Pair::scalar(values, scale, POW10[D]);
+/// [`number_texts`] a lane at a time: the reference of the AVX2 lanes, and the path of
+/// other CPUs.
+fn scalar_number_texts(numbers: &[f64; LANES], lanes: &Lanes, texts: &mut Texts) -> u64 {
+    let mut slow = 0;
+    for (k, &v) in numbers.iter().enumerate() {
+        let (text, finite) = number_text(v, lanes, k);
+        texts.set(k, &text);
+        slow |= u64::from(finite) << k;
     }
-
-    /// [`Pair::of`] a number at a time: the reference of the SSE2 path, and the path of
-    /// other targets.
-    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
-    fn scalar(values: [f64; 2], scale: f64, pow10: f64) -> Pair {
-        let x = values.map(|v| v * scale * pow10);
-        // Not below the limit: NaN too.
-        let fast = x.map(|x| x.abs() < PAIR_LIMIT);
-        let units = x.map(|x| if x.abs() < PAIR_LIMIT { round_half_away(x) } else { 0 });
-        let ascii = units.map(|n| digits8(n.unsigned_abs()) + ZEROS);
-        let nonzero = ascii.map(|a| {
-            (0..8)
-                .filter(|k| (a >> (8 * k)) as u8 != b'0')
-                .fold(0, |z, k| z | 1 << k)
-        });
-        let bits = |b: [bool; 2]| u8::from(b[0]) | u8::from(b[1]) << 1;
-        Pair {
-            fast: bits(fast),
-            ascii,
-            nonzero,
-            minus: bits(units.map(|n| n < 0)),
-        }
-    }
-
-    /// Writes number `k` of the pair at the start of `w`, as [`fixed_into`] writes it;
-    /// returns its length.
-    #[inline(always)]
-    fn put<const D: usize>(&self, w: &mut [u8; WINDOW], k: usize) -> usize {
-        let (ascii, nonzero) = (self.ascii[k & 1], self.nonzero[k & 1]);
-        // The leading zeros, but for the D + 1 digits that are always written (0.0012).
-        let lead = (nonzero | (1 << (7 - D))).trailing_zeros() as usize;
-        let digits = 8 - lead;
-        let sign = usize::from(self.minus >> (k & 1)) & 1;
-        w[0] = b'-';
-        w[sign..sign + 8].copy_from_slice(&(ascii >> (8 * lead)).to_le_bytes());
-        if D == 0 {
-            return sign + digits;
-        }
-        // The point and the decimals over what the store before wrote past the integer part.
-        let point = sign + digits - D;
-        let fraction = ((ascii >> (8 * (8 - D))) << 8) | u64::from(b'.');
-        w[point..point + 8].copy_from_slice(&fraction.to_le_bytes());
-        sign + digits + 1
-    }
+    slow
 }
 
-/// [`Pair::of`] in SSE2 (in every x86-64 CPU).
+/// The text of lane `k`'s number `v` (SI) times the lane's scale, as [`fixed_into`] writes
+/// it, when its rounded units in the last place have eight digits or fewer (every number a
+/// row holds but the time past 100 s); else no value ([`Lanes::empty`]), and whether `v`
+/// is finite (then the
+/// field by field writer writes it). The same float operations as [`fixed_into`] (v·scale,
+/// then ·10^d, then [`round_half_away`]).
+fn number_text(v: f64, lanes: &Lanes, k: usize) -> (Text, bool) {
+    let k = k % LANES;
+    let d = lanes.decimals[k];
+    let x = v * lanes.scale[k] * lanes.pow10[k];
+    // Not below the limit: NaN too.
+    let fast = x.abs() < PAIR_LIMIT;
+    if !fast {
+        return (lanes.empty(k), v.is_finite());
+    }
+    let n = round_half_away(x);
+    let sign = u64::from(n < 0);
+    let digits = digits8(n.unsigned_abs());
+    let ascii = digits + ZEROS;
+    // The leading zeros, but for the d + 1 digits that are always written (0.0012).
+    let lead = u64::from((digits | 1 << (8 * (7 - d))).trailing_zeros() / 8);
+    let mut head = ascii >> (8 * lead);
+    if sign == 1 {
+        head = head << 8 | u64::from(b'-');
+    }
+    let split = lanes.separator_bits[k] / 8 + sign + (8 - d - lead);
+    let text = Text {
+        head: head << lanes.separator_bits[k] | lanes.separator[k],
+        tail: (ascii >> (8 * (8 - d))) << 8 | u64::from(b'.'),
+        split,
+        len: split + 1 + d,
+    };
+    (text, false)
+}
+
+/// The time's text with its six decimals, as [`fixed_into`] writes it, when its sign and
+/// digits before the point are eight bytes or fewer (below 10^8 s, or 10^7 s before 0):
+/// for the times [`number_text`] leaves (from 100 s on). No separator: the time is the
+/// first column.
+fn time_text(t: f64) -> Option<Text> {
+    let x = t * POW10[6];
+    // Not below the limit: NaN too.
+    let fast = x.abs() < FAST_LIMIT;
+    if !fast {
+        return None;
+    }
+    let n = round_half_away(x);
+    let sign = u64::from(n < 0);
+    let (whole, fraction) = (n.unsigned_abs() / 1_000_000, n.unsigned_abs() % 1_000_000);
+    if whole >= 100_000_000 / 10u64.pow(sign as u32) {
+        return None;
+    }
+    let digits = digits8(whole);
+    // The leading zeros, but for the one before the point.
+    let lead = u64::from((digits | 1 << 56).trailing_zeros() / 8);
+    let mut head = (digits + ZEROS) >> (8 * lead);
+    if sign == 1 {
+        head = head << 8 | u64::from(b'-');
+    }
+    let split = sign + 8 - lead;
+    Some(Text {
+        head,
+        // The six decimals are the last six of eight digits.
+        tail: ((digits8(fraction) + ZEROS) >> 16) << 8 | u64::from(b'.'),
+        split,
+        len: split + 7,
+    })
+}
+
+/// [`number_texts`] in AVX2: [`number_text`] of four lanes at once, the same float
+/// operations in each, the digits as [`digits8`] makes them in a word, in each lane.
 #[cfg(target_arch = "x86_64")]
-mod sse2 {
+mod avx2 {
     use std::arch::x86_64::*;
 
-    use super::{PAIR_LIMIT, Pair};
+    use super::{LANES, Lanes, PAIR_LIMIT, Texts};
 
-    /// SAFETY, for every `unsafe` block here: the intrinsics need SSE2, which every x86-64
-    /// CPU has (it is in the target's baseline features); the loads read the arrays they
-    /// are given, with the unaligned loads that ask no alignment.
-    #[inline(always)]
-    pub(super) fn pair(values: [f64; 2], scale: f64, pow10: f64) -> Pair {
-        unsafe {
-            let v = _mm_loadu_pd(values.as_ptr());
-            let x = _mm_mul_pd(_mm_mul_pd(v, _mm_set1_pd(scale)), _mm_set1_pd(pow10));
-            let abs = _mm_and_pd(x, _mm_castsi128_pd(_mm_set1_epi64x(i64::MAX)));
+    /// Whether this CPU has AVX2 (the macro caches its answer).
+    #[inline]
+    pub(super) fn available() -> bool {
+        is_x86_feature_detected!("avx2")
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn number_texts(numbers: &[f64; LANES], lanes: &Lanes, texts: &mut Texts) -> u64 {
+        // SAFETY, for the loads and stores: each reads or writes the four elements k..k+4
+        // of an array (a slice of them, bounds checked), with the unaligned loads and
+        // stores that ask no alignment.
+        let pd = |a: &[f64], k: usize| unsafe { _mm256_loadu_pd(a[k..k + 4].as_ptr()) };
+        let epi64 = |a: &[u64], k: usize| unsafe { _mm256_loadu_si256(a[k..k + 4].as_ptr().cast()) };
+        let store =
+            |a: &mut [u64], k: usize, v: __m256i| unsafe { _mm256_storeu_si256(a[k..k + 4].as_mut_ptr().cast(), v) };
+        let c64 = |v: u64| _mm256_set1_epi64x(v as i64);
+        let abs_mask = _mm256_castsi256_pd(c64(i64::MAX as u64));
+        let mut slow = 0;
+        for k in (0..LANES).step_by(4) {
+            let v = pd(numbers, k);
+            let x = _mm256_mul_pd(_mm256_mul_pd(v, pd(&lanes.scale, k)), pd(&lanes.pow10, k));
+            let abs = _mm256_and_pd(x, abs_mask);
             // Not below the limit: NaN too.
-            let fast = _mm_movemask_pd(_mm_cmplt_pd(abs, _mm_set1_pd(PAIR_LIMIT)));
-            // round_half_away of |x| (below 10^8, so in 32 bits), as of x with its sign:
-            // the sum is the same but for the sign.
-            let half = _mm_set1_pd(0.5 - f64::EPSILON / 4.0);
-            let units = _mm_cvttpd_epi32(_mm_add_pd(abs, half));
-            let nonzero = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(units, _mm_setzero_si128())));
-            let minus = _mm_movemask_pd(x) & nonzero;
-            // As digits8 does in the lanes of a word, in those of a register (P. Khuong's
-            // method): each number's two halves of four digits, in 32-bit lanes…
-            let units = _mm_unpacklo_epi32(units, _mm_setzero_si128());
-            let high = _mm_srli_epi64(_mm_mul_epu32(units, _mm_set1_epi32(0xd1b7_1759_u32 as i32)), 45);
-            let low = _mm_sub_epi32(units, _mm_mul_epu32(high, _mm_set1_epi32(10_000)));
-            let halves = _mm_shuffle_epi32(_mm_or_si128(high, _mm_slli_epi64(low, 16)), 0b00_00_10_00);
-            // …then in 16-bit lanes their pairs of digits (x·10486 >> 20 = x / 100 for
-            // x < 43 699)…
-            let hundreds = _mm_srli_epi16(_mm_mulhi_epu16(halves, _mm_set1_epi16(10_486)), 4);
-            let rest = _mm_sub_epi16(halves, _mm_mullo_epi16(hundreds, _mm_set1_epi16(100)));
-            let pairs = _mm_unpacklo_epi16(hundreds, rest);
-            // …then their digits, a byte each (x·6592 >> 16 = x·103 >> 10 = x / 10 for x < 179).
-            let tens = _mm_mulhi_epu16(pairs, _mm_set1_epi16(6_592));
-            let ones = _mm_sub_epi16(pairs, _mm_mullo_epi16(tens, _mm_set1_epi16(10)));
-            let digits = _mm_or_si128(tens, _mm_slli_epi16(ones, 8));
-            let nonzero = _mm_movemask_epi8(_mm_cmpeq_epi8(digits, _mm_setzero_si128())) as u32 ^ 0xffff;
-            let ascii = _mm_add_epi8(digits, _mm_set1_epi8(b'0' as i8));
-            Pair {
-                fast: fast as u8,
-                ascii: [
-                    _mm_cvtsi128_si64(ascii) as u64,
-                    _mm_cvtsi128_si64(_mm_unpackhi_epi64(ascii, ascii)) as u64,
-                ],
-                nonzero: [nonzero & 0xff, nonzero >> 8],
-                minus: minus as u8,
+            let fast = _mm256_castpd_si256(_mm256_cmp_pd::<_CMP_LT_OQ>(abs, _mm256_set1_pd(PAIR_LIMIT)));
+            let finite = _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_and_pd(v, abs_mask), _mm256_set1_pd(f64::INFINITY));
+            let no_text = _mm256_andnot_pd(_mm256_castsi256_pd(fast), finite);
+            slow |= (_mm256_movemask_pd(no_text) as u64) << k;
+            // round_half_away of |x| (below 10^8 where it counts, so in 32 bits), as of x
+            // with its sign: the sum is the same but for the sign.
+            let units = _mm256_cvttpd_epi32(_mm256_add_pd(abs, _mm256_set1_pd(0.5 - f64::EPSILON / 4.0)));
+            // Its digits, at least decimals + 1 (0.0012): one, and one more from each
+            // power of ten on (the lanes that count are below 10^8, so signed compares do).
+            let mut count = _mm_set1_epi32(1);
+            for p in [10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000] {
+                count = _mm_sub_epi32(count, _mm_cmpgt_epi32(units, _mm_set1_epi32(p - 1)));
             }
+            // SAFETY: as the loads above, of four i32.
+            let min_digits = unsafe { _mm_loadu_si128(lanes.min_digits[k..k + 4].as_ptr().cast()) };
+            let written = _mm256_cvtepu32_epi64(_mm_max_epi32(count, min_digits));
+            let units = _mm256_cvtepu32_epi64(units);
+            // digits8 in each lane: the two halves of four digits in its 32-bit halves…
+            let high = _mm256_srli_epi64(_mm256_mul_epu32(units, c64(0xd1b7_1759)), 45);
+            let low = _mm256_sub_epi64(units, _mm256_mul_epu32(high, c64(10_000)));
+            let halves = _mm256_or_si256(high, _mm256_slli_epi64(low, 32));
+            // …then their pairs of digits in 16-bit lanes (x·10486 >> 20 = x / 100 for
+            // x < 43 699)…
+            let hundreds = _mm256_srli_epi32(_mm256_mullo_epi32(halves, _mm256_set1_epi32(10_486)), 20);
+            let rest = _mm256_sub_epi32(halves, _mm256_mullo_epi32(hundreds, _mm256_set1_epi32(100)));
+            let pairs = _mm256_or_si256(_mm256_slli_epi32(rest, 16), hundreds);
+            // …then their digits, a byte each (x·6592 >> 16 = x·103 >> 10 = x / 10 for x < 179).
+            let tens = _mm256_mulhi_epu16(pairs, _mm256_set1_epi16(6_592));
+            let ones = _mm256_sub_epi16(pairs, _mm256_mullo_epi16(tens, _mm256_set1_epi16(10)));
+            let digits = _mm256_or_si256(tens, _mm256_slli_epi16(ones, 8));
+            let ascii = _mm256_add_epi8(digits, _mm256_set1_epi8(b'0' as i8));
+            // The head: the digits written on, the sign and the separator before them.
+            let head = _mm256_srlv_epi64(ascii, _mm256_sub_epi64(c64(64), _mm256_slli_epi64(written, 3)));
+            let below_zero = _mm256_castpd_si256(_mm256_cmp_pd::<_CMP_LT_OQ>(x, _mm256_setzero_pd()));
+            let minus = _mm256_and_si256(below_zero, _mm256_cmpgt_epi64(units, _mm256_setzero_si256()));
+            let signed = _mm256_or_si256(_mm256_slli_epi64(head, 8), c64(u64::from(b'-')));
+            let head = _mm256_blendv_epi8(head, signed, minus);
+            let (separator, separator_bits) = (epi64(&lanes.separator, k), epi64(&lanes.separator_bits, k));
+            let head = _mm256_or_si256(_mm256_sllv_epi64(head, separator_bits), separator);
+            let decimals = epi64(&lanes.decimals, k);
+            let tail = _mm256_srlv_epi64(ascii, _mm256_slli_epi64(_mm256_sub_epi64(c64(8), decimals), 3));
+            let tail = _mm256_or_si256(_mm256_slli_epi64(tail, 8), c64(u64::from(b'.')));
+            // The separator, the sign (minus is -1 where there is one) and the integer digits.
+            let whole = _mm256_sub_epi64(written, decimals);
+            let split = _mm256_sub_epi64(_mm256_add_epi64(_mm256_srli_epi64(separator_bits, 3), whole), minus);
+            let len = _mm256_add_epi64(_mm256_add_epi64(split, decimals), c64(1));
+            // Lanes without a text: no value (Lanes::empty).
+            let pick = |text: __m256i, empty: __m256i| _mm256_blendv_epi8(empty, text, fast);
+            let (none, none_len) = lanes.none;
+            let empty_head = _mm256_or_si256(_mm256_sllv_epi64(c64(none), separator_bits), separator);
+            let empty_len = _mm256_add_epi64(_mm256_srli_epi64(separator_bits, 3), c64(none_len));
+            store(&mut texts.head, k, pick(head, empty_head));
+            store(&mut texts.tail, k, pick(tail, _mm256_setzero_si256()));
+            store(&mut texts.split, k, pick(split, c64(8)));
+            store(&mut texts.len, k, pick(len, empty_len));
         }
+        slow
     }
 }
+
+/// `n` (a triple count) as a column's text after the separator `(byte, length)`.
+#[inline]
+fn byte_text(n: u8, (separator, length): (u64, u64)) -> Text {
+    let digits = BYTE_DIGITS[usize::from(n)];
+    Text {
+        head: u64::from(digits & 0xff_ffff) << (8 * length) | separator,
+        tail: 0,
+        split: 8,
+        len: length + u64::from(digits >> 24),
+    }
+}
+
+/// Each byte's digits in ASCII, most significant in the lowest byte, and their count in
+/// the highest.
+static BYTE_DIGITS: [u32; 256] = {
+    let mut t = [0; 256];
+    let mut n = 0;
+    while n < 256 {
+        let len = 1 + (n >= 10) as u32 + (n >= 100) as u32;
+        let digits = (n / 100) | ((n / 10 % 10) << 8) | ((n % 10) << 16);
+        t[n as usize] = ((digits + 0x30_3030) >> (8 * (3 - len))) | len << 24;
+        n += 1;
+    }
+    t
+};
 
 /// [`fixed_into`] with the decimals as a value: `None` beyond its fast path, or for more
 /// than nine decimals.
@@ -1481,92 +1539,94 @@ mod tests {
         }
     }
 
-    /// Both numbers of a pair as [`Pair`] writes them, and as [`fixed_into`] does; the
-    /// lanes that do not take the pair's path as `None`.
-    fn pair_both_ways<const D: usize>(values: [f64; 2], scale: f64) -> [(Option<String>, String); 2] {
-        let pair = Pair::of::<D>(values, scale);
-        // The SSE2 lanes hold what the scalar reference computes, lane for lane.
-        let reference = Pair::scalar(values, scale, POW10[D]);
-        assert_eq!(pair.fast, reference.fast, "{values:?}");
-        for k in 0..2 {
-            if pair.fast & (1 << k) != 0 {
-                assert_eq!(
-                    (pair.ascii[k], pair.nonzero[k], pair.minus & (1 << k)),
-                    (reference.ascii[k], reference.nonzero[k], reference.minus & (1 << k)),
-                    "{values:?} lane {k}"
-                );
-            }
-        }
-        [0, 1].map(|k| {
-            let text = |w: &[u8; WINDOW], len| String::from_utf8(w[..len].to_vec()).unwrap();
-            let mut w = [b'x'; WINDOW];
-            let fast = (pair.fast & (1 << k) != 0).then(|| {
-                let len = pair.put::<D>(&mut w, k);
-                text(&w, len)
-            });
-            let mut r = [b'x'; WINDOW];
-            let slow = match fixed_into::<D>(&mut r, values[k] * scale) {
-                Some(len) => text(&r, len),
-                None => "none".into(),
-            };
-            (fast, slow)
-        })
+    /// Every layout: each table, format and unit setting.
+    fn every_layout() -> Vec<(Layout, (Table, Units))> {
+        use crate::table::Format;
+        [Table::Combined, Table::Cartesian, Table::Joints]
+            .into_iter()
+            .flat_map(|t| [Format::Csv, Format::Tsv, Format::Jsonl].map(move |f| (t, f)))
+            .flat_map(|(t, f)| {
+                [LengthUnit::M, LengthUnit::Mm].into_iter().flat_map(move |length| {
+                    [AngleUnit::Deg, AngleUnit::Rad].map(move |angle| {
+                        let units = Units { length, angle };
+                        (Layout::new(t, units, f), (t, units))
+                    })
+                })
+            })
+            .collect()
     }
 
-    #[test]
-    fn pairs_are_written_as_fixed_decimals_are() {
-        use proptest::prelude::*;
-        fn check<const D: usize>(values: [f64; 2], scale: f64) -> Result<(), TestCaseError> {
-            for (fast, slow) in pair_both_ways::<D>(values, scale) {
-                if let Some(fast) = fast {
-                    prop_assert_eq!(fast, slow, "{:?} ×{} at {}", values, scale, D);
-                }
-            }
-            Ok(())
+    /// Lane `k`'s number as [`number_text`] writes it (`None` where it takes no text), and
+    /// as [`fixed_into`] does after the lane's separator ("none" past its fast path).
+    fn text_both_ways(layout: &Layout, v: f64, k: usize) -> (Option<String>, String) {
+        let lanes = &layout.lanes;
+        let (text, finite) = number_text(v, lanes, k);
+        let x = v * lanes.scale[k] * lanes.pow10[k];
+        let fast = x.abs() < PAIR_LIMIT;
+        assert_eq!(finite, !fast && v.is_finite(), "{v:e} in lane {k}");
+        let fast = fast.then(|| {
+            let (bytes, len) = text.bytes();
+            String::from_utf8(bytes[..len].to_vec()).unwrap()
+        });
+        if fast.is_none() {
+            assert_eq!(text, lanes.empty(k), "{v:e} in lane {k}");
         }
-        // Near the rounding ties k + 0.5 units in the last place, near the pair's limit
-        // (eight digits), small, and anything (NaN, infinities, huge).
+        let mut w = [b'x'; WINDOW];
+        let mut slow =
+            String::from_utf8(vec![lanes.separator[k] as u8; (lanes.separator_bits[k] / 8) as usize]).unwrap();
+        match fixed_into_dyn(&mut w, v * lanes.scale[k], lanes.decimals[k] as usize) {
+            Some(len) => slow.push_str(std::str::from_utf8(&w[..len]).unwrap()),
+            None => slow.push_str("none"),
+        }
+        (fast, slow)
+    }
+
+    /// Values for the numbers' lanes: near the rounding ties k + 0.5 units in the last
+    /// place, near eight digits (at 3, 4 and 6 decimals, in metres, millimetres, degrees
+    /// and radians), small, and anything (NaN, infinities, huge).
+    fn lane_values() -> impl proptest::strategy::Strategy<Value = f64> + Clone {
+        use proptest::prelude::*;
         let ties = (-100_000_000i64..100_000_000, 0usize..8, any::<bool>()).prop_map(|(k, d, up)| {
             let t = (k as f64 + 0.5) / 10f64.powi(d as i32);
             if up { t.next_up() } else { t }
         });
-        let limit = (0.9e8f64..1.1e8, 0usize..8).prop_map(|(x, d)| x / 10f64.powi(d as i32));
+        let scale = prop::sample::select(vec![1.0, 1e-3, std::f64::consts::PI / 180.0]);
+        let limit = (0.9e8f64..1.1e8, 0usize..8, scale).prop_map(|(x, d, s)| s * x / 10f64.powi(d as i32));
         let bits = any::<u64>().prop_map(f64::from_bits);
-        let value = prop_oneof![
+        prop_oneof![
             ties,
             limit,
             -1e-3f64..1e-3,
             -400.0f64..400.0,
             bits,
             Just(0.0),
-            Just(-0.0)
-        ];
-        let scale = prop::sample::select(vec![1.0, 1000.0, 180.0 / std::f64::consts::PI]);
-        proptest!(ProptestConfig::with_cases(20_000), |(a in value.clone(), b in value, scale in scale)| {
-            let v = [a, b];
-            check::<0>(v, scale)?;
-            check::<1>(v, scale)?;
-            check::<2>(v, scale)?;
-            check::<3>(v, scale)?;
-            check::<4>(v, scale)?;
-            check::<5>(v, scale)?;
-            check::<6>(v, scale)?;
-            check::<7>(v, scale)?;
+            Just(-0.0),
+            Just(f64::NAN)
+        ]
+    }
+
+    #[test]
+    fn number_texts_are_written_as_fixed_decimals_are() {
+        use proptest::prelude::*;
+        let layouts = every_layout();
+        proptest!(ProptestConfig::with_cases(20_000), |(v in lane_values(), k in 0..LANES)| {
+            for (layout, _) in &layouts {
+                let (fast, slow) = text_both_ways(layout, v, k);
+                if let Some(fast) = fast {
+                    prop_assert_eq!(fast, slow, "{:e} in lane {}", v, k);
+                }
+            }
         });
-        // Every count of digits, signs and zeros that round to zero, at 0, 3, 4 and 6.
+        // Every count of digits, signs and zeros that round to zero, in every lane.
         for e in 0..9 {
             for v in [0.0, 0.4, 0.5, 1.0, 5.0, 9.0, 10.0 - 0.5] {
-                let x = v * 10f64.powi(e);
-                for values in [[x, -x], [-x, x]] {
-                    for (fast, slow) in pair_both_ways::<0>(values, 1.0)
-                        .into_iter()
-                        .chain(pair_both_ways::<3>(values.map(|v| v / 1e3), 1.0))
-                        .chain(pair_both_ways::<4>(values.map(|v| v / 1e4), 1.0))
-                        .chain(pair_both_ways::<6>(values.map(|v| v / 1e6), 1.0))
-                    {
-                        // All but 10^8 and beyond take the pair's path.
-                        assert_eq!(fast.as_ref().unwrap_or(&slow), &slow, "{values:?}");
-                        assert_eq!(fast.is_some(), x < 99_999_999.5, "{values:?}");
+                for (layout, _) in &layouts {
+                    for k in 0..LANES {
+                        let x = v * 10f64.powi(e) / (layout.lanes.scale[k] * layout.lanes.pow10[k]);
+                        for x in [x, -x] {
+                            let (fast, slow) = text_both_ways(layout, x, k);
+                            assert_eq!(fast.as_ref().unwrap_or(&slow), &slow, "{x:e} in lane {k}");
+                        }
                     }
                 }
             }
@@ -1574,27 +1634,83 @@ mod tests {
     }
 
     #[test]
-    fn pair_digits_are_right_for_every_half() {
-        // Every four digits in either half, and the halves' split, beside a second number.
-        for n in (0..10_000u32).flat_map(|k| [k, k * 10_000, k * 10_000 + 9_999 - k, 99_999_999 - k]) {
-            let x = f64::from(n);
-            for values in [[x, 12_345_678.0], [-7.0, x]] {
-                let (pair, reference) = (Pair::of::<0>(values, 1.0), Pair::scalar(values, 1.0, 1.0));
-                assert_eq!(pair, reference, "{values:?}");
-                let k = usize::from(values[0] != x);
-                assert_eq!(&pair.ascii[k].to_le_bytes(), format!("{n:08}").as_bytes(), "{n}");
-                assert_eq!(
-                    pair.nonzero[k],
-                    (0..8)
-                        .filter(|&d| format!("{n:08}").as_bytes()[d] != b'0')
-                        .fold(0, |z, d| z | 1 << d)
-                );
+    fn avx2_lanes_hold_the_scalar_texts() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use proptest::prelude::*;
+            if !avx2::available() {
+                return;
+            }
+            let layouts = every_layout();
+            let both = |layout: &Layout, numbers: &[f64; LANES]| {
+                let (mut simd, mut scalar) = (Texts::new(), Texts::new());
+                // SAFETY: the CPU has AVX2 (tested above).
+                simd.slow = unsafe { avx2::number_texts(numbers, &layout.lanes, &mut simd) };
+                scalar.slow = scalar_number_texts(numbers, &layout.lanes, &mut scalar);
+                (simd, scalar)
+            };
+            proptest!(ProptestConfig::with_cases(5_000), |(numbers in prop::array::uniform24(lane_values()))| {
+                for (layout, _) in &layouts {
+                    let (simd, scalar) = both(layout, &numbers);
+                    prop_assert_eq!(simd.slow, scalar.slow, "{:?}", numbers);
+                    for k in 0..LANES {
+                        prop_assert_eq!(simd.get(k as u8), scalar.get(k as u8), "{:?} lane {}", numbers, k);
+                    }
+                }
+            });
+            // Every four digits in either half of eight, and the halves' split, in every lane.
+            for n in (0..10_000u32).flat_map(|k| [k, k * 10_000, k * 10_000 + 9_999 - k, 99_999_999 - k]) {
+                for (layout, _) in &layouts {
+                    let lanes = &layout.lanes;
+                    let numbers = std::array::from_fn(|k| f64::from(n) / (lanes.scale[k] * lanes.pow10[k]));
+                    let (simd, scalar) = both(layout, &numbers);
+                    assert_eq!(simd.slow, scalar.slow, "{n}");
+                    for k in 0..LANES {
+                        assert_eq!(simd.get(k as u8), scalar.get(k as u8), "{n} lane {k}");
+                    }
+                }
             }
         }
     }
 
     #[test]
-    fn whole_numbers_and_flags_are_written_in_full() {
+    fn long_times_are_written_as_fixed_decimals_are() {
+        use proptest::prelude::*;
+        let check = |t: f64| {
+            let mut w = [b'x'; WINDOW];
+            let fixed = fixed_into::<6>(&mut w, t).map(|len| String::from_utf8(w[..len].to_vec()).unwrap());
+            let text = time_text(t).map(|text| {
+                let (bytes, len) = text.bytes();
+                String::from_utf8(bytes[..len].to_vec()).unwrap()
+            });
+            // A text up to 10^8 s (10^7 s before 0), eight bytes before the point.
+            let short = fixed.as_ref().is_some_and(|f| f.find('.').is_some_and(|p| p <= 8));
+            assert_eq!(text.is_some(), short, "{t:e}: {fixed:?}");
+            if let Some(text) = text {
+                assert_eq!(Some(text), fixed, "{t:e}");
+            }
+        };
+        proptest!(ProptestConfig::with_cases(20_000), |(t in lane_values(), e in 0i32..10)| {
+            check(t * 10f64.powi(e));
+        });
+        for t in [
+            0.0,
+            -0.0,
+            99.9999995,
+            100.0,
+            1000.0005,
+            99_999_999.999_999,
+            99_999_999.999_999_6,
+            1e8,
+            -9_999_999.999_9,
+            -1e7,
+        ] {
+            check(t);
+        }
+    }
+
+    #[test]
+    fn whole_numbers_and_counts_are_written_in_full() {
         use proptest::prelude::*;
         let mut cases = vec![0u64, 7, 10, 99, 100, 12345, 99_999_999, 100_000_000, u64::MAX];
         cases.extend((0..20).flat_map(|k| [10u64.pow(k) - 1, 10u64.pow(k), 10u64.pow(k) + 1]));
@@ -1610,15 +1726,13 @@ mod tests {
             prop_assert_eq!(String::from_utf8(a).unwrap(), format!("{n}"));
         });
         for n in 0..=u8::MAX {
-            let mut w = [b'x'; WINDOW];
-            let len = byte_into(&mut w, n);
-            assert_eq!(String::from_utf8(w[..len].to_vec()).unwrap(), n.to_string());
-        }
-        let csv = Layout::new(Table::Combined, Units::default(), crate::table::Format::Csv);
-        for bits in 0..(1u16 << FLAG_NAMES.len()) {
-            let mut buf = [0; 512];
-            let len = csv.flags(&mut buf, 0, Flags(bits)).unwrap();
-            assert_eq!(String::from_utf8(buf[..len].to_vec()).unwrap(), Flags(bits).to_string());
+            for (separator, before) in [((0, 0), ""), ((u64::from(b'\t'), 1), "\t")] {
+                let (bytes, len) = byte_text(n, separator).bytes();
+                assert_eq!(
+                    String::from_utf8(bytes[..len].to_vec()).unwrap(),
+                    format!("{before}{n}")
+                );
+            }
         }
     }
 
@@ -1682,7 +1796,6 @@ mod tests {
 
     #[test]
     fn rows_are_written_as_the_table_writer_wrote_them() {
-        use crate::table::Format;
         use proptest::prelude::*;
         // Values a row holds, values at rounding ties, and values no row should hold:
         // huge (past the fast path, some only once scaled to mm or degrees), NaN, ±inf, -0.
@@ -1743,18 +1856,7 @@ mod tests {
                     }
                 },
             );
-        let layouts: Vec<(Layout, (Table, Units))> = [Table::Combined, Table::Cartesian, Table::Joints]
-            .into_iter()
-            .flat_map(|t| [Format::Csv, Format::Tsv, Format::Jsonl].map(move |f| (t, f)))
-            .flat_map(|(t, f)| {
-                [LengthUnit::M, LengthUnit::Mm].into_iter().flat_map(move |length| {
-                    [AngleUnit::Deg, AngleUnit::Rad].map(move |angle| {
-                        let units = Units { length, angle };
-                        (Layout::new(t, units, f), (t, units))
-                    })
-                })
-            })
-            .collect();
+        let layouts = every_layout();
         proptest!(ProptestConfig::with_cases(3_000), |(rows in prop::collection::vec(row, 1..12))| {
             for (layout, table) in &layouts {
                 // Rows one after another into one buffer, as a block is written, and one
@@ -1769,6 +1871,50 @@ mod tests {
                 prop_assert_eq!(&one, &b);
             }
         });
+        // Every set of flags and of rejected receivers (most take the field by field
+        // writer), between rows that take none.
+        let plain = Row {
+            time_s: 1.5,
+            wrist_m: Some(Vector3::new(0.5, -0.25, 0.125)),
+            tool_m: None,
+            euler_rad: Some([1.0, -2.0, 3.0]),
+            theta_rad: [Some(0.1), None, Some(-0.3), Some(0.4), Some(0.5), Some(-0.6)],
+            shoulder: Some(Shoulder::Left),
+            elbow: None,
+            wrist: Some(Wrist::Flip),
+            wrist_triples: 56,
+            tool_triples: 0,
+            wrist_spread_m: Some(0.001),
+            tool_spread_m: None,
+            status: Status::Flagged,
+            flags: Flags::default(),
+            wrist_residual_m: Some(0.0002),
+            tool_residual_m: None,
+            wrist_rejected: ReceiverSet(0),
+            tool_rejected: ReceiverSet(0),
+            sound_speed_mps: 343.25,
+            temp_est_c: Some(-4.5),
+        };
+        let rows: Vec<Row> = (0..1u16 << FLAG_NAMES.len())
+            .flat_map(|bits| {
+                let receivers = ReceiverSet((bits % 256) as u8);
+                let odd = Row {
+                    flags: Flags(bits),
+                    wrist_rejected: receivers,
+                    tool_rejected: ReceiverSet(receivers.0.reverse_bits()),
+                    ..plain
+                };
+                [plain, odd]
+            })
+            .collect();
+        for (layout, table) in &layouts {
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            layout.rows(&mut a, &rows);
+            for r in &rows {
+                row_reference(layout, *table, &mut b, r);
+            }
+            assert_eq!(String::from_utf8_lossy(&a), String::from_utf8_lossy(&b), "{table:?}");
+        }
     }
 
     #[test]
@@ -1779,26 +1925,57 @@ mod tests {
                 for length in [LengthUnit::M, LengthUnit::Mm] {
                     for angle in [AngleUnit::Deg, AngleUnit::Rad] {
                         let layout = Layout::new(table, Units { length, angle }, format);
-                        // Each column's prefix, in the order of the ops.
-                        let prefixes: Vec<Piece> = (layout.ops.iter())
-                            .flat_map(|op| match op {
-                                Op::Pair { prefixes, .. } => prefixes.to_vec(),
-                                Op::Number { prefix, .. } => vec![*prefix],
-                                Op::Field(col) => vec![col.prefix],
-                            })
-                            .collect();
-                        assert_eq!(prefixes.len(), layout.names().len());
-                        for (prefix, name) in prefixes.iter().zip(layout.names()) {
+                        let json = format == Format::Jsonl;
+                        assert_eq!(layout.columns.len(), layout.names().len());
+                        for (col, name) in layout.columns.iter().zip(layout.names()) {
                             // The separator (or `{`), and for JSON the quoted name and colon.
-                            let want = 1 + if format == Format::Jsonl { name.len() + 3 } else { 0 };
-                            assert!(prefix.len == want || prefix.len == want - 1, "{name}");
+                            let want = 1 + if json { name.len() + 3 } else { 0 };
+                            assert!(col.prefix.len == want || col.prefix.len == want - 1, "{name}");
                         }
+                        // Each text as the format writes it, after its separator.
+                        let sep = if json {
+                            String::new()
+                        } else {
+                            (layout.separator.0 as u8 as char).to_string()
+                        };
+                        let (quote, none) = if json { ("\"", "null") } else { ("", "") };
+                        let text = |t: &Text| {
+                            let (bytes, len) = t.bytes();
+                            String::from_utf8(bytes[..len].to_vec()).unwrap()
+                        };
+                        let labels = [
+                            (&layout.shoulder, ["right", "left"]),
+                            (&layout.elbow, ["above", "below"]),
+                            (&layout.wrist, ["noflip", "flip"]),
+                        ];
+                        for (texts, names) in labels {
+                            for k in 0..2 {
+                                assert_eq!(text(&texts[k]), format!("{sep}{quote}{}{quote}", names[k]));
+                            }
+                            assert_eq!(text(&texts[2]), format!("{sep}{none}"));
+                        }
+                        for (k, status) in ["ok", "flagged", "no_fix"].iter().enumerate() {
+                            assert_eq!(text(&layout.status[k]), format!("{sep}{quote}{status}{quote}"));
+                        }
+                        assert_eq!(text(&layout.empty), format!("{sep}{none}"));
+                        assert_eq!(text(&layout.no_flags), format!("{sep}{quote}{quote}"));
+                        for (flag, name) in layout.one_flag.iter().zip(FLAG_NAMES) {
+                            let want = format!("{sep}{quote}{name}{quote}");
+                            assert_eq!(flag.as_ref().map(text), (want.len() <= 16).then_some(want));
+                        }
+                        // A row of texts (sixteen bytes at most each) fits its room.
+                        let bytes: usize =
+                            layout.columns.iter().map(|c| c.prefix.len + 16).sum::<usize>() + layout.end.len;
+                        let room = if json { LONG_ROOM } else { SHORT_ROOM };
+                        assert!(
+                            bytes < room - ROOM_PAST && (room - ROOM_PAST).is_power_of_two(),
+                            "{bytes}"
+                        );
+                        // Every number's head holds its separator, sign and digits before the point.
+                        assert!(layout.lanes.decimals.iter().all(|&d| (2..8).contains(&d)));
                     }
                 }
             }
-        }
-        for (piece, name) in FLAG_PIECES.iter().zip(FLAG_NAMES) {
-            assert_eq!(&piece.bytes[..piece.len], format!("{name};").as_bytes());
         }
     }
 
