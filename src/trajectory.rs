@@ -582,14 +582,15 @@ impl Text {
     }
 }
 
-/// The texts of a row's columns, slot by slot ([`slot`]), and the slots whose value takes
-/// no text (bit k: slot k), which the field by field writer writes.
+/// The texts of a row's columns, slot by slot ([`slot`]): head, tail, and split and
+/// length in the first two bytes of a word (so that each is a byte's load when stored);
+/// and the slots whose value takes no text (bit k: slot k), which the field by field
+/// writer writes.
 #[derive(Debug, Clone)]
 struct Texts {
     head: [u64; SLOTS],
     tail: [u64; SLOTS],
-    split: [u64; SLOTS],
-    len: [u64; SLOTS],
+    split_len: [u64; SLOTS],
     slow: u64,
 }
 
@@ -598,8 +599,7 @@ impl Texts {
         Texts {
             head: [0; SLOTS],
             tail: [0; SLOTS],
-            split: [0; SLOTS],
-            len: [0; SLOTS],
+            split_len: [0; SLOTS],
             slow: 0,
         }
     }
@@ -607,7 +607,8 @@ impl Texts {
     #[inline(always)]
     fn set(&mut self, slot: usize, text: &Text) {
         let k = slot % SLOTS;
-        (self.head[k], self.tail[k], self.split[k], self.len[k]) = (text.head, text.tail, text.split, text.len);
+        (self.head[k], self.tail[k]) = (text.head, text.tail);
+        self.split_len[k] = text.split | text.len << 8;
     }
 
     fn get(&self, slot: u8) -> Text {
@@ -615,8 +616,8 @@ impl Texts {
         Text {
             head: self.head[k],
             tail: self.tail[k],
-            split: self.split[k],
-            len: self.len[k],
+            split: self.split_len[k] & 0xff,
+            len: self.split_len[k] >> 8 & 0xff,
         }
     }
 }
@@ -645,8 +646,8 @@ fn slot(field: Field) -> usize {
 
 /// A row's room past the positions a row of texts reaches (a power of two: a test checks
 /// every layout), so that a position taken modulo that power needs no bounds check: a
-/// prefix's window, or a text's two words (its tail at most 15 bytes in).
-const ROOM_PAST: usize = WINDOW;
+/// prefix's window, or a text's two words (its split a byte).
+const ROOM_PAST: usize = 256 + WINDOW;
 /// A row's room in CSV and TSV (at most 16 bytes a column), and in JSON (keys too).
 const SHORT_ROOM: usize = 1024 + ROOM_PAST;
 const LONG_ROOM: usize = 2048 + ROOM_PAST;
@@ -664,24 +665,30 @@ struct Lanes {
     scale: [f64; LANES],
     pow10: [f64; LANES],
     decimals: [u64; LANES],
-    /// Decimals + 1, the fewest digits written (0.0012).
-    min_digits: [i32; LANES],
     /// The separator's byte (or 0), and its length in bits (8 or 0).
     separator: [u64; LANES],
     separator_bits: [u64; LANES],
-    /// No value (nothing, or JSON's null) in a word, and its length.
-    none: (u64, u64),
+    /// What the AVX2 lanes take from the decimals d, made once: the byte of the digit
+    /// before the point (0xff), of eight; the bits before the decimals, 8·(8 − d); and
+    /// split and length when all eight digits are written, without a sign, each in its
+    /// byte (as in [`Texts`]).
+    point_digit: [u64; LANES],
+    tail_bits: [u64; LANES],
+    split_len: [u64; LANES],
+    /// The text of no value: the separator, then nothing or null ([`Lanes::empty`]).
+    empty_head: [u64; LANES],
+    empty_split_len: [u64; LANES],
 }
 
 impl Lanes {
-    /// Lane `k`'s text of no value: its separator, then nothing or null.
+    /// Lane `k`'s text of no value.
     fn empty(&self, k: usize) -> Text {
         let k = k % LANES;
         Text {
-            head: self.none.0 << self.separator_bits[k] | self.separator[k],
+            head: self.empty_head[k],
             tail: 0,
-            split: 8,
-            len: self.separator_bits[k] / 8 + self.none.1,
+            split: self.empty_split_len[k] & 0xff,
+            len: self.empty_split_len[k] >> 8,
         }
     }
 }
@@ -717,14 +724,13 @@ impl Layout {
             scale: [1.0; LANES],
             pow10: [POW10[3]; LANES],
             decimals: [3; LANES],
-            min_digits: [4; LANES],
             separator: [0; LANES],
             separator_bits: [0; LANES],
-            none: if json {
-                (u64::from_le_bytes(*b"null\0\0\0\0"), 4)
-            } else {
-                (0, 0)
-            },
+            point_digit: [0; LANES],
+            tail_bits: [0; LANES],
+            split_len: [0; LANES],
+            empty_head: [0; LANES],
+            empty_split_len: [0; LANES],
         };
         let separator = if json { (0, 0) } else { (u64::from(separator[0]), 1) };
         for field in COLUMNS.map(|(f, _)| f) {
@@ -745,10 +751,23 @@ impl Layout {
             lanes.scale[k] = scale;
             lanes.pow10[k] = POW10[decimals];
             lanes.decimals[k] = decimals as u64;
-            lanes.min_digits[k] = decimals as i32 + 1;
             if field != Field::Time {
                 (lanes.separator[k], lanes.separator_bits[k]) = (separator.0, 8 * separator.1);
             }
+        }
+        let none = if json {
+            (u64::from_le_bytes(*b"null\0\0\0\0"), 4)
+        } else {
+            (0, 0)
+        };
+        for k in 0..LANES {
+            let (d, separator_bytes) = (lanes.decimals[k], lanes.separator_bits[k] / 8);
+            lanes.point_digit[k] = 0xff << (8 * (7 - d));
+            lanes.tail_bits[k] = 8 * (8 - d);
+            let split = separator_bytes + 8 - d;
+            lanes.split_len[k] = split | (split + 1 + d) << 8;
+            lanes.empty_head[k] = none.0 << lanes.separator_bits[k] | lanes.separator[k];
+            lanes.empty_split_len[k] = 8 | (separator_bytes + none.1) << 8;
         }
         let quote: &'static [u8] = if json { b"\"" } else { b"" };
         let none: &'static [u8] = if json { b"null" } else { b"" };
@@ -882,9 +901,10 @@ impl Layout {
             }
             let (k, at) = (usize::from(col.slot), pos & mask);
             room[at..at + 8].copy_from_slice(&texts.head[k].to_le_bytes());
-            let tail = at + (texts.split[k] & 15) as usize;
+            let [split, len, ..] = texts.split_len[k].to_le_bytes();
+            let tail = at + usize::from(split);
             room[tail..tail + 8].copy_from_slice(&texts.tail[k].to_le_bytes());
-            pos = at + (texts.len[k] & 31) as usize;
+            pos = at + usize::from(len);
         }
         let at = pos & mask;
         room[at..at + WINDOW].copy_from_slice(&self.end.bytes);
@@ -1306,15 +1326,6 @@ mod avx2 {
             // round_half_away of |x| (below 10^8 where it counts, so in 32 bits), as of x
             // with its sign: the sum is the same but for the sign.
             let units = _mm256_cvttpd_epi32(_mm256_add_pd(abs, _mm256_set1_pd(0.5 - f64::EPSILON / 4.0)));
-            // Its digits, at least decimals + 1 (0.0012): one, and one more from each
-            // power of ten on (the lanes that count are below 10^8, so signed compares do).
-            let mut count = _mm_set1_epi32(1);
-            for p in [10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000] {
-                count = _mm_sub_epi32(count, _mm_cmpgt_epi32(units, _mm_set1_epi32(p - 1)));
-            }
-            // SAFETY: as the loads above, of four i32.
-            let min_digits = unsafe { _mm_loadu_si128(lanes.min_digits[k..k + 4].as_ptr().cast()) };
-            let written = _mm256_cvtepu32_epi64(_mm_max_epi32(count, min_digits));
             let units = _mm256_cvtepu32_epi64(units);
             // digits8 in each lane: the two halves of four digits in its 32-bit halves…
             let high = _mm256_srli_epi64(_mm256_mul_epu32(units, c64(0xd1b7_1759)), 45);
@@ -1330,30 +1341,43 @@ mod avx2 {
             let ones = _mm256_sub_epi16(pairs, _mm256_mullo_epi16(tens, _mm256_set1_epi16(10)));
             let digits = _mm256_or_si256(tens, _mm256_slli_epi16(ones, 8));
             let ascii = _mm256_add_epi8(digits, _mm256_set1_epi8(b'0' as i8));
-            // The head: the digits written on, the sign and the separator before them.
-            let head = _mm256_srlv_epi64(ascii, _mm256_sub_epi64(c64(64), _mm256_slli_epi64(written, 3)));
+            // The leading zeros, but for the digit before the point: with z the zero
+            // digits' bytes (0xff), (z + 1) & !z is 2^(8·lead), whose exponent as a double
+            // (exact: below 2^52) is 8·lead.
+            let zeros = _mm256_andnot_si256(
+                epi64(&lanes.point_digit, k),
+                _mm256_cmpeq_epi8(digits, _mm256_setzero_si256()),
+            );
+            let lowest = _mm256_andnot_si256(zeros, _mm256_sub_epi64(zeros, c64(u64::MAX)));
+            let two52 = _mm256_set1_pd(4_503_599_627_370_496.0);
+            let lowest = _mm256_sub_pd(_mm256_or_pd(_mm256_castsi256_pd(lowest), two52), two52);
+            let lead_bits = _mm256_sub_epi64(_mm256_srli_epi64(_mm256_castpd_si256(lowest), 52), c64(1023));
+            // The head: the digits from the first written on, the sign and the separator
+            // before them.
+            let head = _mm256_srlv_epi64(ascii, lead_bits);
             let below_zero = _mm256_castpd_si256(_mm256_cmp_pd::<_CMP_LT_OQ>(x, _mm256_setzero_pd()));
             let minus = _mm256_and_si256(below_zero, _mm256_cmpgt_epi64(units, _mm256_setzero_si256()));
             let signed = _mm256_or_si256(_mm256_slli_epi64(head, 8), c64(u64::from(b'-')));
             let head = _mm256_blendv_epi8(head, signed, minus);
-            let (separator, separator_bits) = (epi64(&lanes.separator, k), epi64(&lanes.separator_bits, k));
-            let head = _mm256_or_si256(_mm256_sllv_epi64(head, separator_bits), separator);
-            let decimals = epi64(&lanes.decimals, k);
-            let tail = _mm256_srlv_epi64(ascii, _mm256_slli_epi64(_mm256_sub_epi64(c64(8), decimals), 3));
+            let separator_bits = epi64(&lanes.separator_bits, k);
+            let head = _mm256_or_si256(_mm256_sllv_epi64(head, separator_bits), epi64(&lanes.separator, k));
+            let tail = _mm256_srlv_epi64(ascii, epi64(&lanes.tail_bits, k));
             let tail = _mm256_or_si256(_mm256_slli_epi64(tail, 8), c64(u64::from(b'.')));
-            // The separator, the sign (minus is -1 where there is one) and the integer digits.
-            let whole = _mm256_sub_epi64(written, decimals);
-            let split = _mm256_sub_epi64(_mm256_add_epi64(_mm256_srli_epi64(separator_bits, 3), whole), minus);
-            let len = _mm256_add_epi64(_mm256_add_epi64(split, decimals), c64(1));
+            // Split and length less the lead, and one more for the sign (minus is all
+            // ones where there is one), each in its byte.
+            let lead = _mm256_srli_epi64(lead_bits, 3);
+            let split_len = _mm256_add_epi64(
+                _mm256_sub_epi64(
+                    epi64(&lanes.split_len, k),
+                    _mm256_or_si256(lead, _mm256_slli_epi64(lead, 8)),
+                ),
+                _mm256_and_si256(minus, c64(0x101)),
+            );
             // Lanes without a text: no value (Lanes::empty).
-            let pick = |text: __m256i, empty: __m256i| _mm256_blendv_epi8(empty, text, fast);
-            let (none, none_len) = lanes.none;
-            let empty_head = _mm256_or_si256(_mm256_sllv_epi64(c64(none), separator_bits), separator);
-            let empty_len = _mm256_add_epi64(_mm256_srli_epi64(separator_bits, 3), c64(none_len));
-            store(&mut texts.head, k, pick(head, empty_head));
-            store(&mut texts.tail, k, pick(tail, _mm256_setzero_si256()));
-            store(&mut texts.split, k, pick(split, c64(8)));
-            store(&mut texts.len, k, pick(len, empty_len));
+            let pick = |text: __m256i, empty: &[u64]| _mm256_blendv_epi8(epi64(empty, k), text, fast);
+            store(&mut texts.head, k, pick(head, &lanes.empty_head));
+            store(&mut texts.tail, k, _mm256_and_si256(tail, fast));
+            store(&mut texts.split_len, k, pick(split_len, &lanes.empty_split_len));
         }
         slow
     }
