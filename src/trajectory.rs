@@ -501,7 +501,8 @@ fn name(field: Field, units: Units) -> String {
 /// numbers four at a time in AVX2 lanes where the CPU has them), then the texts are
 /// stored one after another, two words each, into a window of the row's room taken with
 /// one bounds check. A row with a value that takes no text (a number past eight digits
-/// but the time, several flags, rejected receivers) is written field by field instead.
+/// but the time, several flags or one past sixteen bytes, rejected receivers) is written
+/// field by field instead.
 #[derive(Debug, Clone)]
 pub struct Layout {
     columns: Vec<Column>,
