@@ -290,18 +290,24 @@ fn merge<P: Pair, const N: usize>(m: P::Mask, select: &[P; N], other: &[P; N]) -
     std::array::from_fn(|c| P::select(m, select[c], other[c]))
 }
 
-/// Receiver `k` seen from both lanes' points `x`: the distances and the directions (the
-/// Jacobian rows of |x − R_k|), as nalgebra's norm orders the arithmetic.
+/// Receiver `k` seen from both lanes' points `x`: the offsets x − R_k, their squared
+/// lengths and the distances, as nalgebra's norm orders the arithmetic.
 #[inline(always)]
-fn direction<P: Pair>(receiver_m: &[P; 3], x: &Points<P>) -> (P, [P; 3]) {
+fn offset<P: Pair>(receiver_m: &[P; 3], x: &Points<P>) -> ([P; 3], P, P) {
     let d = [
         x[0].sub(receiver_m[0]),
         x[1].sub(receiver_m[1]),
         x[2].sub(receiver_m[2]),
     ];
-    let dist = P::splat(0.0)
-        .add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])))
-        .sqrt();
+    let dist2 = d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2]));
+    (d, dist2, P::splat(0.0).add(dist2).sqrt())
+}
+
+/// Receiver `k` seen from both lanes' points `x`: the distances and the directions (the
+/// Jacobian rows of |x − R_k|), as nalgebra's norm orders the arithmetic.
+#[inline(always)]
+fn direction<P: Pair>(receiver_m: &[P; 3], x: &Points<P>) -> (P, [P; 3]) {
+    let (d, _, dist) = offset(receiver_m, x);
     (dist, [d[0].div(dist), d[1].div(dist), d[2].div(dist)])
 }
 
@@ -533,16 +539,25 @@ fn fit_points<P: Pair>(
         SCREEN_SHARE * threshold * threshold * sigma_m * sigma_m
     }));
     let (one, testable_above) = (P::splat(1.0), P::splat(1e-6));
+    // h = J_k (LLᵀ)⁻¹ J_kᵀ = |L⁻¹ d_k|² / |d_k|² with J_k = d_k / |d_k|: L⁻¹ by forward
+    // substitution with its diagonal's reciprocals, taken once, so a receiver costs one
+    // division, not nine (the directions' three and the solve's six). The leverages only
+    // decide rejections, and not to the last bit: a range within rounding of the bound is
+    // no less doubtful either side of it.
+    let [l00, l10, l11, l20, l21, l22] = l;
+    let (r00, r11, r22) = (one.div(l00), one.div(l11), one.div(l22));
     let (mut rss, mut suspect) = (P::splat(0.0), 0);
     let mut e = [[0.0; 2]; RECEIVERS];
     let mut h = [[0.0; 2]; RECEIVERS];
     for k in 0..RECEIVERS {
-        let (dist, j) = direction(&obs.position_m[k], &x);
+        let (d, dist2, dist) = offset(&obs.position_m[k], &x);
         ok &= !on_receiver(dist, obs.heard[k]);
-        let s = cholesky3_solve(&l, &j);
+        let c0 = d[0].mul(r00);
+        let c1 = d[1].sub(l10.mul(c0)).mul(r11);
+        let c2 = d[2].sub(l20.mul(c0)).sub(l21.mul(c1)).mul(r22);
         let heard = P::mask_of(obs.heard[k]);
         let ek = dist.sub(obs.range_m[k]).keep(heard);
-        let hk = j[0].mul(s[0]).add(j[1].mul(s[1])).add(j[2].mul(s[2])).keep(heard);
+        let hk = c0.mul(c0).add(c1.mul(c1)).add(c2.mul(c2)).div(dist2).keep(heard);
         // An unheard receiver adds +0.0: the sum is as array_residual's.
         let e2 = ek.mul(ek);
         rss = rss.add(e2);
@@ -1254,8 +1269,9 @@ mod tests {
         // fit_points re-states nalgebra's Cholesky path on plain arrays, both arrays side by
         // side, on SSE2 and as scalars: on noisy ranges, with receivers missing and from
         // starts near and far (so that one lane goes on while the other has converged or
-        // failed), each array must get the generic least_squares's point, residuals and
-        // leverages exactly, or fail with it, and an array not fitted keeps its slots; the
+        // failed), each array must get the generic least_squares's point and residuals
+        // exactly and its leverages to rounding, or fail with it, and an array not fitted
+        // keeps its slots; the
         // sum of its squared residuals is the residual test's, and an array the screen
         // passes is one the full test rejects nothing of.
         let rig = Rig::default();
@@ -1300,6 +1316,8 @@ mod tests {
                 x0.fixed_rows_mut::<3>(3 * a).copy_from(&p0);
             }
             let lanes = [3, 1, 2][n % 3];
+            // The lanes' leverages are the scalars' to the bit.
+            let mut first_leverages = None;
             for fast_path in paths {
                 let mut fit = Fitted {
                     x: x0,
@@ -1307,6 +1325,8 @@ mod tests {
                     leverage: [7.0; 2 * RECEIVERS],
                 };
                 let fits = fast_path(positions, &obs, lanes, sigma_m, &mut fit);
+                let leverages = fit.leverage.map(f64::to_bits);
+                assert_eq!(*first_leverages.get_or_insert(leverages), leverages, "{n}");
                 let converged = fits.converged;
                 for a in 0..2 {
                     let slots = a * RECEIVERS..(a + 1) * RECEIVERS;
@@ -1329,7 +1349,10 @@ mod tests {
                             assert_eq!(p.map(f64::to_bits), q.map(f64::to_bits), "{n}");
                             let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                             assert_eq!(bits(&fit.residual[slots.clone()]), bits(&res[slots.clone()]), "{n}");
-                            assert_eq!(bits(&fit.leverage[slots.clone()]), bits(&lev[slots.clone()]), "{n}");
+                            // The leverages by L⁻¹'s rows, to rounding (they lie in 0…1).
+                            for (h, g) in fit.leverage[slots.clone()].iter().zip(&lev[slots.clone()]) {
+                                assert!((h - g).abs() < 1e-13, "{n}: {h} vs {g}");
+                            }
                             // The residual test's sum, and the screen: an array not suspect
                             // is one worst_in rejects nothing of.
                             let rss = slots
