@@ -8,6 +8,9 @@
 //! least [`MIN_RECEIVERS`], and fits again. With the speed of sound fitted, both arrays are
 //! one problem: 16 ranges, 7 unknowns (Q, P1 and the speed).
 
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+
 use nalgebra::{SMatrix, SVector, Vector3};
 
 use crate::rig::{Geometry, RECEIVERS, Solver};
@@ -275,13 +278,85 @@ struct Normal<P> {
     cost: P,
 }
 
-/// What the point fits read: each receiver's position in both lanes, both arrays' ranges
-/// side by side, and per receiver the lanes that hear it (bit `a`: array `a` has the range
-/// and is fitted).
-struct PointObs<P> {
-    position_m: [[P; 3]; RECEIVERS],
-    range_m: [P; RECEIVERS],
-    heard: [u8; RECEIVERS],
+/// Two receivers' pairs side by side (receiver 2i's lanes low, 2i + 1's high): the point
+/// fits' per-receiver work two receivers at a time, each lane with the pair's operations,
+/// so that each lane's result is the pair's to the bit. Masks are bits: `2 · (k % 2) + a`
+/// for receiver k and lane a.
+trait Wide<P: Pair>: Copy {
+    fn join(lo: P, hi: P) -> Self;
+    fn halves(self) -> (P, P);
+    fn splat(v: f64) -> Self;
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    fn div(self, o: Self) -> Self;
+    fn sqrt(self) -> Self;
+    /// The lanes > `o`'s (not NaN).
+    fn gt_bits(self, o: Self) -> u8;
+    /// Each lane whose bit is set, +0.0 where it is not.
+    fn keep_bits(self, bits: u8) -> Self;
+}
+
+/// The portable pair of pairs.
+impl<P: Pair> Wide<P> for [P; 2] {
+    #[inline(always)]
+    fn join(lo: P, hi: P) -> Self {
+        [lo, hi]
+    }
+    #[inline(always)]
+    fn halves(self) -> (P, P) {
+        (self[0], self[1])
+    }
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        [P::splat(v); 2]
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        [self[0].add(o[0]), self[1].add(o[1])]
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        [self[0].sub(o[0]), self[1].sub(o[1])]
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        [self[0].mul(o[0]), self[1].mul(o[1])]
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        [self[0].div(o[0]), self[1].div(o[1])]
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        [self[0].sqrt(), self[1].sqrt()]
+    }
+    #[inline(always)]
+    fn gt_bits(self, o: Self) -> u8 {
+        P::bits(self[0].gt(o[0])) | P::bits(self[1].gt(o[1])) << 2
+    }
+    #[inline(always)]
+    fn keep_bits(self, bits: u8) -> Self {
+        [
+            self[0].keep(P::mask_of(bits & 3)),
+            self[1].keep(P::mask_of(bits >> 2 & 3)),
+        ]
+    }
+}
+
+/// Both bits of a receiver pair's mask folded into the lanes' (bit `a`: array `a`).
+#[inline(always)]
+fn fold(bits: u8) -> u8 {
+    (bits | bits >> 2) & 3
+}
+
+/// What the point fits read, a pair of receivers a [`Wide`]: their positions in every
+/// lane, both arrays' ranges side by side, and the lanes that hear them (bit `a` of
+/// receiver 2i, bit `2 + a` of 2i + 1: array `a` has the range and is fitted).
+struct PointObs<W> {
+    position_m: [[W; 3]; RECEIVERS / 2],
+    range_m: [W; RECEIVERS / 2],
+    heard: [u8; RECEIVERS / 2],
 }
 
 /// The lanes `a` of `select` where `m` is set, those of `other` elsewhere.
@@ -293,20 +368,20 @@ fn merge<P: Pair, const N: usize>(m: P::Mask, select: &[P; N], other: &[P; N]) -
 /// Receiver `k` seen from both lanes' points `x`: the offsets x − R_k, their squared
 /// lengths and the distances, as nalgebra's norm orders the arithmetic.
 #[inline(always)]
-fn offset<P: Pair>(receiver_m: &[P; 3], x: &Points<P>) -> ([P; 3], P, P) {
+fn offset<P: Pair, W: Wide<P>>(receiver_m: &[W; 3], x: &[W; 3]) -> ([W; 3], W, W) {
     let d = [
         x[0].sub(receiver_m[0]),
         x[1].sub(receiver_m[1]),
         x[2].sub(receiver_m[2]),
     ];
     let dist2 = d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2]));
-    (d, dist2, P::splat(0.0).add(dist2).sqrt())
+    (d, dist2, W::splat(0.0).add(dist2).sqrt())
 }
 
 /// Receiver `k` seen from both lanes' points `x`: the distances and the directions (the
 /// Jacobian rows of |x − R_k|), as nalgebra's norm orders the arithmetic.
 #[inline(always)]
-fn direction<P: Pair>(receiver_m: &[P; 3], x: &Points<P>) -> (P, [P; 3]) {
+fn direction<P: Pair, W: Wide<P>>(receiver_m: &[W; 3], x: &[W; 3]) -> (W, [W; 3]) {
     let (d, _, dist) = offset(receiver_m, x);
     (dist, [d[0].div(dist), d[1].div(dist), d[2].div(dist)])
 }
@@ -314,33 +389,39 @@ fn direction<P: Pair>(receiver_m: &[P; 3], x: &Points<P>) -> (P, [P; 3]) {
 /// The lanes of `heard` whose distance `dist` gives no Jacobian row: within 1e-9 of the
 /// receiver (its direction undefined) or NaN.
 #[inline(always)]
-fn on_receiver<P: Pair>(dist: P, heard: u8) -> u8 {
-    !P::bits(dist.gt(P::splat(1e-9))) & heard
+fn on_receiver<P: Pair, W: Wide<P>>(dist: W, heard: u8) -> u8 {
+    fold(!dist.gt_bits(W::splat(1e-9)) & heard)
 }
 
 /// [`Normal`] at `x`, and the lanes whose point is on one of the receivers they hear (no
-/// fit there). Each lane the general path's arithmetic, receiver after receiver; a receiver
-/// a lane does not hear adds +0.0 to its sums, which leaves them as they were (a sum
-/// started at +0.0 is never −0.0). `HEARD`: every fitted lane hears every receiver (the
-/// common case, no masks).
+/// fit there). Each lane the general path's arithmetic, receiver after receiver (two at a
+/// time, each sum taking receiver 2i's term before 2i + 1's); a receiver a lane does not
+/// hear adds +0.0 to its sums, which leaves them as they were (a sum started at +0.0 is
+/// never −0.0). `HEARD`: every fitted lane hears every receiver (the common case, no
+/// masks).
 #[inline(always)]
-fn normal_equations<P: Pair, const HEARD: bool>(obs: &PointObs<P>, x: &Points<P>) -> (Normal<P>, u8) {
+fn normal_equations<P: Pair, W: Wide<P>, const HEARD: bool>(obs: &PointObs<W>, x: &Points<P>) -> (Normal<P>, u8) {
     let zero = P::splat(0.0);
     let mut n = Normal {
         jtj: [zero; 6],
         jte: [zero; 3],
         cost: zero,
     };
+    let x = x.map(|x| W::join(x, x));
+    let add = |sum: &mut P, terms: W| {
+        let (first, second) = terms.halves();
+        *sum = sum.add(first).add(second);
+    };
     let mut on = 0;
-    for k in 0..RECEIVERS {
-        let (dist, j) = direction(&obs.position_m[k], x);
-        on |= on_receiver(dist, obs.heard[k]);
-        let e = dist.sub(obs.range_m[k]);
+    for i in 0..RECEIVERS / 2 {
+        let (dist, j) = direction(&obs.position_m[i], &x);
+        on |= on_receiver(dist, obs.heard[i]);
+        let e = dist.sub(obs.range_m[i]);
         let (e, j) = if HEARD {
             (e, j)
         } else {
-            let heard = P::mask_of(obs.heard[k]);
-            (e.keep(heard), j.map(|j| j.keep(heard)))
+            let heard = obs.heard[i];
+            (e.keep_bits(heard), j.map(|j| j.keep_bits(heard)))
         };
         let products = [
             j[0].mul(j[0]),
@@ -351,12 +432,12 @@ fn normal_equations<P: Pair, const HEARD: bool>(obs: &PointObs<P>, x: &Points<P>
             j[2].mul(j[2]),
         ];
         for (sum, p) in n.jtj.iter_mut().zip(products) {
-            *sum = sum.add(p);
+            add(sum, p);
         }
         for (sum, j) in n.jte.iter_mut().zip(j) {
-            *sum = sum.add(j.mul(e));
+            add(sum, j.mul(e));
         }
-        n.cost = n.cost.add(e.mul(e));
+        add(&mut n.cost, e.mul(e));
     }
     (n, on)
 }
@@ -416,13 +497,13 @@ fn amax<P: Pair>(v: &[P; 3]) -> P {
 /// most [`STEP_TOLERANCE`] from them) and the lanes that converged to a finite point.
 /// `HEARD` as in [`normal_equations`].
 #[inline(always)]
-fn points_gauss_newton<P: Pair, const HEARD: bool>(
-    obs: &PointObs<P>,
+fn points_gauss_newton<P: Pair, W: Wide<P>, const HEARD: bool>(
+    obs: &PointObs<W>,
     lanes: u8,
     x0: Points<P>,
 ) -> (Points<P>, Sym3<P>, u8) {
     let mut x = x0;
-    let (mut n, on) = normal_equations::<P, HEARD>(obs, &x);
+    let (mut n, on) = normal_equations::<P, W, HEARD>(obs, &x);
     let mut running = lanes & !on;
     let (mut solution, mut factor, mut done) = (x0, [P::splat(0.0); 6], 0);
     for _ in 0..MAX_ITERATIONS {
@@ -450,7 +531,7 @@ fn points_gauss_newton<P: Pair, const HEARD: bool>(
                 break;
             }
             let trial = std::array::from_fn(|c| x[c].sub(s[c].mul(t)));
-            let (n2, on2) = normal_equations::<P, HEARD>(obs, &trial);
+            let (n2, on2) = normal_equations::<P, W, HEARD>(obs, &trial);
             let accepted = searching & !on2 & P::bits(n2.cost.le(n.cost));
             if accepted != 0 {
                 let m = P::mask_of(accepted);
@@ -499,7 +580,7 @@ struct PointFits {
 /// a receiver, or no convergence. The screen of the rejection test is [`worst_in`]'s, at
 /// the stated noise `sigma_m`, with the same arithmetic.
 #[inline(always)]
-fn fit_points<P: Pair>(
+fn fit_points<P: Pair, W: Wide<P>>(
     positions: &[Vector3<f64>; RECEIVERS],
     obs: &Obs,
     lanes: u8,
@@ -519,55 +600,70 @@ fn fit_points<P: Pair>(
     if lanes == 0 {
         return fits;
     }
+    let range_m = |k: usize| P::new([obs[k].unwrap_or(0.0), obs[RECEIVERS + k].unwrap_or(0.0)]);
     let obs = PointObs {
-        position_m: positions.map(|r| [P::splat(r.x), P::splat(r.y), P::splat(r.z)]),
-        range_m: std::array::from_fn(|k| P::new([obs[k].unwrap_or(0.0), obs[RECEIVERS + k].unwrap_or(0.0)])),
-        heard,
+        position_m: std::array::from_fn(|i| {
+            let (r, s) = (positions[2 * i], positions[2 * i + 1]);
+            [
+                W::join(P::splat(r.x), P::splat(s.x)),
+                W::join(P::splat(r.y), P::splat(s.y)),
+                W::join(P::splat(r.z), P::splat(s.z)),
+            ]
+        }),
+        range_m: std::array::from_fn(|i| W::join(range_m(2 * i), range_m(2 * i + 1))),
+        heard: std::array::from_fn(|i| heard[2 * i] | heard[2 * i + 1] << 2),
     };
     let x0 = std::array::from_fn(|c| P::new([fit.x[c], fit.x[3 + c]]));
     // Masks only where a fitted array misses a range: +0.0 elsewhere is the value itself
     // (and a lane not fitted is not read).
-    let heard_all = obs.heard.iter().all(|&h| h == lanes);
+    let heard_all = heard.iter().all(|&h| h == lanes);
     let (x, l, mut ok) = if heard_all {
-        points_gauss_newton::<P, true>(&obs, lanes, x0)
+        points_gauss_newton::<P, W, true>(&obs, lanes, x0)
     } else {
-        points_gauss_newton::<P, false>(&obs, lanes, x0)
+        points_gauss_newton::<P, W, false>(&obs, lanes, x0)
     };
     // Where no range may go, nothing is screened out (worst_in tests nothing).
     let screen_m2 = P::new(ranges.map(|n| {
         let threshold = reject_threshold(n.saturating_sub(4));
         SCREEN_SHARE * threshold * threshold * sigma_m * sigma_m
     }));
-    let (one, testable_above) = (P::splat(1.0), P::splat(1e-6));
+    let wide = |p: P| W::join(p, p);
+    let (screen_m2, one, testable_above) = (wide(screen_m2), W::splat(1.0), W::splat(1e-6));
     // h = J_k (LLᵀ)⁻¹ J_kᵀ = |L⁻¹ d_k|² / |d_k|² with J_k = d_k / |d_k|: L⁻¹ by forward
     // substitution with its diagonal's reciprocals, taken once, so a receiver costs one
     // division, not nine (the directions' three and the solve's six). The leverages only
     // decide rejections, and not to the last bit: a range within rounding of the bound is
     // no less doubtful either side of it.
     let [l00, l10, l11, l20, l21, l22] = l;
-    let (r00, r11, r22) = (one.div(l00), one.div(l11), one.div(l22));
+    let reciprocal = |l: P| wide(P::splat(1.0).div(l));
+    let (r00, r11, r22) = (reciprocal(l00), reciprocal(l11), reciprocal(l22));
+    let (l10, l20, l21) = (wide(l10), wide(l20), wide(l21));
     let (mut rss, mut suspect) = (P::splat(0.0), 0);
     let mut e = [[0.0; 2]; RECEIVERS];
     let mut h = [[0.0; 2]; RECEIVERS];
-    for k in 0..RECEIVERS {
-        let (d, dist2, dist) = offset(&obs.position_m[k], &x);
-        ok &= !on_receiver(dist, obs.heard[k]);
+    let xw = x.map(wide);
+    for i in 0..RECEIVERS / 2 {
+        let heard = obs.heard[i];
+        let (d, dist2, dist) = offset(&obs.position_m[i], &xw);
+        ok &= !on_receiver(dist, heard);
         let c0 = d[0].mul(r00);
         let c1 = d[1].sub(l10.mul(c0)).mul(r11);
         let c2 = d[2].sub(l20.mul(c0)).sub(l21.mul(c1)).mul(r22);
-        let heard = P::mask_of(obs.heard[k]);
-        let ek = dist.sub(obs.range_m[k]).keep(heard);
-        let hk = c0.mul(c0).add(c1.mul(c1)).add(c2.mul(c2)).div(dist2).keep(heard);
-        // An unheard receiver adds +0.0: the sum is as array_residual's.
+        let ek = dist.sub(obs.range_m[i]).keep_bits(heard);
+        let hk = c0.mul(c0).add(c1.mul(c1)).add(c2.mul(c2)).div(dist2).keep_bits(heard);
+        // An unheard receiver adds +0.0, and receiver 2i's term goes before 2i + 1's: the
+        // sum is as array_residual's.
         let e2 = ek.mul(ek);
-        rss = rss.add(e2);
+        let (first, second) = e2.halves();
+        rss = rss.add(first).add(second);
         // worst_in's tests: 1 − h ≤ 1e-6 (or NaN) cannot be tested, e² < screen·(1 − h)
         // passes.
         let one_minus_h = one.sub(hk);
-        let testable = P::bits(one_minus_h.gt(testable_above));
-        let passes = P::bits(screen_m2.mul(one_minus_h).gt(e2));
-        suspect |= obs.heard[k] & testable & !passes;
-        (e[k], h[k]) = (ek.lanes(), hk.lanes());
+        let testable = one_minus_h.gt_bits(testable_above);
+        let passes = screen_m2.mul(one_minus_h).gt_bits(e2);
+        suspect |= fold(heard & testable & !passes);
+        let ((e0, e1), (h0, h1)) = (ek.halves(), hk.halves());
+        (e[2 * i], e[2 * i + 1], h[2 * i], h[2 * i + 1]) = (e0.lanes(), e1.lanes(), h0.lanes(), h1.lanes());
     }
     let x = x.map(P::lanes);
     for a in (0..2).filter(|&a| ok & 1 << a != 0) {
@@ -586,8 +682,10 @@ fn fit_points<P: Pair>(
     fits
 }
 
-/// [`fit_points`] on SSE2's two lanes, in AVX's three-operand encoding where the CPU has
-/// it: the same operations, without the register copies that the two-operand form needs.
+/// [`fit_points`] on SSE2's two lanes, a receiver at a time; where the CPU has AVX, two
+/// receivers a register in its three-operand encoding ([`fit_points_avx`]): the same
+/// operations, in half the instructions and without the register copies that the
+/// two-operand form needs.
 fn fit_points_native(
     positions: &[Vector3<f64>; RECEIVERS],
     obs: &Obs,
@@ -600,10 +698,11 @@ fn fit_points_native(
         // SAFETY: the CPU has AVX, just tested.
         return unsafe { fit_points_avx(positions, obs, lanes, sigma_m, fit) };
     }
-    fit_points::<Native>(positions, obs, lanes, sigma_m, fit)
+    fit_points::<Native, [Native; 2]>(positions, obs, lanes, sigma_m, fit)
 }
 
-/// [`fit_points`] compiled for AVX (no FMA: each operation rounds as SSE2's).
+/// [`fit_points`] compiled for AVX (no FMA: each operation rounds as SSE2's), two
+/// receivers a register ([`Quad`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 fn fit_points_avx(
@@ -613,7 +712,93 @@ fn fit_points_avx(
     sigma_m: f64,
     fit: &mut Fitted,
 ) -> PointFits {
-    fit_points::<Native>(positions, obs, lanes, sigma_m, fit)
+    fit_points::<Native, Quad>(positions, obs, lanes, sigma_m, fit)
+}
+
+/// AVX's four f64 lanes as a [`Wide`] of SSE2 pairs.
+///
+/// SAFETY, for every `unsafe` block here: a [`Quad`] is only made in [`fit_points_avx`],
+/// which runs only where the CPU has AVX (tested at run time); the loads are of 32-byte
+/// arrays, 32-byte aligned.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Quad(__m256d);
+
+#[cfg(target_arch = "x86_64")]
+impl Wide<Native> for Quad {
+    #[inline(always)]
+    fn join(lo: Native, hi: Native) -> Self {
+        Quad(unsafe { _mm256_set_m128d(hi.0, lo.0) })
+    }
+    #[inline(always)]
+    fn halves(self) -> (Native, Native) {
+        // (A type alias names no tuple constructor: the struct form.)
+        unsafe {
+            (
+                Native {
+                    0: _mm256_castpd256_pd128(self.0),
+                },
+                Native {
+                    0: _mm256_extractf128_pd::<1>(self.0),
+                },
+            )
+        }
+    }
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Quad(unsafe { _mm256_set1_pd(v) })
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Quad(unsafe { _mm256_add_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Quad(unsafe { _mm256_sub_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        Quad(unsafe { _mm256_mul_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        Quad(unsafe { _mm256_div_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Quad(unsafe { _mm256_sqrt_pd(self.0) })
+    }
+    #[inline(always)]
+    fn gt_bits(self, o: Self) -> u8 {
+        // Ordered and signalling, as SSE2's cmpgtpd: false for NaN.
+        unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OS>(self.0, o.0)) as u8 }
+    }
+    #[inline(always)]
+    fn keep_bits(self, bits: u8) -> Self {
+        #[repr(C, align(32))]
+        struct Masks([[u64; 4]; 16]);
+        static MASKS: Masks = Masks({
+            let mut m = [[0; 4]; 16];
+            let mut b = 0;
+            while b < 16 {
+                let mut l = 0;
+                while l < 4 {
+                    if b & 1 << l != 0 {
+                        m[b][l] = u64::MAX;
+                    }
+                    l += 1;
+                }
+                b += 1;
+            }
+            m
+        });
+        unsafe {
+            Quad(_mm256_and_pd(
+                self.0,
+                _mm256_load_pd(MASKS.0[usize::from(bits & 15)].as_ptr().cast()),
+            ))
+        }
+    }
 }
 
 /// Damped Gauss–Newton from `x0`, [`least_squares`]'s iteration ([`points_gauss_newton`]
@@ -1288,7 +1473,11 @@ mod tests {
         };
         type Solver = fn(&[Vector3<f64>; RECEIVERS], &Obs, u8, f64, &mut Fitted) -> PointFits;
         // The lanes on AVX and SSE2 (where the CPU has them) and as plain scalars.
-        let paths: [Solver; 3] = [fit_points_native, fit_points::<Native>, fit_points::<Scalars>];
+        let paths: [Solver; 3] = [
+            fit_points_native,
+            fit_points::<Native, [Native; 2]>,
+            fit_points::<Scalars, [Scalars; 2]>,
+        ];
         let sigma_m = 3e-4;
         let (mut compared, mut failed, mut suspects) = (0, 0, 0);
         for n in 0..3000 {

@@ -233,7 +233,7 @@ mod sse2 {
     use crate::rig::LanePair;
 
     #[derive(Clone, Copy)]
-    pub(in crate::stages) struct Sse2(pub(super) __m128d);
+    pub(in crate::stages) struct Sse2(pub(in crate::stages) __m128d);
 
     impl super::Pair for Sse2 {
         type Mask = __m128d;
