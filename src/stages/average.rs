@@ -11,6 +11,8 @@
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 
+use std::sync::LazyLock;
+
 use nalgebra::{SMatrix, SVector, Vector3};
 
 use crate::rig::{Geometry, RECEIVERS, Solver};
@@ -295,6 +297,8 @@ trait Wide<P: Pair>: Copy {
     fn gt_bits(self, o: Self) -> u8;
     /// Each lane whose bit is set, +0.0 where it is not.
     fn keep_bits(self, bits: u8) -> Self;
+    /// The lanes by pair lane: `[a][r]` is lane `a` of receiver `2i + r`.
+    fn by_lane(self) -> [[f64; 2]; 2];
 }
 
 /// The portable pair of pairs.
@@ -341,6 +345,11 @@ impl<P: Pair> Wide<P> for [P; 2] {
             self[0].keep(P::mask_of(bits & 3)),
             self[1].keep(P::mask_of(bits >> 2 & 3)),
         ]
+    }
+    #[inline(always)]
+    fn by_lane(self) -> [[f64; 2]; 2] {
+        let [first, second] = self.map(P::lanes);
+        [[first[0], second[0]], [first[1], second[1]]]
     }
 }
 
@@ -639,8 +648,9 @@ fn fit_points<P: Pair, W: Wide<P>>(
     let (r00, r11, r22) = (reciprocal(l00), reciprocal(l11), reciprocal(l22));
     let (l10, l20, l21) = (wide(l10), wide(l20), wide(l21));
     let (mut rss, mut suspect) = (P::splat(0.0), 0);
-    let mut e = [[0.0; 2]; RECEIVERS];
-    let mut h = [[0.0; 2]; RECEIVERS];
+    // By array (index a · 8 + k, as the fit's slots), for the arrays' slots in one copy each.
+    let mut e = [0.0; 2 * RECEIVERS];
+    let mut h = [0.0; 2 * RECEIVERS];
     let xw = x.map(wide);
     for i in 0..RECEIVERS / 2 {
         let heard = obs.heard[i];
@@ -662,18 +672,21 @@ fn fit_points<P: Pair, W: Wide<P>>(
         let testable = one_minus_h.gt_bits(testable_above);
         let passes = screen_m2.mul(one_minus_h).gt_bits(e2);
         suspect |= fold(heard & testable & !passes);
-        let ((e0, e1), (h0, h1)) = (ek.halves(), hk.halves());
-        (e[2 * i], e[2 * i + 1], h[2 * i], h[2 * i + 1]) = (e0.lanes(), e1.lanes(), h0.lanes(), h1.lanes());
+        let ([e0, e1], [h0, h1]) = (ek.by_lane(), hk.by_lane());
+        let (k0, k1) = (2 * i, RECEIVERS + 2 * i);
+        e[k0..k0 + 2].copy_from_slice(&e0);
+        e[k1..k1 + 2].copy_from_slice(&e1);
+        h[k0..k0 + 2].copy_from_slice(&h0);
+        h[k1..k1 + 2].copy_from_slice(&h1);
     }
     let x = x.map(P::lanes);
     for a in (0..2).filter(|&a| ok & 1 << a != 0) {
         for (c, x) in x.iter().enumerate() {
             fit.x[3 * a + c] = x[a];
         }
-        for (k, (e, h)) in e.iter().zip(&h).enumerate() {
-            fit.residual[a * RECEIVERS + k] = e[a];
-            fit.leverage[a * RECEIVERS + k] = h[a];
-        }
+        let slots = a * RECEIVERS..(a + 1) * RECEIVERS;
+        fit.residual[slots.clone()].copy_from_slice(&e[slots.clone()]);
+        fit.leverage[slots.clone()].copy_from_slice(&h[slots]);
     }
     let many = u8::from(ranges[0] > MIN_RECEIVERS) | u8::from(ranges[1] > MIN_RECEIVERS) << 1;
     fits.converged = ok;
@@ -684,7 +697,7 @@ fn fit_points<P: Pair, W: Wide<P>>(
 
 /// [`fit_points`] on SSE2's two lanes, a receiver at a time; where the CPU has AVX, two
 /// receivers a register in its three-operand encoding ([`fit_points_avx`]): the same
-/// operations, in half the instructions and without the register copies that the
+/// operations, in fewer instructions and without the register copies that the
 /// two-operand form needs.
 fn fit_points_native(
     positions: &[Vector3<f64>; RECEIVERS],
@@ -798,6 +811,17 @@ impl Wide<Native> for Quad {
                 _mm256_load_pd(MASKS.0[usize::from(bits & 15)].as_ptr().cast()),
             ))
         }
+    }
+    #[inline(always)]
+    fn by_lane(self) -> [[f64; 2]; 2] {
+        let mut out = [[0.0; 2]; 2];
+        unsafe {
+            let (first, second) = (_mm256_castpd256_pd128(self.0), _mm256_extractf128_pd::<1>(self.0));
+            // `out[_]` is 16 writable bytes; the unaligned stores ask no alignment.
+            _mm_storeu_pd(out[0].as_mut_ptr(), _mm_unpacklo_pd(first, second));
+            _mm_storeu_pd(out[1].as_mut_ptr(), _mm_unpackhi_pd(first, second));
+        }
+        out
     }
 }
 
@@ -1046,29 +1070,51 @@ fn array_residual(fit: &Fitted, obs: &Obs, a: usize, sigma_m: f64) -> (f64, bool
     residual_test(rss, n, sigma_m)
 }
 
+/// [`chi2_999`] of the n − 3 degrees of freedom of an array's n ranges, n = 4…8 (index n;
+/// below 4 unused, n = 4's), worked out once: the residual test takes it twice a row.
+static CHI2_999_OF_RANGES: LazyLock<[f64; RECEIVERS + 1]> =
+    LazyLock::new(|| std::array::from_fn(|n| chi2_999((n.max(4) - 3) as f64)));
+
 /// RMS residual and the χ² test of `n` ranges whose squared residuals sum to `rss_m2`.
 fn residual_test(rss_m2: f64, n: usize, sigma_m: f64) -> (f64, bool) {
     let rms = if n > 0 { (rss_m2 / n as f64).sqrt() } else { 0.0 };
-    let excess = n > 3 && rss_m2 > sigma_m * sigma_m * chi2_999((n - 3) as f64);
+    let excess = n > 3 && {
+        let chi2 = CHI2_999_OF_RANGES.get(n).copied();
+        rss_m2 > sigma_m * sigma_m * chi2.unwrap_or_else(|| chi2_999((n - 3) as f64))
+    };
     (rms, excess)
 }
 
-/// RMS range residual of a point over an array's valid ranges (the paper's solver's
-/// diagnostic), with the χ² test.
-fn point_residual(
+/// The sums of squared range residuals of both arrays' points over their valid ranges (the
+/// paper's solver's diagnostic), side by side (lane `a`: point `points_m[a]` and
+/// `ranges[a]`), each range's term added in receiver order as one array's sum alone would
+/// (an unheard receiver adds +0.0), with the arithmetic of nalgebra's norm; and the
+/// ranges' counts.
+#[inline(always)]
+fn point_rss<P: Pair>(
     positions: &[Vector3<f64>; RECEIVERS],
-    p_env_m: &Vector3<f64>,
-    ranges: &Ranges,
-    sigma_m: f64,
-) -> (f64, bool) {
-    let (mut rss, mut n) = (0.0, 0usize);
-    for (k, r) in ranges.0.iter().enumerate() {
-        if let Some(r) = r {
-            rss += ((p_env_m - positions[k]).norm() - r).powi(2);
-            n += 1;
-        }
+    points_m: [Vector3<f64>; 2],
+    ranges: [&Ranges; 2],
+) -> ([f64; 2], [usize; 2]) {
+    let x: [P; 3] = std::array::from_fn(|c| P::new([points_m[0][c], points_m[1][c]]));
+    let (mut rss, mut n) = (P::splat(0.0), [0, 0]);
+    for (k, r) in positions.iter().enumerate() {
+        let (range_m, heard) = (ranges.map(|r| r.0[k]), ranges.map(|r| r.0[k].is_some()));
+        let d = [
+            x[0].sub(P::splat(r.x)),
+            x[1].sub(P::splat(r.y)),
+            x[2].sub(P::splat(r.z)),
+        ];
+        let dist = P::splat(0.0)
+            .add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])))
+            .sqrt();
+        let e = dist
+            .sub(P::new(range_m.map(|r| r.unwrap_or(0.0))))
+            .keep(P::mask_of(u8::from(heard[0]) | u8::from(heard[1]) << 1));
+        rss = rss.add(e.mul(e));
+        (n[0], n[1]) = (n[0] + usize::from(heard[0]), n[1] + usize::from(heard[1]));
     }
-    residual_test(rss, n, sigma_m)
+    (rss.lanes(), n)
 }
 
 /// The AU beyond eqn 7: `paper` only adds the residual of the eqn-7 points;
@@ -1090,12 +1136,18 @@ pub fn refine(
     // The paper's points, with their residual as a diagnostic, for the arrays not `fitted`
     // (a fit's own residual replaces it: computed first, it was thrown away).
     let diagnose = |out: &mut Averaged, fitted: [bool; 2]| {
+        let points = [out.wrist.fix, out.tool.fix].map(|f| f.map(|f| f.env_m));
+        let wanted = [points[0].is_some() && !fitted[0], points[1].is_some() && !fitted[1]];
+        if !wanted[0] && !wanted[1] {
+            return;
+        }
+        // Both arrays side by side; a lane not wanted is worked out from the origin and
+        // not read.
+        let (rss, n) = point_rss::<Native>(positions, points.map(Option::unwrap_or_default), ranges);
         for (a, arr) in [&mut out.wrist, &mut out.tool].into_iter().enumerate() {
-            if let Some(f) = arr.fix.filter(|_| !fitted[a]) {
-                (arr.residual_m, arr.residual_excess) = {
-                    let (rms, excess) = point_residual(positions, &f.env_m, ranges[a], sigma_m);
-                    (Some(rms), excess)
-                };
+            if wanted[a] {
+                let (rms, excess) = residual_test(rss[a], n[a], sigma_m);
+                (arr.residual_m, arr.residual_excess) = (Some(rms), excess);
             }
         }
     };
@@ -1112,12 +1164,10 @@ pub fn refine(
         diagnose(out, [false; 2]);
         return;
     }
-    let mut obs: Obs = [None; 2 * RECEIVERS];
+    let mut kept: Obs = [None; 2 * RECEIVERS];
     for a in 0..2 {
         if active[a] {
-            for k in 0..RECEIVERS {
-                obs[a * RECEIVERS + k] = ranges[a].0[k];
-            }
+            kept[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&ranges[a].0);
         }
     }
     let mut x0 = Params::zeros();
@@ -1181,7 +1231,6 @@ pub fn refine(
     // each, fit_points): one that cannot be fitted leaves the other's fit alone. What the
     // robust AU rejects in an array is taken out of `kept`, and that array fitted again
     // from where its fit ended.
-    let mut kept = obs;
     let mut rejected = [ReceiverSet::default(); 2];
     let mut fitted = [false; 2];
     let mut stats = [(0.0, false); 2];
@@ -1617,6 +1666,48 @@ mod tests {
             if got.is_some() { rejected += 1 } else { kept += 1 }
         }
         assert!(rejected > 5000 && kept > 5000, "{rejected} {kept}");
+    }
+
+    #[test]
+    fn the_paper_residuals_side_by_side_are_each_arrays_own_to_the_bit() {
+        // point_rss adds both arrays' squared range residuals in lanes: each lane must be the
+        // plain sum over that array's valid ranges of (|p − R_k| − r_k)², in receiver order,
+        // with the count of its ranges, on SSE2 and as scalars.
+        let rig = Rig::default();
+        let positions = &rig.geometry.positions_m;
+        let mut seed = 23u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        type Rss = fn(&[Vector3<f64>; RECEIVERS], [Vector3<f64>; 2], [&Ranges; 2]) -> ([f64; 2], [usize; 2]);
+        let paths: [Rss; 2] = [point_rss::<Native>, point_rss::<Scalars>];
+        for n in 0..2000 {
+            let points = [0, 1].map(|_| Vector3::new(2.0 * next(), 2.0 * next(), 2.0 * next()));
+            let ranges = [0, 1].map(|a| {
+                Ranges(std::array::from_fn(|k| {
+                    ((n + k + a) % 5 != 0).then(|| (points[a] - positions[k]).norm() + (next() - 0.5) * 0.01)
+                }))
+            });
+            let expected = [0, 1].map(|a| {
+                let mut rss = 0.0;
+                let mut count = 0;
+                for (k, r) in ranges[a].0.iter().enumerate() {
+                    if let Some(r) = r {
+                        rss += ((points[a] - positions[k]).norm() - r).powi(2);
+                        count += 1;
+                    }
+                }
+                (rss, count)
+            });
+            for path in paths {
+                let (rss, count) = path(positions, points, [&ranges[0], &ranges[1]]);
+                for a in 0..2 {
+                    assert_eq!(rss[a].to_bits(), expected[a].0.to_bits(), "{n} {a}");
+                    assert_eq!(count[a], expected[a].1, "{n} {a}");
+                }
+            }
+        }
     }
 
     #[test]
