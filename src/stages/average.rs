@@ -8,6 +8,11 @@
 //! least [`MIN_RECEIVERS`], and fits again. With the speed of sound fitted, both arrays are
 //! one problem: 16 ranges, 7 unknowns (Q, P1 and the speed).
 
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+
+use std::sync::LazyLock;
+
 use nalgebra::{SMatrix, SVector, Vector3};
 
 use crate::rig::{Geometry, RECEIVERS, Solver};
@@ -275,13 +280,92 @@ struct Normal<P> {
     cost: P,
 }
 
-/// What the point fits read: each receiver's position in both lanes, both arrays' ranges
-/// side by side, and per receiver the lanes that hear it (bit `a`: array `a` has the range
-/// and is fitted).
-struct PointObs<P> {
-    position_m: [[P; 3]; RECEIVERS],
-    range_m: [P; RECEIVERS],
-    heard: [u8; RECEIVERS],
+/// Two receivers' pairs side by side (receiver 2i's lanes low, 2i + 1's high): the point
+/// fits' per-receiver work two receivers at a time, each lane with the pair's operations,
+/// so that each lane's result is the pair's to the bit. Masks are bits: `2 · (k % 2) + a`
+/// for receiver k and lane a.
+trait Wide<P: Pair>: Copy {
+    fn join(lo: P, hi: P) -> Self;
+    fn halves(self) -> (P, P);
+    fn splat(v: f64) -> Self;
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    fn div(self, o: Self) -> Self;
+    fn sqrt(self) -> Self;
+    /// The lanes > `o`'s (not NaN).
+    fn gt_bits(self, o: Self) -> u8;
+    /// Each lane whose bit is set, +0.0 where it is not.
+    fn keep_bits(self, bits: u8) -> Self;
+    /// The lanes by pair lane: `[a][r]` is lane `a` of receiver `2i + r`.
+    fn by_lane(self) -> [[f64; 2]; 2];
+}
+
+/// The portable pair of pairs.
+impl<P: Pair> Wide<P> for [P; 2] {
+    #[inline(always)]
+    fn join(lo: P, hi: P) -> Self {
+        [lo, hi]
+    }
+    #[inline(always)]
+    fn halves(self) -> (P, P) {
+        (self[0], self[1])
+    }
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        [P::splat(v); 2]
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        [self[0].add(o[0]), self[1].add(o[1])]
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        [self[0].sub(o[0]), self[1].sub(o[1])]
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        [self[0].mul(o[0]), self[1].mul(o[1])]
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        [self[0].div(o[0]), self[1].div(o[1])]
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        [self[0].sqrt(), self[1].sqrt()]
+    }
+    #[inline(always)]
+    fn gt_bits(self, o: Self) -> u8 {
+        P::bits(self[0].gt(o[0])) | P::bits(self[1].gt(o[1])) << 2
+    }
+    #[inline(always)]
+    fn keep_bits(self, bits: u8) -> Self {
+        [
+            self[0].keep(P::mask_of(bits & 3)),
+            self[1].keep(P::mask_of(bits >> 2 & 3)),
+        ]
+    }
+    #[inline(always)]
+    fn by_lane(self) -> [[f64; 2]; 2] {
+        let [first, second] = self.map(P::lanes);
+        [[first[0], second[0]], [first[1], second[1]]]
+    }
+}
+
+/// Both bits of a receiver pair's mask folded into the lanes' (bit `a`: array `a`).
+#[inline(always)]
+fn fold(bits: u8) -> u8 {
+    (bits | bits >> 2) & 3
+}
+
+/// What the point fits read, a pair of receivers a [`Wide`]: their positions in every
+/// lane, both arrays' ranges side by side, and the lanes that hear them (bit `a` of
+/// receiver 2i, bit `2 + a` of 2i + 1: array `a` has the range and is fitted).
+struct PointObs<W> {
+    position_m: [[W; 3]; RECEIVERS / 2],
+    range_m: [W; RECEIVERS / 2],
+    heard: [u8; RECEIVERS / 2],
 }
 
 /// The lanes `a` of `select` where `m` is set, those of `other` elsewhere.
@@ -290,51 +374,63 @@ fn merge<P: Pair, const N: usize>(m: P::Mask, select: &[P; N], other: &[P; N]) -
     std::array::from_fn(|c| P::select(m, select[c], other[c]))
 }
 
-/// Receiver `k` seen from both lanes' points `x`: the distances and the directions (the
-/// Jacobian rows of |x − R_k|), as nalgebra's norm orders the arithmetic.
+/// Receiver `k` seen from both lanes' points `x`: the offsets x − R_k, their squared
+/// lengths and the distances, as nalgebra's norm orders the arithmetic.
 #[inline(always)]
-fn direction<P: Pair>(receiver_m: &[P; 3], x: &Points<P>) -> (P, [P; 3]) {
+fn offset<P: Pair, W: Wide<P>>(receiver_m: &[W; 3], x: &[W; 3]) -> ([W; 3], W, W) {
     let d = [
         x[0].sub(receiver_m[0]),
         x[1].sub(receiver_m[1]),
         x[2].sub(receiver_m[2]),
     ];
-    let dist = P::splat(0.0)
-        .add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])))
-        .sqrt();
+    let dist2 = d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2]));
+    (d, dist2, W::splat(0.0).add(dist2).sqrt())
+}
+
+/// Receiver `k` seen from both lanes' points `x`: the distances and the directions (the
+/// Jacobian rows of |x − R_k|), as nalgebra's norm orders the arithmetic.
+#[inline(always)]
+fn direction<P: Pair, W: Wide<P>>(receiver_m: &[W; 3], x: &[W; 3]) -> (W, [W; 3]) {
+    let (d, _, dist) = offset(receiver_m, x);
     (dist, [d[0].div(dist), d[1].div(dist), d[2].div(dist)])
 }
 
 /// The lanes of `heard` whose distance `dist` gives no Jacobian row: within 1e-9 of the
 /// receiver (its direction undefined) or NaN.
 #[inline(always)]
-fn on_receiver<P: Pair>(dist: P, heard: u8) -> u8 {
-    !P::bits(dist.gt(P::splat(1e-9))) & heard
+fn on_receiver<P: Pair, W: Wide<P>>(dist: W, heard: u8) -> u8 {
+    fold(!dist.gt_bits(W::splat(1e-9)) & heard)
 }
 
 /// [`Normal`] at `x`, and the lanes whose point is on one of the receivers they hear (no
-/// fit there). Each lane the general path's arithmetic, receiver after receiver; a receiver
-/// a lane does not hear adds +0.0 to its sums, which leaves them as they were (a sum
-/// started at +0.0 is never −0.0). `HEARD`: every fitted lane hears every receiver (the
-/// common case, no masks).
+/// fit there). Each lane the general path's arithmetic, receiver after receiver (two at a
+/// time, each sum taking receiver 2i's term before 2i + 1's); a receiver a lane does not
+/// hear adds +0.0 to its sums, which leaves them as they were (a sum started at +0.0 is
+/// never −0.0). `HEARD`: every fitted lane hears every receiver (the common case, no
+/// masks).
 #[inline(always)]
-fn normal_equations<P: Pair, const HEARD: bool>(obs: &PointObs<P>, x: &Points<P>) -> (Normal<P>, u8) {
+fn normal_equations<P: Pair, W: Wide<P>, const HEARD: bool>(obs: &PointObs<W>, x: &Points<P>) -> (Normal<P>, u8) {
     let zero = P::splat(0.0);
     let mut n = Normal {
         jtj: [zero; 6],
         jte: [zero; 3],
         cost: zero,
     };
+    let x = x.map(|x| W::join(x, x));
+    let add = |sum: &mut P, terms: W| {
+        let (first, second) = terms.halves();
+        *sum = sum.add(first).add(second);
+    };
     let mut on = 0;
-    for k in 0..RECEIVERS {
-        let (dist, j) = direction(&obs.position_m[k], x);
-        on |= on_receiver(dist, obs.heard[k]);
-        let e = dist.sub(obs.range_m[k]);
+    for i in 0..RECEIVERS / 2 {
+        let (dist, j) = direction(&obs.position_m[i], &x);
+        on |= on_receiver(dist, obs.heard[i]);
+        let e = dist.sub(obs.range_m[i]);
         let (e, j) = if HEARD {
             (e, j)
         } else {
-            let heard = P::mask_of(obs.heard[k]);
-            (e.keep(heard), j.map(|j| j.keep(heard)))
+            let heard = obs.heard[i];
+            (e.keep_bits(heard), j.map(|j| j.keep_bits(heard)))
         };
         let products = [
             j[0].mul(j[0]),
@@ -345,12 +441,12 @@ fn normal_equations<P: Pair, const HEARD: bool>(obs: &PointObs<P>, x: &Points<P>
             j[2].mul(j[2]),
         ];
         for (sum, p) in n.jtj.iter_mut().zip(products) {
-            *sum = sum.add(p);
+            add(sum, p);
         }
         for (sum, j) in n.jte.iter_mut().zip(j) {
-            *sum = sum.add(j.mul(e));
+            add(sum, j.mul(e));
         }
-        n.cost = n.cost.add(e.mul(e));
+        add(&mut n.cost, e.mul(e));
     }
     (n, on)
 }
@@ -410,13 +506,13 @@ fn amax<P: Pair>(v: &[P; 3]) -> P {
 /// most [`STEP_TOLERANCE`] from them) and the lanes that converged to a finite point.
 /// `HEARD` as in [`normal_equations`].
 #[inline(always)]
-fn points_gauss_newton<P: Pair, const HEARD: bool>(
-    obs: &PointObs<P>,
+fn points_gauss_newton<P: Pair, W: Wide<P>, const HEARD: bool>(
+    obs: &PointObs<W>,
     lanes: u8,
     x0: Points<P>,
 ) -> (Points<P>, Sym3<P>, u8) {
     let mut x = x0;
-    let (mut n, on) = normal_equations::<P, HEARD>(obs, &x);
+    let (mut n, on) = normal_equations::<P, W, HEARD>(obs, &x);
     let mut running = lanes & !on;
     let (mut solution, mut factor, mut done) = (x0, [P::splat(0.0); 6], 0);
     for _ in 0..MAX_ITERATIONS {
@@ -444,7 +540,7 @@ fn points_gauss_newton<P: Pair, const HEARD: bool>(
                 break;
             }
             let trial = std::array::from_fn(|c| x[c].sub(s[c].mul(t)));
-            let (n2, on2) = normal_equations::<P, HEARD>(obs, &trial);
+            let (n2, on2) = normal_equations::<P, W, HEARD>(obs, &trial);
             let accepted = searching & !on2 & P::bits(n2.cost.le(n.cost));
             if accepted != 0 {
                 let m = P::mask_of(accepted);
@@ -493,7 +589,7 @@ struct PointFits {
 /// a receiver, or no convergence. The screen of the rejection test is [`worst_in`]'s, at
 /// the stated noise `sigma_m`, with the same arithmetic.
 #[inline(always)]
-fn fit_points<P: Pair>(
+fn fit_points<P: Pair, W: Wide<P>>(
     positions: &[Vector3<f64>; RECEIVERS],
     obs: &Obs,
     lanes: u8,
@@ -513,56 +609,84 @@ fn fit_points<P: Pair>(
     if lanes == 0 {
         return fits;
     }
+    let range_m = |k: usize| P::new([obs[k].unwrap_or(0.0), obs[RECEIVERS + k].unwrap_or(0.0)]);
     let obs = PointObs {
-        position_m: positions.map(|r| [P::splat(r.x), P::splat(r.y), P::splat(r.z)]),
-        range_m: std::array::from_fn(|k| P::new([obs[k].unwrap_or(0.0), obs[RECEIVERS + k].unwrap_or(0.0)])),
-        heard,
+        position_m: std::array::from_fn(|i| {
+            let (r, s) = (positions[2 * i], positions[2 * i + 1]);
+            [
+                W::join(P::splat(r.x), P::splat(s.x)),
+                W::join(P::splat(r.y), P::splat(s.y)),
+                W::join(P::splat(r.z), P::splat(s.z)),
+            ]
+        }),
+        range_m: std::array::from_fn(|i| W::join(range_m(2 * i), range_m(2 * i + 1))),
+        heard: std::array::from_fn(|i| heard[2 * i] | heard[2 * i + 1] << 2),
     };
     let x0 = std::array::from_fn(|c| P::new([fit.x[c], fit.x[3 + c]]));
     // Masks only where a fitted array misses a range: +0.0 elsewhere is the value itself
     // (and a lane not fitted is not read).
-    let heard_all = obs.heard.iter().all(|&h| h == lanes);
+    let heard_all = heard.iter().all(|&h| h == lanes);
     let (x, l, mut ok) = if heard_all {
-        points_gauss_newton::<P, true>(&obs, lanes, x0)
+        points_gauss_newton::<P, W, true>(&obs, lanes, x0)
     } else {
-        points_gauss_newton::<P, false>(&obs, lanes, x0)
+        points_gauss_newton::<P, W, false>(&obs, lanes, x0)
     };
     // Where no range may go, nothing is screened out (worst_in tests nothing).
     let screen_m2 = P::new(ranges.map(|n| {
         let threshold = reject_threshold(n.saturating_sub(4));
         SCREEN_SHARE * threshold * threshold * sigma_m * sigma_m
     }));
-    let (one, testable_above) = (P::splat(1.0), P::splat(1e-6));
+    let wide = |p: P| W::join(p, p);
+    let (screen_m2, one, testable_above) = (wide(screen_m2), W::splat(1.0), W::splat(1e-6));
+    // h = J_k (LLᵀ)⁻¹ J_kᵀ = |L⁻¹ d_k|² / |d_k|² with J_k = d_k / |d_k|: L⁻¹ by forward
+    // substitution with its diagonal's reciprocals, taken once, so a receiver costs one
+    // division, not nine (the directions' three and the solve's six). The leverages only
+    // decide rejections, and not to the last bit: a range within rounding of the bound is
+    // no less doubtful either side of it.
+    let [l00, l10, l11, l20, l21, l22] = l;
+    let reciprocal = |l: P| wide(P::splat(1.0).div(l));
+    let (r00, r11, r22) = (reciprocal(l00), reciprocal(l11), reciprocal(l22));
+    let (l10, l20, l21) = (wide(l10), wide(l20), wide(l21));
     let (mut rss, mut suspect) = (P::splat(0.0), 0);
-    let mut e = [[0.0; 2]; RECEIVERS];
-    let mut h = [[0.0; 2]; RECEIVERS];
-    for k in 0..RECEIVERS {
-        let (dist, j) = direction(&obs.position_m[k], &x);
-        ok &= !on_receiver(dist, obs.heard[k]);
-        let s = cholesky3_solve(&l, &j);
-        let heard = P::mask_of(obs.heard[k]);
-        let ek = dist.sub(obs.range_m[k]).keep(heard);
-        let hk = j[0].mul(s[0]).add(j[1].mul(s[1])).add(j[2].mul(s[2])).keep(heard);
-        // An unheard receiver adds +0.0: the sum is as array_residual's.
+    // By array (index a · 8 + k, as the fit's slots), for the arrays' slots in one copy each.
+    let mut e = [0.0; 2 * RECEIVERS];
+    let mut h = [0.0; 2 * RECEIVERS];
+    let xw = x.map(wide);
+    for i in 0..RECEIVERS / 2 {
+        let heard = obs.heard[i];
+        let (d, dist2, dist) = offset(&obs.position_m[i], &xw);
+        ok &= !on_receiver(dist, heard);
+        let c0 = d[0].mul(r00);
+        let c1 = d[1].sub(l10.mul(c0)).mul(r11);
+        let c2 = d[2].sub(l20.mul(c0)).sub(l21.mul(c1)).mul(r22);
+        let ek = dist.sub(obs.range_m[i]).keep_bits(heard);
+        let hk = c0.mul(c0).add(c1.mul(c1)).add(c2.mul(c2)).div(dist2).keep_bits(heard);
+        // An unheard receiver adds +0.0, and receiver 2i's term goes before 2i + 1's: the
+        // sum is as array_residual's.
         let e2 = ek.mul(ek);
-        rss = rss.add(e2);
+        let (first, second) = e2.halves();
+        rss = rss.add(first).add(second);
         // worst_in's tests: 1 − h ≤ 1e-6 (or NaN) cannot be tested, e² < screen·(1 − h)
         // passes.
         let one_minus_h = one.sub(hk);
-        let testable = P::bits(one_minus_h.gt(testable_above));
-        let passes = P::bits(screen_m2.mul(one_minus_h).gt(e2));
-        suspect |= obs.heard[k] & testable & !passes;
-        (e[k], h[k]) = (ek.lanes(), hk.lanes());
+        let testable = one_minus_h.gt_bits(testable_above);
+        let passes = screen_m2.mul(one_minus_h).gt_bits(e2);
+        suspect |= fold(heard & testable & !passes);
+        let ([e0, e1], [h0, h1]) = (ek.by_lane(), hk.by_lane());
+        let (k0, k1) = (2 * i, RECEIVERS + 2 * i);
+        e[k0..k0 + 2].copy_from_slice(&e0);
+        e[k1..k1 + 2].copy_from_slice(&e1);
+        h[k0..k0 + 2].copy_from_slice(&h0);
+        h[k1..k1 + 2].copy_from_slice(&h1);
     }
     let x = x.map(P::lanes);
     for a in (0..2).filter(|&a| ok & 1 << a != 0) {
         for (c, x) in x.iter().enumerate() {
             fit.x[3 * a + c] = x[a];
         }
-        for (k, (e, h)) in e.iter().zip(&h).enumerate() {
-            fit.residual[a * RECEIVERS + k] = e[a];
-            fit.leverage[a * RECEIVERS + k] = h[a];
-        }
+        let slots = a * RECEIVERS..(a + 1) * RECEIVERS;
+        fit.residual[slots.clone()].copy_from_slice(&e[slots.clone()]);
+        fit.leverage[slots.clone()].copy_from_slice(&h[slots]);
     }
     let many = u8::from(ranges[0] > MIN_RECEIVERS) | u8::from(ranges[1] > MIN_RECEIVERS) << 1;
     fits.converged = ok;
@@ -571,8 +695,10 @@ fn fit_points<P: Pair>(
     fits
 }
 
-/// [`fit_points`] on SSE2's two lanes, in AVX's three-operand encoding where the CPU has
-/// it: the same operations, without the register copies that the two-operand form needs.
+/// [`fit_points`] on SSE2's two lanes, a receiver at a time; where the CPU has AVX, two
+/// receivers a register in its three-operand encoding ([`fit_points_avx`]): the same
+/// operations, in fewer instructions and without the register copies that the
+/// two-operand form needs.
 fn fit_points_native(
     positions: &[Vector3<f64>; RECEIVERS],
     obs: &Obs,
@@ -585,10 +711,11 @@ fn fit_points_native(
         // SAFETY: the CPU has AVX, just tested.
         return unsafe { fit_points_avx(positions, obs, lanes, sigma_m, fit) };
     }
-    fit_points::<Native>(positions, obs, lanes, sigma_m, fit)
+    fit_points::<Native, [Native; 2]>(positions, obs, lanes, sigma_m, fit)
 }
 
-/// [`fit_points`] compiled for AVX (no FMA: each operation rounds as SSE2's).
+/// [`fit_points`] compiled for AVX (no FMA: each operation rounds as SSE2's), two
+/// receivers a register ([`Quad`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 fn fit_points_avx(
@@ -598,7 +725,104 @@ fn fit_points_avx(
     sigma_m: f64,
     fit: &mut Fitted,
 ) -> PointFits {
-    fit_points::<Native>(positions, obs, lanes, sigma_m, fit)
+    fit_points::<Native, Quad>(positions, obs, lanes, sigma_m, fit)
+}
+
+/// AVX's four f64 lanes as a [`Wide`] of SSE2 pairs.
+///
+/// SAFETY, for every `unsafe` block here: a [`Quad`] is only made in [`fit_points_avx`],
+/// which runs only where the CPU has AVX (tested at run time); the loads are of 32-byte
+/// arrays, 32-byte aligned.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Quad(__m256d);
+
+#[cfg(target_arch = "x86_64")]
+impl Wide<Native> for Quad {
+    #[inline(always)]
+    fn join(lo: Native, hi: Native) -> Self {
+        Quad(unsafe { _mm256_set_m128d(hi.0, lo.0) })
+    }
+    #[inline(always)]
+    fn halves(self) -> (Native, Native) {
+        // (A type alias names no tuple constructor: the struct form.)
+        unsafe {
+            (
+                Native {
+                    0: _mm256_castpd256_pd128(self.0),
+                },
+                Native {
+                    0: _mm256_extractf128_pd::<1>(self.0),
+                },
+            )
+        }
+    }
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Quad(unsafe { _mm256_set1_pd(v) })
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Quad(unsafe { _mm256_add_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Quad(unsafe { _mm256_sub_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        Quad(unsafe { _mm256_mul_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        Quad(unsafe { _mm256_div_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Quad(unsafe { _mm256_sqrt_pd(self.0) })
+    }
+    #[inline(always)]
+    fn gt_bits(self, o: Self) -> u8 {
+        // Ordered and signalling, as SSE2's cmpgtpd: false for NaN.
+        unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OS>(self.0, o.0)) as u8 }
+    }
+    #[inline(always)]
+    fn keep_bits(self, bits: u8) -> Self {
+        #[repr(C, align(32))]
+        struct Masks([[u64; 4]; 16]);
+        static MASKS: Masks = Masks({
+            let mut m = [[0; 4]; 16];
+            let mut b = 0;
+            while b < 16 {
+                let mut l = 0;
+                while l < 4 {
+                    if b & 1 << l != 0 {
+                        m[b][l] = u64::MAX;
+                    }
+                    l += 1;
+                }
+                b += 1;
+            }
+            m
+        });
+        unsafe {
+            Quad(_mm256_and_pd(
+                self.0,
+                _mm256_load_pd(MASKS.0[usize::from(bits & 15)].as_ptr().cast()),
+            ))
+        }
+    }
+    #[inline(always)]
+    fn by_lane(self) -> [[f64; 2]; 2] {
+        let mut out = [[0.0; 2]; 2];
+        unsafe {
+            let (first, second) = (_mm256_castpd256_pd128(self.0), _mm256_extractf128_pd::<1>(self.0));
+            // `out[_]` is 16 writable bytes; the unaligned stores ask no alignment.
+            _mm_storeu_pd(out[0].as_mut_ptr(), _mm_unpacklo_pd(first, second));
+            _mm_storeu_pd(out[1].as_mut_ptr(), _mm_unpackhi_pd(first, second));
+        }
+        out
+    }
 }
 
 /// Damped Gauss–Newton from `x0`, [`least_squares`]'s iteration ([`points_gauss_newton`]
@@ -846,29 +1070,51 @@ fn array_residual(fit: &Fitted, obs: &Obs, a: usize, sigma_m: f64) -> (f64, bool
     residual_test(rss, n, sigma_m)
 }
 
+/// [`chi2_999`] of the n − 3 degrees of freedom of an array's n ranges, n = 4…8 (index n;
+/// below 4 unused, n = 4's), worked out once: the residual test takes it twice a row.
+static CHI2_999_OF_RANGES: LazyLock<[f64; RECEIVERS + 1]> =
+    LazyLock::new(|| std::array::from_fn(|n| chi2_999((n.max(4) - 3) as f64)));
+
 /// RMS residual and the χ² test of `n` ranges whose squared residuals sum to `rss_m2`.
 fn residual_test(rss_m2: f64, n: usize, sigma_m: f64) -> (f64, bool) {
     let rms = if n > 0 { (rss_m2 / n as f64).sqrt() } else { 0.0 };
-    let excess = n > 3 && rss_m2 > sigma_m * sigma_m * chi2_999((n - 3) as f64);
+    let excess = n > 3 && {
+        let chi2 = CHI2_999_OF_RANGES.get(n).copied();
+        rss_m2 > sigma_m * sigma_m * chi2.unwrap_or_else(|| chi2_999((n - 3) as f64))
+    };
     (rms, excess)
 }
 
-/// RMS range residual of a point over an array's valid ranges (the paper's solver's
-/// diagnostic), with the χ² test.
-fn point_residual(
+/// The sums of squared range residuals of both arrays' points over their valid ranges (the
+/// paper's solver's diagnostic), side by side (lane `a`: point `points_m[a]` and
+/// `ranges[a]`), each range's term added in receiver order as one array's sum alone would
+/// (an unheard receiver adds +0.0), with the arithmetic of nalgebra's norm; and the
+/// ranges' counts.
+#[inline(always)]
+fn point_rss<P: Pair>(
     positions: &[Vector3<f64>; RECEIVERS],
-    p_env_m: &Vector3<f64>,
-    ranges: &Ranges,
-    sigma_m: f64,
-) -> (f64, bool) {
-    let (mut rss, mut n) = (0.0, 0usize);
-    for (k, r) in ranges.0.iter().enumerate() {
-        if let Some(r) = r {
-            rss += ((p_env_m - positions[k]).norm() - r).powi(2);
-            n += 1;
-        }
+    points_m: [Vector3<f64>; 2],
+    ranges: [&Ranges; 2],
+) -> ([f64; 2], [usize; 2]) {
+    let x: [P; 3] = std::array::from_fn(|c| P::new([points_m[0][c], points_m[1][c]]));
+    let (mut rss, mut n) = (P::splat(0.0), [0, 0]);
+    for (k, r) in positions.iter().enumerate() {
+        let (range_m, heard) = (ranges.map(|r| r.0[k]), ranges.map(|r| r.0[k].is_some()));
+        let d = [
+            x[0].sub(P::splat(r.x)),
+            x[1].sub(P::splat(r.y)),
+            x[2].sub(P::splat(r.z)),
+        ];
+        let dist = P::splat(0.0)
+            .add(d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])))
+            .sqrt();
+        let e = dist
+            .sub(P::new(range_m.map(|r| r.unwrap_or(0.0))))
+            .keep(P::mask_of(u8::from(heard[0]) | u8::from(heard[1]) << 1));
+        rss = rss.add(e.mul(e));
+        (n[0], n[1]) = (n[0] + usize::from(heard[0]), n[1] + usize::from(heard[1]));
     }
-    residual_test(rss, n, sigma_m)
+    (rss.lanes(), n)
 }
 
 /// The AU beyond eqn 7: `paper` only adds the residual of the eqn-7 points;
@@ -890,12 +1136,18 @@ pub fn refine(
     // The paper's points, with their residual as a diagnostic, for the arrays not `fitted`
     // (a fit's own residual replaces it: computed first, it was thrown away).
     let diagnose = |out: &mut Averaged, fitted: [bool; 2]| {
+        let points = [out.wrist.fix, out.tool.fix].map(|f| f.map(|f| f.env_m));
+        let wanted = [points[0].is_some() && !fitted[0], points[1].is_some() && !fitted[1]];
+        if !wanted[0] && !wanted[1] {
+            return;
+        }
+        // Both arrays side by side; a lane not wanted is worked out from the origin and
+        // not read.
+        let (rss, n) = point_rss::<Native>(positions, points.map(Option::unwrap_or_default), ranges);
         for (a, arr) in [&mut out.wrist, &mut out.tool].into_iter().enumerate() {
-            if let Some(f) = arr.fix.filter(|_| !fitted[a]) {
-                (arr.residual_m, arr.residual_excess) = {
-                    let (rms, excess) = point_residual(positions, &f.env_m, ranges[a], sigma_m);
-                    (Some(rms), excess)
-                };
+            if wanted[a] {
+                let (rms, excess) = residual_test(rss[a], n[a], sigma_m);
+                (arr.residual_m, arr.residual_excess) = (Some(rms), excess);
             }
         }
     };
@@ -912,12 +1164,10 @@ pub fn refine(
         diagnose(out, [false; 2]);
         return;
     }
-    let mut obs: Obs = [None; 2 * RECEIVERS];
+    let mut kept: Obs = [None; 2 * RECEIVERS];
     for a in 0..2 {
         if active[a] {
-            for k in 0..RECEIVERS {
-                obs[a * RECEIVERS + k] = ranges[a].0[k];
-            }
+            kept[a * RECEIVERS..(a + 1) * RECEIVERS].copy_from_slice(&ranges[a].0);
         }
     }
     let mut x0 = Params::zeros();
@@ -981,7 +1231,6 @@ pub fn refine(
     // each, fit_points): one that cannot be fitted leaves the other's fit alone. What the
     // robust AU rejects in an array is taken out of `kept`, and that array fitted again
     // from where its fit ended.
-    let mut kept = obs;
     let mut rejected = [ReceiverSet::default(); 2];
     let mut fitted = [false; 2];
     let mut stats = [(0.0, false); 2];
@@ -1254,8 +1503,9 @@ mod tests {
         // fit_points re-states nalgebra's Cholesky path on plain arrays, both arrays side by
         // side, on SSE2 and as scalars: on noisy ranges, with receivers missing and from
         // starts near and far (so that one lane goes on while the other has converged or
-        // failed), each array must get the generic least_squares's point, residuals and
-        // leverages exactly, or fail with it, and an array not fitted keeps its slots; the
+        // failed), each array must get the generic least_squares's point and residuals
+        // exactly and its leverages to rounding, or fail with it, and an array not fitted
+        // keeps its slots; the
         // sum of its squared residuals is the residual test's, and an array the screen
         // passes is one the full test rejects nothing of.
         let rig = Rig::default();
@@ -1272,7 +1522,11 @@ mod tests {
         };
         type Solver = fn(&[Vector3<f64>; RECEIVERS], &Obs, u8, f64, &mut Fitted) -> PointFits;
         // The lanes on AVX and SSE2 (where the CPU has them) and as plain scalars.
-        let paths: [Solver; 3] = [fit_points_native, fit_points::<Native>, fit_points::<Scalars>];
+        let paths: [Solver; 3] = [
+            fit_points_native,
+            fit_points::<Native, [Native; 2]>,
+            fit_points::<Scalars, [Scalars; 2]>,
+        ];
         let sigma_m = 3e-4;
         let (mut compared, mut failed, mut suspects) = (0, 0, 0);
         for n in 0..3000 {
@@ -1300,6 +1554,8 @@ mod tests {
                 x0.fixed_rows_mut::<3>(3 * a).copy_from(&p0);
             }
             let lanes = [3, 1, 2][n % 3];
+            // The lanes' leverages are the scalars' to the bit.
+            let mut first_leverages = None;
             for fast_path in paths {
                 let mut fit = Fitted {
                     x: x0,
@@ -1307,6 +1563,8 @@ mod tests {
                     leverage: [7.0; 2 * RECEIVERS],
                 };
                 let fits = fast_path(positions, &obs, lanes, sigma_m, &mut fit);
+                let leverages = fit.leverage.map(f64::to_bits);
+                assert_eq!(*first_leverages.get_or_insert(leverages), leverages, "{n}");
                 let converged = fits.converged;
                 for a in 0..2 {
                     let slots = a * RECEIVERS..(a + 1) * RECEIVERS;
@@ -1329,7 +1587,10 @@ mod tests {
                             assert_eq!(p.map(f64::to_bits), q.map(f64::to_bits), "{n}");
                             let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                             assert_eq!(bits(&fit.residual[slots.clone()]), bits(&res[slots.clone()]), "{n}");
-                            assert_eq!(bits(&fit.leverage[slots.clone()]), bits(&lev[slots.clone()]), "{n}");
+                            // The leverages by L⁻¹'s rows, to rounding (they lie in 0…1).
+                            for (h, g) in fit.leverage[slots.clone()].iter().zip(&lev[slots.clone()]) {
+                                assert!((h - g).abs() < 1e-13, "{n}: {h} vs {g}");
+                            }
                             // The residual test's sum, and the screen: an array not suspect
                             // is one worst_in rejects nothing of.
                             let rss = slots
@@ -1405,6 +1666,48 @@ mod tests {
             if got.is_some() { rejected += 1 } else { kept += 1 }
         }
         assert!(rejected > 5000 && kept > 5000, "{rejected} {kept}");
+    }
+
+    #[test]
+    fn the_paper_residuals_side_by_side_are_each_arrays_own_to_the_bit() {
+        // point_rss adds both arrays' squared range residuals in lanes: each lane must be the
+        // plain sum over that array's valid ranges of (|p − R_k| − r_k)², in receiver order,
+        // with the count of its ranges, on SSE2 and as scalars.
+        let rig = Rig::default();
+        let positions = &rig.geometry.positions_m;
+        let mut seed = 23u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        type Rss = fn(&[Vector3<f64>; RECEIVERS], [Vector3<f64>; 2], [&Ranges; 2]) -> ([f64; 2], [usize; 2]);
+        let paths: [Rss; 2] = [point_rss::<Native>, point_rss::<Scalars>];
+        for n in 0..2000 {
+            let points = [0, 1].map(|_| Vector3::new(2.0 * next(), 2.0 * next(), 2.0 * next()));
+            let ranges = [0, 1].map(|a| {
+                Ranges(std::array::from_fn(|k| {
+                    ((n + k + a) % 5 != 0).then(|| (points[a] - positions[k]).norm() + (next() - 0.5) * 0.01)
+                }))
+            });
+            let expected = [0, 1].map(|a| {
+                let mut rss = 0.0;
+                let mut count = 0;
+                for (k, r) in ranges[a].0.iter().enumerate() {
+                    if let Some(r) = r {
+                        rss += ((points[a] - positions[k]).norm() - r).powi(2);
+                        count += 1;
+                    }
+                }
+                (rss, count)
+            });
+            for path in paths {
+                let (rss, count) = path(positions, points, [&ranges[0], &ranges[1]]);
+                for a in 0..2 {
+                    assert_eq!(rss[a].to_bits(), expected[a].0.to_bits(), "{n} {a}");
+                    assert_eq!(count[a], expected[a].1, "{n} {a}");
+                }
+            }
+        }
     }
 
     #[test]
