@@ -593,6 +593,9 @@ struct Texts {
     tail: [u64; SLOTS],
     split_len: [u64; SLOTS],
     slow: u64,
+    /// The slots of a flags column with more than a text holds and of receivers
+    /// rejected, a bit each, which the row's store writes in place.
+    in_place: u64,
 }
 
 impl Texts {
@@ -602,6 +605,7 @@ impl Texts {
             tail: [0; SLOTS],
             split_len: [0; SLOTS],
             slow: 0,
+            in_place: 0,
         }
     }
 
@@ -820,9 +824,11 @@ impl Layout {
         for row in rows {
             self.texts(row, &mut texts);
             let stored = (texts.slow & self.used == 0)
-                .then(|| match self.short {
-                    true => self.store::<true, SHORT_ROOM>(out, end, &texts),
-                    false => self.store::<false, LONG_ROOM>(out, end, &texts),
+                .then(|| match (self.short, texts.in_place & self.used != 0) {
+                    (true, false) => self.store::<true, false, SHORT_ROOM>(out, end, &texts, row),
+                    (true, true) => self.store::<true, true, SHORT_ROOM>(out, end, &texts, row),
+                    (false, false) => self.store::<false, false, LONG_ROOM>(out, end, &texts, row),
+                    (false, true) => self.store::<false, true, LONG_ROOM>(out, end, &texts, row),
                 })
                 .flatten();
             match stored {
@@ -857,7 +863,8 @@ impl Layout {
         label(texts, Field::Status, &self.status, Some(row.status as usize));
         texts.set(slot(Field::WristTriples), &byte_text(row.wrist_triples, self.separator));
         texts.set(slot(Field::ToolTriples), &byte_text(row.tool_triples, self.separator));
-        // One flag or none (nearly every row: theta6_assumed); several, field by field.
+        // One flag or none (nearly every row: theta6_assumed) as a text; several, and the
+        // receivers rejected, written in place by the store.
         let bits = row.flags.0 & ((1 << FLAG_NAMES.len()) - 1);
         let flags = match bits {
             0 => Some(&self.no_flags),
@@ -865,13 +872,13 @@ impl Layout {
             _ => None,
         };
         texts.set(slot(Field::Flags), flags.unwrap_or(&self.empty));
-        texts.slow |= u64::from(flags.is_none()) << slot(Field::Flags);
+        texts.in_place = u64::from(flags.is_none()) << slot(Field::Flags);
         for (field, set) in [
             (Field::WristRejected, row.wrist_rejected),
             (Field::ToolRejected, row.tool_rejected),
         ] {
             texts.set(slot(field), &self.empty);
-            texts.slow |= u64::from(!set.is_empty()) << slot(field);
+            texts.in_place |= u64::from(!set.is_empty()) << slot(field);
         }
     }
 
@@ -880,13 +887,15 @@ impl Layout {
     /// the row's end, in zeroed room of `ROOM` bytes taken with one bounds check (one
     /// capacity check a row, not one a byte; each byte is zeroed once, not once a row);
     /// returns the row's length. Positions are taken modulo the room's power of two, which
-    /// changes none: a row of texts fits it.
+    /// changes none: a row of texts fits it, its flags and receivers written in place too
+    /// (`IN_PLACE`: some are, [`Self::in_place`]).
     #[inline(always)]
-    fn store<const SHORT: bool, const ROOM: usize>(
+    fn store<const SHORT: bool, const IN_PLACE: bool, const ROOM: usize>(
         &self,
         out: &mut Vec<u8>,
         end: usize,
         texts: &Texts,
+        row: &Row,
     ) -> Option<usize> {
         let mask = ROOM - ROOM_PAST - 1;
         if out.len() - end < ROOM {
@@ -901,6 +910,10 @@ impl Layout {
                 pos = at + col.prefix.len;
             }
             let (k, at) = (usize::from(col.slot), pos & mask);
+            if IN_PLACE && texts.in_place >> k & 1 != 0 {
+                pos = self.in_place::<SHORT, ROOM>(room, at, mask, col.field, row);
+                continue;
+            }
             room[at..at + 8].copy_from_slice(&texts.head[k].to_le_bytes());
             let [split, len, ..] = texts.split_len[k].to_le_bytes();
             let tail = at + usize::from(split);
@@ -912,13 +925,64 @@ impl Layout {
         Some(at + self.end.len)
     }
 
+    /// The flags (several, or one longer than a text) or the receivers rejected (some) of
+    /// `row`, as `field` says, at `at` of `room`, after the column's prefix (in CSV and TSV
+    /// the separator its text would hold, written here); returns the position after them.
+    /// Each name with the `;` after it is stored as a window, the `;` after the last one
+    /// overwritten by what follows; a receiver is one digit (there are eight).
+    #[inline]
+    fn in_place<const SHORT: bool, const ROOM: usize>(
+        &self,
+        room: &mut [u8; ROOM],
+        mut at: usize,
+        mask: usize,
+        field: Field,
+        row: &Row,
+    ) -> usize {
+        const { assert!(crate::rig::RECEIVERS < 10) };
+        if SHORT {
+            room[at] = self.separator.0 as u8;
+            at += self.separator.1 as usize;
+        }
+        // JSON's quote (nothing in CSV and TSV: the byte is overwritten).
+        let quote = self.quote.len();
+        room[at] = b'"';
+        at += quote;
+        if field == Field::Flags {
+            let mut bits = row.flags.0 & ((1 << FLAG_NAMES.len()) - 1);
+            while bits != 0 {
+                let piece = &FLAG_PIECES[bits.trailing_zeros() as usize % FLAG_NAMES.len()];
+                let a = at & mask;
+                room[a..a + WINDOW].copy_from_slice(&piece.bytes);
+                at = a + piece.len;
+                bits &= bits - 1;
+            }
+        } else {
+            let set = if field == Field::WristRejected {
+                row.wrist_rejected
+            } else {
+                row.tool_rejected
+            };
+            for r in set.iter() {
+                let a = at & mask;
+                room[a] = b'1' + r as u8;
+                room[a + 1] = b';';
+                at = a + 2;
+            }
+        }
+        // Over the last `;`.
+        let a = (at - 1) & mask;
+        room[a] = b'"';
+        a + quote
+    }
+
     /// Appends a row field by field: each value's text where it has one, else the value
     /// itself (the numbers by [`push_fixed`]).
     #[cold]
     fn fields(&self, out: &mut Vec<u8>, row: &Row, texts: &Texts) {
         let numbers = numbers(row);
         for col in &self.columns {
-            let slow = texts.slow >> col.slot & 1 != 0;
+            let slow = (texts.slow | texts.in_place) >> col.slot & 1 != 0;
             // CSV's and TSV's texts start with their separator, the prefix.
             if slow || !self.short {
                 out.extend_from_slice(&col.prefix.bytes[..col.prefix.len]);
@@ -1055,6 +1119,18 @@ impl Piece {
         Piece { bytes, len }
     }
 }
+
+/// Each flag's name with the `;` that follows it when another does (the store's, for a
+/// flags column it writes in place).
+static FLAG_PIECES: [Piece; FLAG_NAMES.len()] = {
+    let mut t = [Piece::of(&[]); FLAG_NAMES.len()];
+    let mut k = 0;
+    while k < t.len() {
+        t[k] = Piece::of(&[FLAG_NAMES[k].as_bytes(), b";"]);
+        k += 1;
+    }
+    t
+};
 
 /// Appends a whole number.
 pub(crate) fn push_uint(out: &mut Vec<u8>, n: u64) {
