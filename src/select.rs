@@ -202,7 +202,9 @@ impl Candidate {
 /// The up to eight candidates of a sample (four arm configurations × two wrist
 /// configurations), held inline: a sample's candidates cost no heap allocation. Reads as
 /// a slice of the candidates present.
+// Its length first (`repr(C)`): read with the fields before it in an observation.
 #[derive(Clone, Copy)]
+#[repr(C)]
 pub struct Candidates {
     len: u8,
     items: [Candidate; 8],
@@ -383,32 +385,37 @@ pub fn update_typical_spread(typical_spread_m: Option<f64>, spread_m: f64) -> f6
 }
 
 /// One sample as selection sees it.
+// In this order (`repr(C)`, not as the compiler would lay it out): the tracker reads a
+// row once when it comes in and again a lag later when it is written, from memory by
+// then (another thread made it); what it reads lies together in the first three of the
+// twelve cache lines, before the candidates.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct Observation {
     pub time_s: f64,
-    /// No fix, unreachable, or solved with these candidates.
-    pub kind: Kind,
-    /// Empty unless solved; one per arm configuration × wrist configuration.
-    pub candidates: Candidates,
-    pub reliability: Reliability,
     /// |k2| and |k6| of the IJU, metres (0 when not solved).
     pub k2_abs_m: f64,
     pub k6_abs_m: f64,
     /// The smallest |S5| over the candidates (1 without a wrist).
     pub s5_abs_min: f64,
-    /// θ6 came from an encoder.
-    pub encoder: bool,
     /// The larger rms spread of the two fixes, metres (0 without them).
     pub spread_m: f64,
+    /// No fix, unreachable, or solved with these candidates.
+    pub kind: Kind,
+    /// θ1–θ3 of the four arm configurations (label / 2), radians; NaN where there is no
+    /// candidate (every comparison with it is false).
+    pub arm_theta_rad: [[f64; 3]; 4],
     /// Index into `candidates` per label (the wrist-less candidate for both wrists;
     /// `u8::MAX`: none), so that the tracker finds a label's candidate without reading
     /// the others ([`Observation::index_candidates`]).
     pub by_label: [u8; 8],
+    pub reliability: Reliability,
+    /// θ6 came from an encoder.
+    pub encoder: bool,
     /// Bit l set: label l's candidate lies beyond the soft joint limits.
     pub beyond_tolerance: u8,
-    /// θ1–θ3 of the four arm configurations (label / 2), radians; NaN where there is no
-    /// candidate (every comparison with it is false).
-    pub arm_theta_rad: [[f64; 3]; 4],
+    /// Empty unless solved; one per arm configuration × wrist configuration.
+    pub candidates: Candidates,
 }
 
 impl Observation {
@@ -696,13 +703,11 @@ fn push_candidates(
     // is copied there), the slots taken in order.
     let mut slots = candidates.items.iter_mut();
     let mut k = 0;
-    // What index_candidates makes of the candidate just written to slot `k`, whose labels
-    // are `labels` (both wrists for one without a wrist): the later of equal labels wins.
-    let mut index = |k: usize, labels: [usize; 2], within_tolerance: bool| {
-        for l in labels {
-            by_label[l] = k as u8;
-            *beyond_tolerance |= u8::from(!within_tolerance) << l;
-        }
+    // What index_candidates makes of the candidate just written to slot `k` for its label
+    // `l` (called for both wrists of one without a wrist): the later of equal labels wins.
+    let mut index = |k: usize, l: usize, within_tolerance: bool| {
+        by_label[l] = k as u8;
+        *beyond_tolerance |= u8::from(!within_tolerance) << l;
     };
     for (arm, wrists) in arms.candidates.iter().zip(wrist_solutions) {
         let mut theta_rad = [0.0; 6];
@@ -737,7 +742,8 @@ fn push_candidates(
                 theta6_assumed: false,
                 notes: Notes::default(),
             };
-            index(k, [arm_label, arm_label | 1], within_tolerance);
+            index(k, arm_label, within_tolerance);
+            index(k, arm_label | 1, within_tolerance);
             arm_theta_rad[arm_label / 2] = [theta_rad[0], theta_rad[1], theta_rad[2]];
             k += 1;
             continue;
@@ -772,7 +778,7 @@ fn push_candidates(
             };
             *s5_abs_min = s5_abs_min.min(s5.abs());
             let l = arm_label | usize::from(w.wrist == Wrist::Flip);
-            index(k, [l, l], within_tolerance);
+            index(k, l, within_tolerance);
             if l & 1 == 0 {
                 arm_theta_rad[l / 2] = [theta_rad[0], theta_rad[1], theta_rad[2]];
             }
