@@ -674,10 +674,217 @@ fn fit_joint(theta: f64, limits: [f64; 2], tolerance_rad: impl FnOnce() -> f64) 
     }
 }
 
+/// θ4's tolerance of a wrist solution with this S5 (θ4's noise grows like 1/|S5|:
+/// [`LIMIT_TOLERANCE_THETA4_RAD`]).
+#[inline(always)]
+fn theta4_tolerance_rad(s5: f64) -> f64 {
+    LIMIT_TOLERANCE_RAD + LIMIT_TOLERANCE_THETA4_RAD / s5.abs().max(1e-3)
+}
+
+/// [`fit_joint`] of every joint of a sample: θ1–θ3 of the four arm configurations, θ4–θ6
+/// of their wrist solutions (arm a's in lanes 2a and 2a + 1, zero where it has none, lane
+/// l at `[l / 4][l % 4]`); bit a (bit lane) of the masks set where all three are inside
+/// their limits, within their tolerance. With the encoder, every wrist solution's θ6 is
+/// its fit.
+#[derive(Debug, Clone, Copy, Default)]
+struct Fits {
+    arm_rad: [[f64; 4]; 3],
+    wrist_rad: [[[f64; 4]; 2]; 3],
+    arm_inside: u8,
+    arm_within: u8,
+    wrist_inside: u8,
+    wrist_within: u8,
+}
+
+impl Fits {
+    /// The fits, in the lanes of AVX registers where the CPU has them and every arm
+    /// configuration has its wrist solutions, else one by one.
+    fn of(
+        limits: &[[f64; 2]; 6],
+        encoder: Option<(f64, bool, bool)>,
+        arms: &ArmSolutions,
+        wrist_solutions: &[Option<[WristSolution; 2]>; 4],
+    ) -> Fits {
+        #[cfg(target_arch = "x86_64")]
+        if let [Some(w0), Some(w1), Some(w2), Some(w3)] = wrist_solutions
+            && crate::fastmath::avx::available()
+        {
+            // SAFETY: the CPU has AVX (just tested).
+            return unsafe { avx::fits(limits, encoder, arms, [w0, w1, w2, w3]) };
+        }
+        Fits::one_by_one(limits, encoder, arms, wrist_solutions)
+    }
+
+    /// The fits, one joint at a time.
+    fn one_by_one(
+        limits: &[[f64; 2]; 6],
+        encoder: Option<(f64, bool, bool)>,
+        arms: &ArmSolutions,
+        wrist_solutions: &[Option<[WristSolution; 2]>; 4],
+    ) -> Fits {
+        let mut fits = Fits::default();
+        for (a, (arm, wrists)) in arms.candidates.iter().zip(wrist_solutions).enumerate() {
+            let (mut inside, mut within) = (true, true);
+            for (j, (&theta, fitted)) in arm.theta_rad.iter().zip(&mut fits.arm_rad).enumerate() {
+                let (v, ok, w) = fit_joint(theta, limits[j], || LIMIT_TOLERANCE_RAD);
+                fitted[a] = v;
+                inside &= ok;
+                within &= w;
+            }
+            fits.arm_inside |= u8::from(inside) << a;
+            fits.arm_within |= u8::from(within) << a;
+            for (w, solution) in wrists.iter().flatten().enumerate() {
+                let lane = 2 * a + w;
+                let [t4, t5, t6] = solution.theta_rad;
+                let (v4, ok4, within4) = fit_joint(t4, limits[3], || theta4_tolerance_rad(solution.s5));
+                let (v5, ok5, within5) = fit_joint(t5, limits[4], || LIMIT_TOLERANCE_RAD);
+                let (v6, ok6, within6) = encoder.unwrap_or_else(|| fit_joint(t6, limits[5], || LIMIT_TOLERANCE_RAD));
+                for (j, v) in [v4, v5, v6].into_iter().enumerate() {
+                    fits.wrist_rad[j][lane / 4][lane % 4] = v;
+                }
+                fits.wrist_inside |= u8::from(ok4 & ok5 & ok6) << lane;
+                fits.wrist_within |= u8::from(within4 & within5 & within6) << lane;
+            }
+        }
+        fits
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::*;
+
+    use super::*;
+
+    /// [`Fits::one_by_one`] with each joint's four or eight values in the lanes of AVX
+    /// registers: the same comparisons and sums (no FMA), so the same doubles and bits.
+    /// Nearly every value is inside its limits, one turn from inside, or one turn from
+    /// past them (the stages give them in (−π, π]): those are fitted without a branch,
+    /// which a lane's case would mispredict; any other lane is fitted alone.
+    #[target_feature(enable = "avx")]
+    pub(super) fn fits(
+        limits: &[[f64; 2]; 6],
+        encoder: Option<(f64, bool, bool)>,
+        arms: &ArmSolutions,
+        wrists: [&[WristSolution; 2]; 4],
+    ) -> Fits {
+        let mut fits = Fits::default();
+        let tolerance = _mm256_set1_pd(LIMIT_TOLERANCE_RAD);
+        let [a0, a1, a2, a3] = &arms.candidates;
+        // The lanes not fitted (bit i of lane i, of any joint).
+        let mut open = 0;
+        let (mut arm_inside, mut arm_within) = (0xf, 0xf);
+        for (j, fitted) in fits.arm_rad.iter_mut().enumerate() {
+            let theta = [a0.theta_rad[j], a1.theta_rad[j], a2.theta_rad[j], a3.theta_rad[j]];
+            let (inside, within, open_j) = fit_lanes(&theta, limits[j], tolerance, fitted);
+            arm_inside &= inside;
+            arm_within &= within;
+            open |= open_j;
+        }
+        let (mut wrist_inside, mut wrist_within) = (0, 0);
+        let joints = if encoder.is_some() { 2 } else { 3 };
+        for half in 0..2 {
+            let (first, second) = (wrists[2 * half], wrists[2 * half + 1]);
+            let lanes = [&first[0], &first[1], &second[0], &second[1]];
+            // SAFETY: the array is 32 readable bytes; the unaligned load asks no alignment.
+            let s5 = unsafe { _mm256_loadu_pd([lanes[0].s5, lanes[1].s5, lanes[2].s5, lanes[3].s5].as_ptr()) };
+            // max_pd gives its second operand when the first is NaN, as f64::max does.
+            let floored = _mm256_max_pd(_mm256_andnot_pd(_mm256_set1_pd(-0.0), s5), _mm256_set1_pd(1e-3));
+            let theta4_tolerance = _mm256_add_pd(
+                tolerance,
+                _mm256_div_pd(_mm256_set1_pd(LIMIT_TOLERANCE_THETA4_RAD), floored),
+            );
+            let (mut half_inside, mut half_within) = (0xf, 0xf);
+            for j in 0..joints {
+                let theta = [
+                    lanes[0].theta_rad[j],
+                    lanes[1].theta_rad[j],
+                    lanes[2].theta_rad[j],
+                    lanes[3].theta_rad[j],
+                ];
+                let tolerance = if j == 0 { theta4_tolerance } else { tolerance };
+                let (inside, within, open_j) =
+                    fit_lanes(&theta, limits[3 + j], tolerance, &mut fits.wrist_rad[j][half]);
+                half_inside &= inside;
+                half_within &= within;
+                open |= open_j;
+            }
+            wrist_inside |= half_inside << (4 * half);
+            wrist_within |= half_within << (4 * half);
+        }
+        if let Some((v6, ok6, within6)) = encoder {
+            fits.wrist_rad[2] = [[v6; 4]; 2];
+            wrist_inside &= 0u8.wrapping_sub(u8::from(ok6));
+            wrist_within &= 0u8.wrapping_sub(u8::from(within6));
+        }
+        fits.arm_inside = arm_inside;
+        fits.arm_within = arm_within;
+        fits.wrist_inside = wrist_inside;
+        fits.wrist_within = wrist_within;
+        if open != 0 {
+            // A lane the lanes left open: all fitted again one by one (never, with the
+            // stages' values and the rig's limits).
+            let wrist_solutions = wrists.map(|w| Some(*w));
+            return Fits::one_by_one(limits, encoder, arms, &wrist_solutions);
+        }
+        fits
+    }
+
+    /// [`fit_joint`] of four values, lane i's tolerance that of lane i of `tolerance`,
+    /// into `out`: the inside and within bits (lane i in bit i), and those of the lanes
+    /// left open (not fitted).
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn fit_lanes(theta: &[f64; 4], [lo, hi]: [f64; 2], tolerance: __m256d, out: &mut [f64; 4]) -> (u8, u8, u8) {
+        let c = |v: f64| _mm256_set1_pd(v);
+        // SAFETY: `theta` is 32 readable bytes; the unaligned load asks no alignment.
+        let t = unsafe { _mm256_loadu_pd(theta.as_ptr()) };
+        let (lo_slack, hi_slack) = (
+            _mm256_sub_pd(c(lo), c(LIMIT_SLACK_RAD)),
+            _mm256_add_pd(c(hi), c(LIMIT_SLACK_RAD)),
+        );
+        let inside = |x: __m256d| {
+            _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_GE_OQ>(x, lo_slack),
+                _mm256_cmp_pd::<_CMP_LE_OQ>(x, hi_slack),
+            )
+        };
+        let within_at = |x: __m256d| {
+            _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_LE_OQ>(_mm256_sub_pd(c(lo), x), tolerance),
+                _mm256_cmp_pd::<_CMP_LE_OQ>(_mm256_sub_pd(x, c(hi)), tolerance),
+            )
+        };
+        // fit_outside's first turn towards the limits, and whether it is past them.
+        let below = _mm256_cmp_pd::<_CMP_LT_OQ>(t, c(lo));
+        let turned = _mm256_add_pd(t, _mm256_blendv_pd(c(-TAU), c(TAU), below));
+        let past = _mm256_blendv_pd(
+            _mm256_cmp_pd::<_CMP_LT_OQ>(turned, c(lo)),
+            _mm256_cmp_pd::<_CMP_GT_OQ>(turned, c(hi)),
+            below,
+        );
+        let (inside_0, inside_1) = (inside(t), inside(turned));
+        let value = _mm256_blendv_pd(
+            _mm256_blendv_pd(t, turned, inside_1),
+            _mm256_add_pd(t, c(0.0)),
+            inside_0,
+        );
+        let ok = _mm256_or_pd(inside_0, inside_1);
+        let within = _mm256_or_pd(ok, _mm256_or_pd(within_at(turned), within_at(t)));
+        // NaN is settled by none of these; limits the wrong way round, only inside.
+        let settled = if lo <= hi { _mm256_or_pd(ok, past) } else { inside_0 };
+        // SAFETY: `out` is 32 writable bytes; the unaligned store asks no alignment.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), value) };
+        let mask = |v: __m256d| _mm256_movemask_pd(v) as u8;
+        (mask(ok), mask(within), !mask(settled) & 0xf)
+    }
+}
+
 /// [`candidates`], appended to `obs.candidates` (built where they are kept, not copied
 /// there) and indexed as they come, as [`Observation::index_candidates`] would index
-/// them, with the smallest |S5| (`obs` has none yet). An arm configuration's θ1–θ3,
-/// and the encoder's θ6, are fitted once for the candidates that share them.
+/// them, with the smallest |S5| (`obs` has none yet). Every joint is fitted first
+/// ([`Fits`]): an arm configuration's θ1–θ3 once for the candidates that share them,
+/// the encoder's θ6 once for all.
 fn push_candidates(
     obs: &mut Observation,
     robot: &Robot,
@@ -691,6 +898,7 @@ fn push_candidates(
     const THETA6: u8 = 0b100_000;
     let limits = &robot.limits_rad;
     let encoder = theta6_encoder_rad.map(|t| fit_joint(t, limits[5], || LIMIT_TOLERANCE_RAD));
+    let fits = Fits::of(limits, encoder, arms, wrist_solutions);
     let Observation {
         candidates,
         by_label,
@@ -709,15 +917,16 @@ fn push_candidates(
         by_label[l] = k as u8;
         *beyond_tolerance |= u8::from(!within_tolerance) << l;
     };
-    for (arm, wrists) in arms.candidates.iter().zip(wrist_solutions) {
-        let mut theta_rad = [0.0; 6];
-        let (mut arm_feasible, mut arm_within) = (true, true);
-        for j in 0..3 {
-            let (v, ok, within) = fit_joint(arm.theta_rad[j], limits[j], || LIMIT_TOLERANCE_RAD);
-            theta_rad[j] = v;
-            arm_feasible &= ok;
-            arm_within &= within;
-        }
+    for (a, (arm, wrists)) in arms.candidates.iter().zip(wrist_solutions).enumerate() {
+        let mut theta_rad = [
+            fits.arm_rad[0][a],
+            fits.arm_rad[1][a],
+            fits.arm_rad[2][a],
+            0.0,
+            0.0,
+            0.0,
+        ];
+        let (arm_feasible, arm_within) = (fits.arm_inside >> a & 1 != 0, fits.arm_within >> a & 1 != 0);
         let arm_label = label_index(arm.shoulder, arm.elbow, Wrist::NoFlip);
         let Some(wrists) = wrists else {
             let Some(slot) = slots.next() else { break };
@@ -748,27 +957,21 @@ fn push_candidates(
             k += 1;
             continue;
         };
-        for w in wrists {
+        for (w, solution) in wrists.iter().enumerate() {
             let Some(slot) = slots.next() else { break };
-            let s5 = w.s5;
-            let theta4_tolerance = || LIMIT_TOLERANCE_RAD + LIMIT_TOLERANCE_THETA4_RAD / s5.abs().max(1e-3);
-            let (v4, ok4, within4) = fit_joint(w.theta_rad[0], limits[3], theta4_tolerance);
-            let (v5, ok5, within5) = fit_joint(w.theta_rad[1], limits[4], || LIMIT_TOLERANCE_RAD);
-            let (v6, ok6, within6) = match encoder {
-                Some(fitted) => fitted,
-                None => fit_joint(w.theta_rad[2], limits[5], || LIMIT_TOLERANCE_RAD),
-            };
-            theta_rad[3] = v4;
-            theta_rad[4] = v5;
-            theta_rad[5] = v6;
-            let within_tolerance = arm_within & within4 & within5 & within6;
+            let lane = 2 * a + w;
+            let s5 = solution.s5;
+            for (theta, fitted) in theta_rad[3..].iter_mut().zip(&fits.wrist_rad) {
+                *theta = fitted[lane / 4][lane % 4];
+            }
+            let within_tolerance = arm_within & (fits.wrist_within >> lane & 1 != 0);
             *slot = Candidate {
                 shoulder: arm.shoulder,
                 elbow: arm.elbow,
-                wrist: Some(w.wrist),
+                wrist: Some(solution.wrist),
                 theta_rad,
                 known: ARM | WRIST,
-                feasible: arm_feasible & ok4 & ok5 & ok6,
+                feasible: arm_feasible & (fits.wrist_inside >> lane & 1 != 0),
                 within_tolerance,
                 s5,
                 wrist_singular: s5.abs() < wrist_sin,
@@ -777,7 +980,7 @@ fn push_candidates(
                 notes: Notes::default(),
             };
             *s5_abs_min = s5_abs_min.min(s5.abs());
-            let l = arm_label | usize::from(w.wrist == Wrist::Flip);
+            let l = arm_label | usize::from(solution.wrist == Wrist::Flip);
             index(k, l, within_tolerance);
             if l & 1 == 0 {
                 arm_theta_rad[l / 2] = [theta_rad[0], theta_rad[1], theta_rad[2]];
@@ -891,6 +1094,74 @@ mod fit_tests {
             };
             prop_assert_eq!((v.to_bits(), ok), (w.to_bits(), ok2));
             prop_assert_eq!(limit_excess(theta, limits).to_bits(), excess_by_search(theta, limits).to_bits());
+        }
+
+        /// The AVX lanes give what one joint at a time gives, to the bit: values in
+        /// (−π, π] as the stages give them, and NaN, infinities, values several turns
+        /// out, edges of the slack and limits the wrong way round, which the lanes leave
+        /// to the joints one by one.
+        #[cfg(target_arch = "x86_64")]
+        #[test]
+        fn the_avx_fits_are_the_fits_one_by_one_bit_for_bit(
+            values in proptest::collection::vec(
+                prop_oneof![
+                    8 => -PI..=PI,
+                    1 => -20.0f64..20.0,
+                    1 => prop_oneof![Just(-0.0), Just(0.0), Just(PI), Just(-PI)],
+                ],
+                36,
+            ),
+            // At most one value the lanes cannot fit (most cases have none).
+            special in proptest::option::of((0usize..36, prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(-1e17)])),
+            s5 in proptest::collection::vec(prop_oneof![-1.0f64..1.0, Just(0.0), Just(-0.0), Just(f64::NAN)], 8),
+            limits in proptest::collection::vec((-4.0f64..1.0, prop_oneof![40 => 0.0f64..10.0, 1 => -1.0f64..0.0]), 6),
+            edge in proptest::option::of((0usize..36, 0usize..2, prop_oneof![Just(0.0), -1e-12f64..1e-12])),
+            encoder in proptest::option::of(prop_oneof![-5.0f64..5.0, Just(f64::NAN)]),
+        ) {
+            if !crate::fastmath::avx::available() {
+                return Ok(());
+            }
+            let limits: [[f64; 2]; 6] = std::array::from_fn(|j| [limits[j].0, limits[j].0 + limits[j].1]);
+            let mut values = values;
+            if let Some((k, v)) = special {
+                values[k] = v;
+            }
+            // One value at an edge of its slack: where `>=` and `<` must agree.
+            if let Some((k, side, eps)) = edge {
+                let j = if k < 12 { k % 3 } else { 3 + (k - 12) % 3 };
+                values[k] = if side == 0 { limits[j][0] - LIMIT_SLACK_RAD } else { limits[j][1] + LIMIT_SLACK_RAD } + eps;
+            }
+            let arms = ArmSolutions {
+                candidates: std::array::from_fn(|a| crate::stages::arm::ArmSolution {
+                    shoulder: if a < 2 { Shoulder::Right } else { Shoulder::Left },
+                    elbow: if a % 2 == 0 { Elbow::Above } else { Elbow::Below },
+                    theta_rad: [values[3 * a], values[3 * a + 1], values[3 * a + 2]],
+                }),
+                k2_abs_m: 0.1,
+                k6_abs_m: 0.1,
+                shoulder_singular: false,
+                elbow_singular: false,
+            };
+            let wrists: [[WristSolution; 2]; 4] = std::array::from_fn(|a| {
+                std::array::from_fn(|w| {
+                    let lane = 2 * a + w;
+                    WristSolution {
+                        wrist: if w == 0 { Wrist::NoFlip } else { Wrist::Flip },
+                        theta_rad: [values[12 + 3 * lane], values[13 + 3 * lane], values[14 + 3 * lane]],
+                        s5: s5[lane],
+                    }
+                })
+            });
+            let encoder = encoder.map(|t| fit_joint(t, limits[5], || LIMIT_TOLERANCE_RAD));
+            let bits = |f: &Fits| {
+                let arm: Vec<u64> = f.arm_rad.iter().flatten().map(|v| v.to_bits()).collect();
+                let wrist: Vec<u64> = f.wrist_rad.iter().flatten().flatten().map(|v| v.to_bits()).collect();
+                (arm, wrist, [f.arm_inside, f.arm_within, f.wrist_inside, f.wrist_within])
+            };
+            // SAFETY: the CPU has AVX (just tested).
+            let lanes = unsafe { avx::fits(&limits, encoder, &arms, [&wrists[0], &wrists[1], &wrists[2], &wrists[3]]) };
+            let one_by_one = Fits::one_by_one(&limits, encoder, &arms, &wrists.map(Some));
+            prop_assert_eq!(bits(&lanes), bits(&one_by_one));
         }
 
         #[test]
