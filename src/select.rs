@@ -685,8 +685,8 @@ fn theta4_tolerance_rad(s5: f64) -> f64 {
 /// of their wrist solutions (arm a's in lanes 2a and 2a + 1, zero where it has none, lane
 /// l at `[l / 4][l % 4]`); bit a (bit lane) of the masks set where all three are inside
 /// their limits, within their tolerance. With the encoder, every wrist solution's θ6 is
-/// its fit.
-#[derive(Debug, Clone, Copy, Default)]
+/// its fit. And the smallest |S5| of the wrist solutions (1 without; NaN passed over).
+#[derive(Debug, Clone, Copy)]
 struct Fits {
     arm_rad: [[f64; 4]; 3],
     wrist_rad: [[[f64; 4]; 2]; 3],
@@ -694,6 +694,22 @@ struct Fits {
     arm_within: u8,
     wrist_inside: u8,
     wrist_within: u8,
+    s5_abs_min: f64,
+}
+
+impl Default for Fits {
+    /// Nothing fitted.
+    fn default() -> Fits {
+        Fits {
+            arm_rad: [[0.0; 4]; 3],
+            wrist_rad: [[[0.0; 4]; 2]; 3],
+            arm_inside: 0,
+            arm_within: 0,
+            wrist_inside: 0,
+            wrist_within: 0,
+            s5_abs_min: 1.0,
+        }
+    }
 }
 
 impl Fits {
@@ -744,6 +760,7 @@ impl Fits {
                 }
                 fits.wrist_inside |= u8::from(ok4 & ok5 & ok6) << lane;
                 fits.wrist_within |= u8::from(within4 & within5 & within6) << lane;
+                fits.s5_abs_min = fits.s5_abs_min.min(solution.s5.abs());
             }
         }
         fits
@@ -782,14 +799,18 @@ mod avx {
             open |= open_j;
         }
         let (mut wrist_inside, mut wrist_within) = (0, 0);
+        let mut s5_abs_min = _mm256_set1_pd(1.0);
         let joints = if encoder.is_some() { 2 } else { 3 };
         for half in 0..2 {
             let (first, second) = (wrists[2 * half], wrists[2 * half + 1]);
             let lanes = [&first[0], &first[1], &second[0], &second[1]];
             // SAFETY: the array is 32 readable bytes; the unaligned load asks no alignment.
             let s5 = unsafe { _mm256_loadu_pd([lanes[0].s5, lanes[1].s5, lanes[2].s5, lanes[3].s5].as_ptr()) };
-            // max_pd gives its second operand when the first is NaN, as f64::max does.
-            let floored = _mm256_max_pd(_mm256_andnot_pd(_mm256_set1_pd(-0.0), s5), _mm256_set1_pd(1e-3));
+            let s5_abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), s5);
+            // max_pd and min_pd give their second operand when the first is NaN, as
+            // f64::max and f64::min do.
+            s5_abs_min = _mm256_min_pd(s5_abs, s5_abs_min);
+            let floored = _mm256_max_pd(s5_abs, _mm256_set1_pd(1e-3));
             let theta4_tolerance = _mm256_add_pd(
                 tolerance,
                 _mm256_div_pd(_mm256_set1_pd(LIMIT_TOLERANCE_THETA4_RAD), floored),
@@ -821,6 +842,8 @@ mod avx {
         fits.arm_within = arm_within;
         fits.wrist_inside = wrist_inside;
         fits.wrist_within = wrist_within;
+        // No lane is NaN: the order does not matter.
+        fits.s5_abs_min = crate::fastmath::avx::lanes(s5_abs_min).into_iter().fold(1.0, f64::min);
         if open != 0 {
             // A lane the lanes left open: all fitted again one by one (never, with the
             // stages' values and the rig's limits).
@@ -979,7 +1002,6 @@ fn push_candidates(
                 theta6_assumed: encoder.is_none(),
                 notes: Notes::default(),
             };
-            *s5_abs_min = s5_abs_min.min(s5.abs());
             let l = arm_label | usize::from(solution.wrist == Wrist::Flip);
             index(k, l, within_tolerance);
             if l & 1 == 0 {
@@ -989,6 +1011,7 @@ fn push_candidates(
         }
     }
     candidates.len = k as u8;
+    *s5_abs_min = fits.s5_abs_min;
 }
 
 /// Which tracker `run` uses.
@@ -1156,7 +1179,7 @@ mod fit_tests {
             let bits = |f: &Fits| {
                 let arm: Vec<u64> = f.arm_rad.iter().flatten().map(|v| v.to_bits()).collect();
                 let wrist: Vec<u64> = f.wrist_rad.iter().flatten().flatten().map(|v| v.to_bits()).collect();
-                (arm, wrist, [f.arm_inside, f.arm_within, f.wrist_inside, f.wrist_within])
+                (arm, wrist, [f.arm_inside, f.arm_within, f.wrist_inside, f.wrist_within], f.s5_abs_min.to_bits())
             };
             // SAFETY: the CPU has AVX (just tested).
             let lanes = unsafe { avx::fits(&limits, encoder, &arms, [&wrists[0], &wrists[1], &wrists[2], &wrists[3]]) };
