@@ -55,10 +55,20 @@ impl SolvedBlock {
 /// MU → AU → IJU → RU → FJU and the candidates for every sample of a block (pure: any
 /// order, any thread).
 pub fn solve_block(rig: &Rig, samples: &[Sample], exec: Exec) -> SolvedBlock {
+    solve_block_over(rig, samples, exec, Vec::new())
+}
+
+/// [`solve_block`], the observations written over those of `spent` (a block selection no
+/// longer needs, [`Selection::take_spent`]): its memory reused, not a new block's
+/// allocated, filled with defaults and its pages first touched, a block at a time.
+pub fn solve_block_over(rig: &Rig, samples: &[Sample], exec: Exec, spent: Vec<Observation>) -> SolvedBlock {
     // Each observation is written where it is kept, on both paths (one returned and
-    // unzipped is copied twice on the way, some 740 bytes): one default copied into every
-    // slot (a default built per slot is also cleared first), then written over.
-    let mut observations = vec![Observation::default(); samples.len()];
+    // unzipped is copied twice on the way, some 740 bytes), over what the slot held
+    // (`observe_into` writes every field a reader reads): the spent block's, then one
+    // default copied into each slot past them.
+    let mut observations = spent;
+    observations.truncate(samples.len());
+    observations.resize(samples.len(), Observation::default());
     // One sample's stages solved in place, the same place for a thread's samples.
     let one = |solved: &mut stages::Solved, (s, obs): (&Sample, &mut Observation)| {
         stages::solve_into(rig, s, solved);
@@ -96,6 +106,8 @@ pub struct Selection {
     waiting: VecDeque<Vec<Measured>>,
     done: usize,
     outcomes: Vec<Outcome>,
+    /// A block of observations the tracker no longer needs.
+    spent: Option<Vec<Observation>>,
 }
 
 impl Selection {
@@ -105,6 +117,7 @@ impl Selection {
             waiting: VecDeque::new(),
             done: 0,
             outcomes: Vec::new(),
+            spent: None,
         }
     }
 
@@ -115,8 +128,16 @@ impl Selection {
         if !measured.is_empty() {
             self.waiting.push_back(measured);
         }
-        self.tracker.push_block(observations, &mut self.outcomes);
+        if let Some(spent) = self.tracker.push_block(observations, &mut self.outcomes) {
+            self.spent = Some(spent);
+        }
         self.rows(rig, exec)
+    }
+
+    /// A block of observations selection no longer needs (empty if none): its memory, for
+    /// [`solve_block_over`].
+    pub fn take_spent(&mut self) -> Vec<Observation> {
+        self.spent.take().unwrap_or_default()
     }
 
     /// Decides the rest of the log; returns its rows.

@@ -1066,11 +1066,19 @@ impl Tracker {
     }
 
     /// [`Tracker::push`] of each of a block's observations, the block kept as it is by a
-    /// tracker that keeps them (not copied row by row).
-    pub fn push_block(&mut self, observations: Vec<Observation>, out: &mut Vec<Outcome>) {
+    /// tracker that keeps them (not copied row by row). Returns a block of observations
+    /// no longer needed, this one or an earlier one, if there is one: its memory, for the
+    /// next block's to be written over.
+    pub fn push_block(&mut self, observations: Vec<Observation>, out: &mut Vec<Outcome>) -> Option<Vec<Observation>> {
         match self {
-            Tracker::Smooth(s) => s.push_block(observations, out),
-            Tracker::Nearest(n) => out.extend(observations.iter().map(|obs| n.select(obs))),
+            Tracker::Smooth(s) => {
+                s.push_block(observations, out);
+                s.take_spent()
+            }
+            Tracker::Nearest(n) => {
+                out.extend(observations.iter().map(|obs| n.select(obs)));
+                Some(observations)
+            }
         }
     }
 

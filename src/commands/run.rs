@@ -19,7 +19,7 @@ use crate::error::InputError;
 use crate::input::Source;
 use crate::log;
 use crate::output::{self, Guard, Output};
-use crate::pipeline::{Exec, Selection, format_rows_to, solve_block};
+use crate::pipeline::{Exec, Selection, format_rows_to, solve_block_over};
 use crate::rig::Rig;
 use crate::select::{Start, Tracker};
 use crate::stages::Sample;
@@ -331,13 +331,13 @@ fn solve_log(
                     Ok((0, _)) => break,
                     Ok((_, idle)) => {
                         // The buffer is kept (cleared) for the next block, not regrown.
-                        let solved = solve_block(rig, &samples, exec);
+                        let solved = solve_block_over(rig, &samples, exec, selection.take_spent());
                         samples.clear();
                         emit(selection.push_block(rig, solved, exec), idle, exec)?;
                     }
                     // The rows before a bad line are still written, then the error.
                     Err(e) => {
-                        let solved = solve_block(rig, &samples, exec);
+                        let solved = solve_block_over(rig, &samples, exec, selection.take_spent());
                         emit(selection.push_block(rig, solved, exec), false, exec)?;
                         emit(selection.finish(rig, exec), true, exec)?;
                         return Err(e.into());
@@ -399,10 +399,12 @@ fn solve_log(
                     if let Some(p) = prev {
                         emit(selection.push_block(rig, p, exec), false, exec)?;
                     }
-                    solve_block(rig, &samples, Exec::Sequential)
+                    solve_block_over(rig, &samples, Exec::Sequential, selection.take_spent())
                 } else {
+                    // The block the writer frees now goes to the one after.
+                    let spent = selection.take_spent();
                     let (next, written) = rayon::join(
-                        || solve_block(rig, &samples, exec),
+                        move || solve_block_over(rig, &samples, exec, spent),
                         || {
                             prev.map_or(Ok(()), |p| {
                                 emit(selection.push_block(rig, p, Exec::Sequential), false, Exec::Sequential)

@@ -382,6 +382,9 @@ struct Observations {
     /// A few blocks at most (the lag's worth): a vector, read faster than a `VecDeque`.
     blocks: Vec<Vec<Observation>>,
     retired: usize,
+    /// A block whose rows are all decided, kept for the solver to write the next
+    /// block's observations over ([`Smoother::take_spent`]).
+    spent: Option<Vec<Observation>>,
 }
 
 impl Observations {
@@ -425,7 +428,7 @@ impl Observations {
     fn pop_front(&mut self) {
         self.retired += 1;
         if self.blocks.first().is_some_and(|b| self.retired >= b.len()) {
-            self.blocks.remove(0);
+            self.spent = Some(self.blocks.remove(0));
             self.retired = 0;
         }
     }
@@ -609,6 +612,12 @@ impl Smoother {
     }
 
     /// Decides every sample still pending.
+    /// A block of observations the smoother no longer needs, if one is spent: its
+    /// memory, to be written over (see [`crate::pipeline::solve_block_over`]).
+    pub fn take_spent(&mut self) -> Option<Vec<Observation>> {
+        self.observations.spent.take()
+    }
+
     pub fn finish(&mut self, out: &mut Vec<Outcome>) {
         self.flush(out);
     }

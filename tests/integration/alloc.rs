@@ -5,7 +5,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use ulmd::pipeline::{Exec, Selection, format_rows_to, solve_block};
+use ulmd::pipeline::{Exec, Selection, format_rows_to, solve_block_over};
 use ulmd::rig::Rig;
 use ulmd::select::smooth::DEFAULT_LAG_S;
 use ulmd::select::{Start, Tracker, TrackerKind};
@@ -97,7 +97,8 @@ fn the_steady_state_allocates_per_block_not_per_row() {
         let mut per_block = Vec::new();
         while let Some(block) = input.pop() {
             let before = allocations();
-            let solved = solve_block(&rig, &block, Exec::Sequential);
+            // As `run` does: over the observations of a block selection is done with.
+            let solved = solve_block_over(&rig, &block, Exec::Sequential, selection.take_spent());
             let rows = selection.push_block(&rig, solved, Exec::Sequential);
             for layout in &layouts {
                 let _ = format_rows_to(&rows, layout, Exec::Sequential, &mut text, |b| {
