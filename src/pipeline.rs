@@ -26,12 +26,13 @@ pub enum Exec {
 /// The default number of samples per block: enough to keep every core busy (a block is
 /// a few milliseconds of work, the pool's overhead microseconds; each block ends on a
 /// barrier where a core may wait for the other's last task, so fewer blocks waste less:
-/// 2048 ran 4% faster than 1024 on two threads, 4096 8%), few enough that memory stays
-/// bounded whatever the log size (peak RSS at 10 M rows about 52 MiB at 2048, but up to
-/// 63 at 4096, too near the 64 MiB budget). `run` holds up to about five blocks (two
-/// queued by the reader, one solving, one selecting and writing), plus the samples
-/// waiting for the smoother's lag.
-pub const DEFAULT_BLOCK: usize = 2048;
+/// on two threads 4096 ran 5.5% faster than 2048 with `--solver paper`, 3.3% with the
+/// default solver), few enough that memory stays bounded whatever the log size (peak RSS
+/// at 10 M rows 42 MiB at 4096, 36 at 2048, since selection hands its spent observation
+/// blocks back to be written over). `run` holds up to about five blocks (two queued by
+/// the reader, one solving, one selecting and writing), plus the samples waiting for the
+/// smoother's lag.
+pub const DEFAULT_BLOCK: usize = 4096;
 
 /// A block of samples whose five stages have run but whose joints are not yet selected:
 /// what selection needs of each sample ([`select::observe`]) and what its row takes from
