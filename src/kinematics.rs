@@ -230,7 +230,8 @@ pub const EULER_DEGENERATE_SIN: f64 = 1e-9;
 /// (1,2) entry): R = Rz(φ)·Rx(γ)·Rz(ψ), γ ∈ [0, π].
 pub fn euler_zxz(r: &Matrix3<f64>) -> [f64; 3] {
     let (ax, ay, az) = (r[(0, 2)], r[(1, 2)], r[(2, 2)]);
-    let s_gamma = ax.hypot(ay);
+    // sin γ = |(ax, ay)|: the entries of a rotation, at most 1, so no libm `hypot`.
+    let s_gamma = (ax * ax + ay * ay).sqrt();
     // The three side by side; φ and ψ are wasted in the rare degenerate case.
     let [phi, gamma, psi] = fastmath::atan2_each([(ax, -ay), (s_gamma, az), (r[(2, 0)], r[(2, 1)])]);
     if s_gamma < EULER_DEGENERATE_SIN {
