@@ -56,3 +56,16 @@ pub mod simulate;
 pub mod stages;
 pub mod table;
 pub mod trajectory;
+
+/// What the unit tests share.
+#[cfg(test)]
+pub(crate) mod testing {
+    /// Uniform doubles in [0, 1) from a 64-bit LCG (Knuth's MMIX constants), the top 53
+    /// bits of each state: the same sequence for the same seed, on every machine.
+    pub(crate) fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+}

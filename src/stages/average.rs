@@ -1510,11 +1510,7 @@ mod tests {
         // passes is one the full test rejects nothing of.
         let rig = Rig::default();
         let positions = &rig.geometry.positions_m;
-        let mut seed = 5u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::testing::uniform(5);
         let generic_row = |p: &Vector3<f64>, i: usize, range_m: f64| {
             let d = p - positions[i % RECEIVERS];
             let dist = d.norm();
@@ -1639,11 +1635,7 @@ mod tests {
             }
             best.map(|(i, _)| i)
         };
-        let mut seed = 11u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::testing::uniform(11);
         let (mut rejected, mut kept) = (0, 0);
         for n in 0..20000 {
             let heard = 6 + n % 3;
@@ -1675,11 +1667,7 @@ mod tests {
         // with the count of its ranges, on SSE2 and as scalars.
         let rig = Rig::default();
         let positions = &rig.geometry.positions_m;
-        let mut seed = 23u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::testing::uniform(23);
         type Rss = fn(&[Vector3<f64>; RECEIVERS], [Vector3<f64>; 2], [&Ranges; 2]) -> ([f64; 2], [usize; 2]);
         let paths: [Rss; 2] = [point_rss::<Native>, point_rss::<Scalars>];
         for n in 0..2000 {

@@ -867,11 +867,7 @@ mod tests {
     #[test]
     fn noise_free_ranges_give_every_triple_exact() {
         let g = Rig::default().geometry;
-        let mut seed = 11u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::testing::uniform(11);
         for _ in 0..2000 {
             let p = Vector3::new(0.05 + 1.9 * next(), 0.05 + 1.9 * next(), 0.05 + 1.9 * next());
             let ranges = exact_ranges(&g, p);
@@ -959,11 +955,7 @@ mod tests {
     fn lanes_give_each_triple_as_trilaterate_does_to_the_bit() {
         let text = "[receivers]\npositions_m = [[0.03,0,0],[2.05,0.02,0],[2,1.97,0.04],[0,2,0],[0,0.02,2.01],[2,0,2],[2,2,2.06],[0,2,1.98]]\n";
         let rigs = [Rig::default().geometry, Rig::from_toml_str(text, "t").unwrap().geometry];
-        let mut seed = 5u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::testing::uniform(5);
         let mut rejected = 0;
         for g in &rigs {
             for _ in 0..3000 {
